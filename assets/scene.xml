@@ -28,4 +28,10 @@
   <contact>
     <pair name="probe_plate" geom1="probe_tip" geom2="plate" condim="1" solref="0.004 1"/>
   </contact>
+
+  <!-- The force sensor: per probe-plate contact (up to 4), found count and force in the contact
+       frame (normal first), evaluated after the constraint solve of each step. -->
+  <sensor>
+    <contact name="wall_contacts" geom1="probe_tip" geom2="plate" num="4" data="found force" reduce="none"/>
+  </sensor>
 </mujoco>

@@ -1,12 +1,17 @@
-"""The paper's disturbance models, as pure functions of time or velocity."""
+"""The paper's disturbance models, as pure functions of time or velocity.
+
+Compiled with numba: the compiled loop calls them every physics step; Python calls the same
+functions."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from numba import njit
 
 
+@njit(cache=True)
 def joint_friction(
     qd: np.ndarray, phi1: float, gamma1: float, phi2: float, gamma2: float, phi3: float,
     gamma3: float,
@@ -16,12 +21,13 @@ def joint_friction(
     return phi1 * (np.tanh(gamma1 * qd) - np.tanh(gamma2 * qd)) + phi2 * np.tanh(gamma3 * qd) + phi3 * qd
 
 
+@njit(cache=True)
 def matched_disturbance(t: float, amplitude: float) -> np.ndarray:
     """tau_d(t) = A [cos 4.5t, sin 3.5t, sin 4.5t], paper (66) with A = 1.5, (67) with A = 5."""
-    # math.sin and math.cos give the same doubles as numpy's, at a fraction of the call cost.
     return amplitude * np.array([math.cos(4.5 * t), math.sin(3.5 * t), math.sin(4.5 * t)])
 
 
+@njit(cache=True)
 def mismatched_disturbance(t: float) -> np.ndarray:
     """d(t) of paper (65), rad/s:
     [cos 2.5t - 2 cos 3.5t, 2 cos 3.5t - sin 2.5t, sin 2.5t + 2 cos 3.5t]."""
@@ -29,6 +35,7 @@ def mismatched_disturbance(t: float) -> np.ndarray:
     return np.array([c25 - 2.0 * c35, 2.0 * c35 - s25, s25 + 2.0 * c35])
 
 
+@njit(cache=True)
 def mismatched_integral(t: float) -> np.ndarray:
     """An antiderivative of (65): the slip accumulated from 0 to t is D(t) - D(0), rad."""
     s25, c25, s35 = math.sin(2.5 * t), math.cos(2.5 * t), math.sin(3.5 * t)

@@ -5,32 +5,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
-class LowPassFilter:
-    """T0 v' + v = alpha, v(0) = alpha(0), paper (18).
+def filter_decay(time_constant: float, period: float) -> float:
+    """exp(-T / T0): how much of the filter's distance to its input remains after a period."""
+    return math.exp(-period / time_constant)
 
-    Discretised exactly for an input held over each control period:
-    v[k+1] = alpha[k] + (v[k] - alpha[k]) exp(-T / T0). The derivative v' = (alpha - v) / T0
-    is the filter's own, used in place of alpha' (the point of the command filter).
+
+@njit(cache=True)
+def low_pass_filter(v: np.ndarray, alpha: np.ndarray, decay: float) -> np.ndarray:
+    """One control period of T0 v' + v = alpha, paper (18), v(0) = alpha(0).
+
+    Exact for an input held over the period: v[k+1] = alpha[k] + (v[k] - alpha[k]) exp(-T / T0)
+    (`decay` is `filter_decay(T0, T)`).
     """
+    return alpha + (v - alpha) * decay
 
-    def __init__(self, time_constant: float, period: float, size: int) -> None:
-        self.time_constant = time_constant
-        self._decay = math.exp(-period / time_constant)
-        self.value = np.zeros(size)
-        self._started = False
 
-    def reset(self) -> None:
-        self.value[:] = 0.0
-        self._started = False
-
-    def output(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(v, v') for this tick's input; the first call sets v(0) = alpha(0)."""
-        if not self._started:
-            self.value = np.array(alpha, dtype=float)
-            self._started = True
-        return self.value, (alpha - self.value) / self.time_constant
-
-    def advance(self, alpha: np.ndarray) -> None:
-        self.value = alpha + (self.value - alpha) * self._decay
+@njit(cache=True)
+def filter_rate(v: np.ndarray, alpha: np.ndarray, time_constant: float) -> np.ndarray:
+    """v' = (alpha - v) / T0, the filter's own derivative, used in place of alpha' (18)."""
+    return (alpha - v) / time_constant

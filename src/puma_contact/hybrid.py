@@ -8,13 +8,16 @@ whole joint error and fights the wall.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-S2 = np.diag([0.0, 0.0, 1.0])
-S1 = np.eye(3) - S2
+from puma_contact.linalg import matvec, solve3
+
+HYBRID_MODES = {"projected": False, "literal": True}  # name -> literal flag
 
 
+@njit(cache=True)
 def position_error(
-    mode: str, cartesian: bool, q: np.ndarray, q_d: np.ndarray, tcp: np.ndarray,
+    literal: bool, cartesian: bool, q: np.ndarray, q_d: np.ndarray, tcp: np.ndarray,
     tcp_d: np.ndarray, jac: np.ndarray,
 ) -> np.ndarray:
     """The joint-space position error x1~ (14) that the position loop acts on.
@@ -22,12 +25,14 @@ def position_error(
     projected, Cartesian task: J^-1 S1 (p(q) - p_d); projected, joint task: J^-1 S1 J (q - q_d);
     literal: q - q_d.
     """
-    if mode == "literal":
+    if literal:
         return q - q_d
-    task_error = tcp - tcp_d if cartesian else jac @ (q - q_d)
-    return np.linalg.solve(jac, S1 @ task_error)
+    task_error = tcp - tcp_d if cartesian else matvec(jac, q - q_d)
+    task_error[2] = 0.0  # S1 removes the constrained direction z
+    return solve3(jac, task_error)
 
 
+@njit(cache=True)
 def force_torque(jac: np.ndarray, force_z: float) -> np.ndarray:
     """tau_lambda = J^T S2 F (45) for a Cartesian force F = (0, 0, F_z)."""
     return force_z * jac[2]

@@ -1,11 +1,22 @@
-"""The closed loop (EXPERIMENT.md section 4): the controller as a 1 kHz MuJoCo control callback.
+"""The closed loop (EXPERIMENT.md section 4): a 1 kHz control tick inside the physics step.
 
-Per physics step the plant applies its disturbances and steps; the control callback runs on
+Per physics step the plant applies its disturbances and steps; the control tick runs on
 every n-th step (n = control_period / dt) and otherwise leaves the torque as it is
 (zero-order hold). The commanded torque is saturated (9) before it reaches the motors and
-the controller is told the applied torque. The callback is removed after the run, also on
-error. Each control tick appends one row of the record (signals.py); full blocks go to the
-sinks (recorder, metrics, in-memory copy).
+the controller is told the applied torque. Each control tick writes one row of the record
+(signals.py); full blocks go to the sinks (recorder, metrics, in-memory copy).
+
+Two paths run the same step:
+- compiled (the built-in controllers): `run_ticks` steps the plant, evaluates the
+  reference rows, the controller, the saturation, the record row and the fault checks for
+  a chunk of ticks without returning to Python. The tick runs between MuJoCo's `mj_step1`
+  and `mj_step2`, which is exactly where MuJoCo calls its control callback (at the end of
+  `mj_step1`, after the kinematics), so the physics is the callback's.
+- Python (controllers written in Python, `HybridController` subclasses): the tick is a
+  Python function installed as MuJoCo's control callback (`set_mjcb_control`), removed
+  after the run also on error.
+Either way Python regains control between chunks of `CHUNK_TICKS` ticks, where a SIGINT or
+SIGTERM stops the run.
 """
 
 from __future__ import annotations
@@ -15,24 +26,34 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from puma_contact.controllers import make_controller
-from puma_contact.faults import FaultMonitor, RunFault
+from puma_contact.controllers.base import CompiledController
+from puma_contact.controllers.compiled import controller_advance, controller_compute, controller_internals
+from puma_contact.controllers.state import ControllerParams, ControllerState
+from puma_contact.faults import NO_FAULT, NON_FINITE, FaultChecks, RunFault, check_faults, describe, fault_checks
 from puma_contact.metrics import MetricsAccumulator
-from puma_contact.plant import Plant
-from puma_contact.saturation import saturate
+from puma_contact.mjc import MjFunctions, ccall
+from puma_contact.model import N_JOINTS, NominalArrays
+from puma_contact.plant import FORCE, TIME, Plant, PlantArrays, after_step, apply_disturbances, apply_wall
+from puma_contact.plant import model_force, wall_deflection
+from puma_contact.saturation import SATURATION_MODES, saturate, scale_to_limits
 from puma_contact.settings import Settings
 from puma_contact.signals import BASE_GROUPS, Layout
-from puma_contact.tasks import make_task
+from puma_contact.tasks import ReferenceBlock, make_task
 
 BlockSink = Callable[[np.ndarray], None]
+CHUNK_TICKS = 100  # ticks per compiled call: a stop request waits at most this long
+CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
 
 
 class StopRequest:
-    """Set from a signal handler; the loop stops at the next control tick."""
+    """Set from a signal handler; the loop stops at the next chunk of ticks."""
 
     signal_name: str | None = None
 
@@ -45,7 +66,7 @@ EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}
 
 
 def install_stop_handlers() -> None:
-    """SIGINT and SIGTERM ask the running loop to stop at its next tick (and close its files)."""
+    """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
 
@@ -81,6 +102,111 @@ class RunResult:
         return self.layout.split(self.rows)
 
 
+class Columns(NamedTuple):
+    """Where each group of the record row starts (signals.BASE_GROUPS, then the internals)."""
+
+    t: int
+    q: int
+    qd: int
+    q_d: int
+    qd_d: int
+    qdd_d: int
+    tau_cmd: int
+    tau: int
+    force: int
+    force_model: int
+    force_d: int
+    deflection: int
+    tcp: int
+    tcp_d: int
+    truth: int        # d, tau_d, friction: adjacent
+    at_limit: int
+    internals: int
+
+    @classmethod
+    def of(cls, layout: Layout, internals_size: int) -> Columns:
+        names = [n for n in cls._fields if n not in ("truth", "internals")]
+        starts = {n: layout[n].start for n in names}
+        return cls(**starts, truth=layout["d"].start, internals=layout.width - internals_size)
+
+
+@njit(cache=True)
+def joints_at_limit(fc: FaultChecks) -> int:
+    """How many of joints 1-3 are at or beyond an end of their range (0 without stops)."""
+    if not fc.joint_limits:
+        return 0
+    count = 0
+    for j in range(N_JOINTS):
+        if fc.qpos[j] <= fc.q_range[j, 0] or fc.qpos[j] >= fc.q_range[j, 1]:
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def run_ticks(
+    fns: MjFunctions, pl: PlantArrays, nom: NominalArrays, par: ControllerParams, st: ControllerState,
+    fc: FaultChecks, ref_t: np.ndarray, ref_q: np.ndarray, ref_qd: np.ndarray, ref_qdd: np.ndarray,
+    ref_tcp: np.ndarray, ref_force: np.ndarray, rows: np.ndarray, row0: int, limit: np.ndarray,
+    scaled: bool, substeps: int, cols: Columns,
+) -> tuple[int, int, int, float]:
+    """Run len(ref_t) control ticks (and their physics steps), writing rows from `row0`.
+
+    Returns (ticks completed, fault code, fault index, fault value). A tick that faults is
+    not completed: its row is not counted and its physics step is not finished.
+    """
+    n = ref_t.size
+    for i in range(n):
+        for k in range(substeps):
+            apply_disturbances(pl)
+            ccall(fns.step1, (pl.m, pl.d))
+            if k == 0:
+                t = pl.scalars[TIME]
+                if t != ref_t[i]:
+                    return i, CLOCK_MISMATCH, 0, t
+                q = pl.qpos[:N_JOINTS].copy()
+                qd = pl.qvel[:N_JOINTS].copy()
+                force = pl.scalars[FORCE]
+                tau_cmd = controller_compute(fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i],
+                                             ref_tcp[i], ref_force[i])
+                tau = scale_to_limits(tau_cmd, limit) if scaled else saturate(tau_cmd, limit)
+                pl.ctrl[:N_JOINTS] = tau
+                controller_advance(fns, nom, par, st, tau)
+                row = rows[row0 + i]
+                row[cols.t] = t
+                row[cols.q:cols.q + 3] = q
+                row[cols.qd:cols.qd + 3] = qd
+                row[cols.q_d:cols.q_d + 3] = ref_q[i]
+                row[cols.qd_d:cols.qd_d + 3] = ref_qd[i]
+                row[cols.qdd_d:cols.qdd_d + 3] = ref_qdd[i]
+                row[cols.tau_cmd:cols.tau_cmd + 3] = tau_cmd
+                row[cols.tau:cols.tau + 3] = tau
+                row[cols.force] = force
+                row[cols.force_model] = model_force(pl)
+                row[cols.force_d] = ref_force[i]
+                row[cols.deflection] = wall_deflection(pl)
+                row[cols.tcp:cols.tcp + 3] = pl.site_xpos[pl.tcp_site]
+                row[cols.tcp_d:cols.tcp_d + 3] = ref_tcp[i]
+                row[cols.truth:cols.truth + 9] = pl.truth
+                row[cols.at_limit] = joints_at_limit(fc)
+                controller_internals(par, st, row[cols.internals:])
+                if not np.all(np.isfinite(row)):
+                    return i, NON_FINITE, 0, 0.0
+                code, index, value = check_faults(fc, t, force)
+                if code != NO_FAULT:
+                    return i, code, index, value
+            apply_wall(pl)
+            ccall(fns.step2, (pl.m, pl.d))
+            after_step(pl)
+    return n, NO_FAULT, 0, 0.0
+
+
+def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
+    """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way."""
+    steps = np.full(n * substeps, dt)
+    steps[0] = t0
+    return np.add.accumulate(steps)[::substeps]
+
+
 class Experiment:
     """Plant, task and controller of one run, wired by the settings."""
 
@@ -92,19 +218,22 @@ class Experiment:
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
         self.substeps = round(settings["control_period"] / settings["dt"])
         self.ticks = round(settings["duration"] / settings["control_period"])
+        self._faults = fault_checks(settings, self.plant)
+        self._columns = Columns.of(self.layout, self.controller.internals_size)
+        self._scaled = SATURATION_MODES[settings["saturation"]]
+        self._tick_state: dict = {}
 
     def simulate(
         self, sinks: tuple[BlockSink, ...] = (), keep_rows: bool = True,
         progress: Callable[[int], None] | None = None,
     ) -> RunResult:
-        s, plant, task, ctrl, L = self.settings, self.plant, self.task, self.controller, self.layout
-        plant.reset(task.initial_q())
-        ctrl.reset()
+        s, plant, L = self.settings, self.plant, self.layout
+        plant.reset(self.task.initial_q())
+        self.controller.reset()
         block = np.empty((s["recording"]["block_ticks"], L.width))
         metrics = MetricsAccumulator(L, s)
         kept: list[np.ndarray] = []
         state = {"row": 0, "ticks": 0}
-        faults = FaultMonitor(s, plant)
 
         def flush() -> None:
             rows = block[: state["row"]]
@@ -115,60 +244,20 @@ class Experiment:
                 kept.append(rows.copy())
             state["row"] = 0
 
-        # Column slices looked up once: the tick below runs 1000 times per simulated second.
-        (c_t, c_q, c_qd, c_qdes, c_qddes, c_qdddes, c_cmd, c_tau, c_force, c_model, c_force_d, c_defl, c_tcp,
-         c_tcp_d, c_limit) = (L[name] for name in ("t", "q", "qd", "q_d", "qd_d", "qdd_d", "tau_cmd", "tau", "force",
-                                                   "force_model", "force_d", "deflection", "tcp", "tcp_d",
-                                                   "at_limit"))
-        c_truth = slice(L["d"].start, L["friction"].stop)  # d, tau_d, friction are adjacent
-        c_internals = slice(L.width - ctrl.internals_size, L.width)
-
-        def tick() -> None:
-            meas = plant.measure()
-            ref = task.reference(meas.t)
-            tau_cmd = ctrl.compute(meas, ref)
-            tau = saturate(tau_cmd, plant.torque_limit)
-            plant.actuate(tau)
-            ctrl.advance(tau)
-            row = block[state["row"]]
-            row[c_t] = meas.t
-            row[c_q] = meas.q
-            row[c_qd] = meas.qd
-            row[c_qdes] = ref.q
-            row[c_qddes] = ref.qd
-            row[c_qdddes] = ref.qdd
-            row[c_cmd] = tau_cmd
-            row[c_tau] = tau
-            row[c_force] = meas.force
-            row[c_model] = plant.model_force()
-            row[c_force_d] = ref.force
-            row[c_defl] = plant.plate_deflection()
-            row[c_tcp] = plant.tcp_position()
-            row[c_tcp_d] = ref.tcp
-            row[c_truth] = plant.truth
-            row[c_limit] = plant.joints_at_limit()
-            row[c_internals] = ctrl.internals()
-            if not np.isfinite(row).all():
-                raise RunFault(f"non-finite state or torque at t={meas.t:.3f} s")
-            faults.check(meas.t, meas.force)
-            state["row"] += 1
-            state["ticks"] += 1
-
-        step = {"k": 0}
-
-        def on_control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-            if step["k"] % self.substeps == 0:
-                tick()
-
+        run_chunk = self._compiled_chunk if isinstance(self.controller, CompiledController) else self._python_chunk
         start = time.perf_counter()
         status, reason = "completed", ""
         try:
-            with control_callback(on_control):
-                for k in range(self.ticks * self.substeps):
-                    if StopRequest.signal_name and k % self.substeps == 0:
+            with self._python_callback():
+                while state["ticks"] < self.ticks:
+                    if StopRequest.signal_name:
                         raise KeyboardInterrupt
-                    step["k"] = k
-                    plant.step()
+                    n = min(CHUNK_TICKS, len(block) - state["row"], self.ticks - state["ticks"])
+                    done, fault = run_chunk(block, state["row"], n)
+                    state["row"] += done
+                    state["ticks"] += done
+                    if fault:
+                        raise RunFault(fault)
                     if state["row"] == len(block):
                         flush()
                         if progress:
@@ -187,3 +276,86 @@ class Experiment:
         return RunResult(
             s, L, metrics.result(), status, reason, state["ticks"], state["ticks"] * s["control_period"], wall, rows
         )
+
+    def _references(self, n: int) -> tuple[np.ndarray, ReferenceBlock]:
+        times = tick_times(self.plant.arrays.scalars[TIME], self.settings["dt"], self.substeps, n)
+        return times, self.task.reference_block(times)
+
+    def _compiled_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
+        """n ticks in compiled code: (ticks completed, the fault that stopped them or "")."""
+        plant, ctrl = self.plant, self.controller
+        assert isinstance(ctrl, CompiledController)
+        times, ref = self._references(n)
+        done, code, index, value = run_ticks(
+            plant.fns, plant.arrays, ctrl.nominal.arrays, ctrl.params, ctrl.state, self._faults, times, ref.q,
+            ref.qd, ref.qdd, ref.tcp, ref.force, block, row0, plant.torque_limit, self._scaled, self.substeps,
+            self._columns,
+        )
+        if code == CLOCK_MISMATCH:
+            raise RuntimeError(f"plant clock {value!r} differs from the reference's {times[done]!r}")
+        if plant.arrays.scalars[TIME] != plant.data.time:
+            raise RuntimeError("the compiled loop's clock differs from MuJoCo's")
+        if code != NO_FAULT:
+            return done, describe(code, index, value, float(times[done]), self.settings)
+        return done, ""
+
+    # ------------------------------------------------------------------ the Python path
+
+    @contextlib.contextmanager
+    def _python_callback(self) -> Iterator[None]:
+        if isinstance(self.controller, CompiledController):
+            yield
+            return
+        with control_callback(self._on_control):
+            yield
+
+    def _python_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
+        """n ticks with the controller called from MuJoCo's control callback."""
+        _, ref = self._references(n)
+        tick = {"i": 0, "k": 0, "block": block, "row0": row0, "ref": ref, "fault": ""}
+        self._tick_state = tick
+        for _ in range(n * self.substeps):
+            self.plant.step()
+            if tick["fault"]:
+                return tick["i"], tick["fault"]
+            tick["k"] += 1
+        return n, ""
+
+    def _on_control(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        tick = self._tick_state
+        if tick["k"] % self.substeps or tick["fault"]:
+            return
+        plant, ctrl, cols, i = self.plant, self.controller, self._columns, tick["i"]
+        meas = plant.measure()
+        ref = tick["ref"].at(i)
+        tau_cmd = np.asarray(ctrl.compute(meas, ref), dtype=float)
+        tau = (scale_to_limits if self._scaled else saturate)(tau_cmd, plant.torque_limit)
+        plant.actuate(tau)
+        ctrl.advance(tau)
+        row = tick["block"][tick["row0"] + i]
+        row[cols.t] = meas.t
+        row[cols.q:cols.q + 3] = meas.q
+        row[cols.qd:cols.qd + 3] = meas.qd
+        row[cols.q_d:cols.q_d + 3] = ref.q
+        row[cols.qd_d:cols.qd_d + 3] = ref.qd
+        row[cols.qdd_d:cols.qdd_d + 3] = ref.qdd
+        row[cols.tau_cmd:cols.tau_cmd + 3] = tau_cmd
+        row[cols.tau:cols.tau + 3] = tau
+        row[cols.force] = meas.force
+        row[cols.force_model] = plant.model_force()
+        row[cols.force_d] = ref.force
+        row[cols.deflection] = plant.plate_deflection()
+        row[cols.tcp:cols.tcp + 3] = plant.tcp_position()
+        row[cols.tcp_d:cols.tcp_d + 3] = ref.tcp
+        row[cols.truth:cols.truth + 9] = plant.truth
+        row[cols.at_limit] = joints_at_limit(self._faults)
+        row[cols.internals:] = ctrl.internals()
+        if not np.isfinite(row).all():
+            tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self.settings)
+            return
+        code, index, value = check_faults(self._faults, meas.t, meas.force)
+        if code != NO_FAULT:
+            tick["fault"] = describe(code, index, value, meas.t, self.settings)
+            return
+        tick["i"] += 1
+

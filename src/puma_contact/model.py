@@ -3,13 +3,21 @@
 The nominal model is its own MuJoCo model of the robot alone (no wall), evaluated at the
 *measured* state. It never touches the plant's MjData. Scenario 3's uncertainty (7) is a
 scaling of the true terms: M0 = (1 - dM) M, C0 = (1 - dC) C, G0 = (1 - dG) G.
+
+The terms are computed by compiled functions (`nominal_update`, `nominal_coriolis`, ...)
+that call MuJoCo's C functions on the nominal model's own MjData; the compiled loop calls
+them directly, and `NominalModel` calls the same functions from Python.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
+from numba import njit
 
+from puma_contact.mjc import MjFunctions, ccall, mj_functions
 from puma_contact.resources import assets_dir
 
 N_JOINTS = 3
@@ -25,64 +33,120 @@ def load_scene_model() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(assets_dir() / "scene.xml"))
 
 
+class NominalArrays(NamedTuple):
+    """The nominal model's MuJoCo pointers, views of its MjData and the computed terms."""
+
+    m: int                  # MjModel address
+    d: int                  # MjData address
+    qpos: np.ndarray        # views of the nominal MjData
+    qvel: np.ndarray
+    site_xpos: np.ndarray
+    tcp_site: np.int32
+    scales: np.ndarray      # (1 - dM, 1 - dC, 1 - dG)
+    full_m: np.ndarray      # (nv, nv) work buffer
+    jacp: np.ndarray        # (3, nv) work buffer
+    bias: np.ndarray        # (nv,) work buffer
+    qd: np.ndarray          # the measured q' of the last update
+    gravity: np.ndarray     # G(q), unscaled
+    M: np.ndarray           # M0(q)
+    G: np.ndarray           # G0(q)
+    tcp: np.ndarray         # TCP position p(q)
+    jac: np.ndarray         # translational TCP Jacobian J(q)
+
+
+@njit(cache=True)
+def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.ndarray) -> None:
+    """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
+    nom.qpos[:] = q
+    nom.qvel[:] = 0.0
+    nom.qd[:] = qd
+    ccall(fns.kinematics, (nom.m, nom.d))
+    ccall(fns.com_pos, (nom.m, nom.d))
+    ccall(fns.crb, (nom.m, nom.d))
+    ccall(fns.full_m, (nom.m, nom.d, nom.full_m.ctypes.data))
+    nom.M[:] = nom.scales[0] * nom.full_m
+    # With q' = 0 the bias force is gravity alone.
+    ccall(fns.com_vel, (nom.m, nom.d))
+    ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
+    nom.gravity[:] = nom.bias
+    nom.G[:] = nom.scales[2] * nom.bias
+    nom.tcp[:] = nom.site_xpos[nom.tcp_site]
+    ccall(fns.jac_site, (nom.m, nom.d, nom.jacp.ctypes.data, np.int64(0), nom.tcp_site))
+    nom.jac[:] = nom.jacp
+
+
+@njit(cache=True)
+def nominal_bias_at(fns: MjFunctions, nom: NominalArrays, x: np.ndarray) -> np.ndarray:
+    """MuJoCo's bias force (C(q, x) x + G) at velocity x, unscaled."""
+    nom.qvel[:] = x
+    ccall(fns.com_vel, (nom.m, nom.d))
+    ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
+    return nom.bias.copy()
+
+
+@njit(cache=True)
+def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray) -> np.ndarray:
+    """C0(q, q') v in Christoffel form: [h(q' + v) - h(q' - v)] / 4.
+
+    h(x) = C(q, x) x is quadratic in x, so the difference is exact; gravity cancels in it.
+    """
+    plus = nominal_bias_at(fns, nom, nom.qd + v)
+    minus = nominal_bias_at(fns, nom, nom.qd - v)
+    return nom.scales[1] * 0.25 * (plus - minus)
+
+
+@njit(cache=True)
+def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays) -> np.ndarray:
+    """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
+    return nom.scales[1] * (nominal_bias_at(fns, nom, nom.qd) - nom.gravity)
+
+
 class NominalModel:
     """Rigid-body terms of joints 1-3 at a given (q, q'), with the uncertainty scaling of (7).
 
     Call `update(q, qd)` once per control tick, then read `M`, `G`, `tcp`, `jac` and call
-    `coriolis(v)` for C0(q, q') v.
+    `coriolis(v)` for C0(q, q') v. `motor_inertia=False` removes the armature Jm G^2 from
+    the model (EXPERIMENT.md section 11).
     """
 
-    def __init__(self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0) -> None:
+    def __init__(self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True) -> None:
         self._m = load_robot_model()
+        if not motor_inertia:
+            self._m.dof_armature[:] = 0.0
         self._d = mujoco.MjData(self._m)
-        self._m_scale = 1.0 - dM
-        self._c_scale = 1.0 - dC
-        self._g_scale = 1.0 - dG
-        self._tcp_id = mujoco.mj_name2id(self._m, mujoco.mjtObj.mjOBJ_SITE, "tcp")
-        self._qd = np.zeros(N_JOINTS)
-        self._full_m = np.zeros((self._m.nv, self._m.nv))
-        self._jacp = np.zeros((3, self._m.nv))
-        self._bias = np.zeros(self._m.nv)
-        self._gravity = np.zeros(self._m.nv)
-        self.M = np.zeros((N_JOINTS, N_JOINTS))
-        self.G = np.zeros(N_JOINTS)
-        self.tcp = np.zeros(3)
-        self.jac = np.zeros((3, N_JOINTS))
+        self.fns = mj_functions()
+        nv = self._m.nv
+        self.arrays = NominalArrays(
+            self._m._address, self._d._address, self._d.qpos, self._d.qvel, self._d.site_xpos,
+            np.int32(self._m.site("tcp").id), np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
+            np.zeros((nv, nv)), np.zeros((3, nv)), np.zeros(nv), np.zeros(N_JOINTS), np.zeros(N_JOINTS),
+            np.zeros((N_JOINTS, N_JOINTS)), np.zeros(N_JOINTS), np.zeros(3), np.zeros((3, N_JOINTS)),
+        )
+
+    @property
+    def M(self) -> np.ndarray:
+        return self.arrays.M
+
+    @property
+    def G(self) -> np.ndarray:
+        return self.arrays.G
+
+    @property
+    def tcp(self) -> np.ndarray:
+        return self.arrays.tcp
+
+    @property
+    def jac(self) -> np.ndarray:
+        return self.arrays.jac
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
-        m, d = self._m, self._d
-        d.qpos[:] = q
-        d.qvel[:] = 0.0
-        self._qd[:] = qd
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        mujoco.mj_fullM(m, d, self._full_m)
-        self.M[:] = self._m_scale * self._full_m
-        # With q' = 0 the bias force is gravity alone.
-        mujoco.mj_comVel(m, d)
-        mujoco.mj_rne(m, d, 0, self._bias)
-        self._gravity[:] = self._bias
-        self.G[:] = self._g_scale * self._bias
-        self.tcp[:] = d.site_xpos[self._tcp_id]
-        mujoco.mj_jacSite(m, d, self._jacp, None, self._tcp_id)
-        self.jac[:] = self._jacp
-
-    def _bias_at(self, x: np.ndarray) -> np.ndarray:
-        """MuJoCo's bias force (C(q, x) x + G) at velocity x, unscaled."""
-        self._d.qvel[:] = x
-        mujoco.mj_comVel(self._m, self._d)
-        mujoco.mj_rne(self._m, self._d, 0, self._bias)
-        return self._bias.copy()
+        nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
 
     def coriolis(self, v: np.ndarray) -> np.ndarray:
-        """C0(q, q') v in Christoffel form: [h(q' + v) - h(q' - v)] / 4.
-
-        h(x) = C(q, x) x is quadratic in x, so the difference is exact; gravity cancels in it.
-        """
-        return self._c_scale * 0.25 * (self._bias_at(self._qd + v) - self._bias_at(self._qd - v))
+        """C0(q, q') v (see `nominal_coriolis`)."""
+        return nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
 
     def coriolis_qd(self) -> np.ndarray:
         """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
-        return self._c_scale * (self._bias_at(self._qd) - self._gravity)
+        return nominal_coriolis_qd(self.fns, self.arrays)

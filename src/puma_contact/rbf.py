@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from puma_contact.linalg import dot
 
 
 def diagonal_centres(nodes: int, low: float, high: float) -> np.ndarray:
@@ -10,6 +13,7 @@ def diagonal_centres(nodes: int, low: float, high: float) -> np.ndarray:
     return np.linspace(low, high, nodes)
 
 
+@njit(cache=True)
 def rbf_features(z: np.ndarray, centres: np.ndarray, width: float) -> np.ndarray:
     """Gaussian basis S(Z), paper (11): s_j = exp(-|Z - beta_j|^2 / eta^2), beta_j = c_j (1..1).
 
@@ -17,10 +21,11 @@ def rbf_features(z: np.ndarray, centres: np.ndarray, width: float) -> np.ndarray
     expansion can round below 0 at a centre, hence the clamp.
     """
     n = z.size
-    dist2 = np.maximum(z @ z - 2.0 * centres * z.sum() + n * centres * centres, 0.0)
+    dist2 = np.maximum(dot(z, z) - 2.0 * centres * z.sum() + n * centres * centres, 0.0)
     return np.exp(-dist2 / (width * width))
 
 
+@njit(cache=True)
 def adaptive_law(weights: np.ndarray, features: np.ndarray, x2_err: np.ndarray, gain: float,
                  leakage: float) -> np.ndarray:
     """W_i' = -P (S(Z) x2~_i + sigma W_i), paper (25); weights is (n_joints, l)."""

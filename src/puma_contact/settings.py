@@ -25,6 +25,9 @@ CHOICES: dict[str, tuple] = {
     "controller": ("arhfpc", "pd", "smc", "backstepping"),
     "task": ("plate_sweep", "paper_joint"),
     "hybrid": ("projected", "literal"),
+    "wall.model": ("plate", "spring"),
+    "wall.side": ("above", "below"),
+    "saturation": ("per_joint", "scaled"),
 }
 # Values that must be > 0, or >= 0; a key ending in ".*" covers a whole table.
 POSITIVE = (

@@ -1,7 +1,8 @@
 """Desired trajectories (EXPERIMENT.md section 5), with analytic derivatives.
 
-Scalar sines and cosines use `math`, which gives the same doubles as numpy's at a fraction
-of the call cost (arccos, arctan2 and hypot do not, so they stay numpy's).
+The loop asks for a block of instants at a time (`reference_block`), so the trajectories are
+numpy expressions over arrays of times; the TCP path comes from the planar geometry of the
+arm (read from the MJCF), which equals MuJoCo's forward kinematics to rounding.
 
 `plate_sweep` keeps the TCP on the plate at z_c = x_e + lambda_d / k_e while the waist turns
 and the reach changes; `paper_joint` is the paper's joint trajectory (64).
@@ -11,7 +12,6 @@ The arm's lengths are read from the MJCF, not repeated here.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -33,9 +33,25 @@ class Reference(NamedTuple):
     force: float
 
 
+class ReferenceBlock(NamedTuple):
+    """The desired states at n instants: (n, 3) arrays and the (n,) desired force."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tcp: np.ndarray
+    force: np.ndarray
+
+    def at(self, i: int) -> Reference:
+        return Reference(self.q[i], self.qd[i], self.qdd[i], self.tcp[i], float(self.force[i]))
+
+
 @dataclass(frozen=True)
 class ArmGeometry:
-    """Planar arm at q1 = 0 in the world x-z plane: shoulder height, lengths, lateral offset."""
+    """Planar arm at q1 = 0 in the world x-z plane: shoulder height, lengths, lateral offset.
+
+    The methods take scalars or arrays of the same shape (numpy broadcasting).
+    """
 
     shoulder_z: float   # d1
     upper: float        # a2
@@ -57,65 +73,86 @@ class ArmGeometry:
     @functools.cached_property
     def reach(self) -> float:
         """Length from the elbow to the TCP."""
-        return np.hypot(self.elbow_x, self.forearm)
+        return float(np.hypot(self.elbow_x, self.forearm))
 
     @functools.cached_property
     def beta(self) -> float:
         """Angle of the elbow-TCP line from the forearm's x axis."""
-        return np.arctan2(self.forearm, self.elbow_x)
+        return float(np.arctan2(self.forearm, self.elbow_x))
 
-    def forward(self, q2: float, q3: float) -> tuple[float, float]:
+    def forward(self, q2, q3):  # type: ignore[no-untyped-def]
         """TCP (x, z) of the planar arm."""
         phi = q2 + q3
-        x = self.upper * math.cos(q2) + self.elbow_x * math.cos(phi) - self.forearm * math.sin(phi)
-        z = self.shoulder_z + self.upper * math.sin(q2) + self.elbow_x * math.sin(phi) + self.forearm * math.cos(phi)
+        x = self.upper * np.cos(q2) + self.elbow_x * np.cos(phi) - self.forearm * np.sin(phi)
+        z = self.shoulder_z + self.upper * np.sin(q2) + self.elbow_x * np.sin(phi) + self.forearm * np.cos(phi)
         return x, z
 
-    def inverse(self, x: float, z: float) -> tuple[float, float]:
+    def world(self, q1, x, z):  # type: ignore[no-untyped-def]
+        """World TCP position(s) (n, 3) of the planar point (x, z) turned by the waist q1."""
+        c, s = np.cos(q1), np.sin(q1)
+        y = -self.lateral
+        return np.stack(np.broadcast_arrays(c * x - s * y, s * x + c * y, z), axis=-1)
+
+    def inverse(self, x, z):  # type: ignore[no-untyped-def]
         """(q2, q3) reaching (x, z), elbow up (the branch through q = 0)."""
-        reach, beta = self.reach, self.beta
+        reach = self.reach
         rx, rz = x, z - self.shoulder_z
         cos_elbow = (rx * rx + rz * rz - self.upper**2 - reach**2) / (2.0 * self.upper * reach)
-        if abs(cos_elbow) > 1.0:
-            raise SettingsError(f"the TCP cannot reach x={x:.4f} m, z={z:.4f} m (wall.x_e or task)")
+        if np.any(np.abs(cos_elbow) > 1.0):
+            bad = np.flatnonzero(np.abs(np.atleast_1d(cos_elbow)) > 1.0)[0]
+            bx, bz = np.broadcast_to(x, np.shape(cos_elbow)), np.broadcast_to(z, np.shape(cos_elbow))
+            bx, bz = float(np.atleast_1d(bx)[bad]), float(np.atleast_1d(bz)[bad])
+            raise SettingsError(f"the TCP cannot reach x={bx:.4f} m, z={bz:.4f} m (wall.x_e or task)")
         elbow = np.arccos(cos_elbow)
-        q3 = elbow - beta
-        q2 = np.arctan2(rz, rx) - np.arctan2(reach * math.sin(elbow), self.upper + reach * math.cos(elbow))
-        return float(q2), float(q3)
+        q3 = elbow - self.beta
+        q2 = np.arctan2(rz, rx) - np.arctan2(reach * np.sin(elbow), self.upper + reach * np.cos(elbow))
+        return q2, q3
 
-    def rates(self, q2: float, q3: float, xd: float, zd: float, xdd: float, zdd: float):
-        """Joint rates and accelerations of (q2, q3) for a TCP moving with (x', z'), (x'', z'')."""
-        reach, beta = self.reach, self.beta
+    def rates(self, q2, q3, xd, zd, xdd, zdd):  # type: ignore[no-untyped-def]
+        """Joint rates ((q2', q3'), (q2'', q3'')) for a TCP moving with (x', z'), (x'', z'')."""
+        reach = self.reach
         # p = a2 u(p1) + R u(p2), u(p) = (cos p, sin p), p1 = q2, p2 = q2 + q3 + beta.
-        p1, p2 = q2, q2 + q3 + beta
-        jac = np.array(
-            [[-self.upper * math.sin(p1), -reach * math.sin(p2)],
-             [self.upper * math.cos(p1), reach * math.cos(p2)]]
-        )
-        w1, w2 = np.linalg.solve(jac, [xd, zd])
-        centripetal = self.upper * w1**2 * np.array([math.cos(p1), math.sin(p1)]) + reach * w2**2 * np.array(
-            [math.cos(p2), math.sin(p2)]
-        )
-        a1, a2 = np.linalg.solve(jac, np.array([xdd, zdd]) + centripetal)
+        p1, p2 = q2, q2 + q3 + self.beta
+        c1, s1, c2, s2 = np.cos(p1), np.sin(p1), np.cos(p2), np.sin(p2)
+        j00, j01, j10, j11 = -self.upper * s1, -reach * s2, self.upper * c1, reach * c2
+        det = j00 * j11 - j01 * j10
+        w1 = (xd * j11 - j01 * zd) / det
+        w2 = (j00 * zd - j10 * xd) / det
+        bx = xdd + self.upper * w1**2 * c1 + reach * w2**2 * c2
+        bz = zdd + self.upper * w1**2 * s1 + reach * w2**2 * s2
+        a1 = (bx * j11 - j01 * bz) / det
+        a2 = (j00 * bz - j10 * bx) / det
         return (w1, w2 - w1), (a1, a2 - a1)
 
 
-class Kinematics:
-    """Forward kinematics of the robot model for the desired TCP path."""
-
-    def __init__(self) -> None:
-        self._m = load_robot_model()
-        self._d = mujoco.MjData(self._m)
-        self._tcp = self._m.site("tcp").id
-
-    def tcp(self, q: np.ndarray) -> np.ndarray:
-        self._d.qpos[:] = q
-        mujoco.mj_kinematics(self._m, self._d)
-        return self._d.site_xpos[self._tcp].copy()
+def wall_direction(settings: Settings) -> float:
+    """+1 when the wall is above the robot (pressed upward), -1 for a table below."""
+    return 1.0 if settings["wall"]["side"] == "above" else -1.0
 
 
-class PlateSweep:
-    """Press the plate with lambda_d while the TCP sweeps along it (EXPERIMENT.md section 5)."""
+class Task:
+    """A desired trajectory: `reference_block(t)` for many instants, `reference(t)` for one."""
+
+    cartesian: bool
+    force: float
+
+    def initial_q(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def reference_block(self, t: np.ndarray) -> ReferenceBlock:
+        raise NotImplementedError
+
+    def reference(self, t: float) -> Reference:
+        """The desired state at time t (the same numbers as `reference_block`)."""
+        return self.reference_block(np.array([float(t)])).at(0)
+
+
+class PlateSweep(Task):
+    """Press the wall with lambda_d while the TCP sweeps along it (EXPERIMENT.md section 5).
+
+    With the wall above (default) the TCP works at z_c = x_e + lambda_d / k_e, pressing up;
+    with a table below (wall.side = below) at z_c = x_e - lambda_d / k_e, pressing down.
+    """
 
     cartesian = True
 
@@ -125,7 +162,7 @@ class PlateSweep:
         self._c, self._a, self._wr = p["reach_center"], p["reach_amplitude"], p["reach_frequency"]
         self.force = settings["lambda_d"]
         self.x_e = settings["wall"]["x_e"]
-        self.height = self.x_e + self.force / settings["k_e_nominal"]
+        self.height = self.x_e + wall_direction(settings) * self.force / settings["k_e_nominal"]
         self.arm = ArmGeometry.from_model(load_robot_model())
         for reach in (self._c - self._a, self._c + self._a):
             self.arm.inverse(reach, self.height)
@@ -140,27 +177,27 @@ class PlateSweep:
         return self._c + self._a
 
     def initial_q(self) -> np.ndarray:
-        """At x_arm(0), the TCP on the undeflected plate, q1 = q1_d(0)."""
+        """At x_arm(0), the TCP on the undeflected wall, q1 = q1_d(0)."""
         q2, q3 = self.arm.inverse(self._c, self.x_e)
-        return np.array([0.0, q2, q3])
+        return np.array([0.0, float(q2), float(q3)])
 
-    def reference(self, t: float) -> Reference:
+    def reference_block(self, t: np.ndarray) -> ReferenceBlock:
+        t = np.asarray(t, dtype=float)
         w, wr = self._w, self._wr
-        q1, q1d, q1dd = self._A * math.sin(w * t), self._A * w * math.cos(w * t), -self._A * w * w * math.sin(w * t)
-        x = self._c + self._a * math.sin(wr * t)
-        xd = self._a * wr * math.cos(wr * t)
-        xdd = -self._a * wr * wr * math.sin(wr * t)
+        sw, cw = np.sin(w * t), np.cos(w * t)
+        q1, q1d, q1dd = self._A * sw, self._A * w * cw, -self._A * w * w * sw
+        sr, cr = np.sin(wr * t), np.cos(wr * t)
+        x, xd, xdd = self._c + self._a * sr, self._a * wr * cr, -self._a * wr * wr * sr
         q2, q3 = self.arm.inverse(x, self.height)
         (q2d, q3d), (q2dd, q3dd) = self.arm.rates(q2, q3, xd, 0.0, xdd, 0.0)
-        c, s = math.cos(q1), math.sin(q1)
-        y = -self.arm.lateral
-        tcp = np.array([c * x - s * y, s * x + c * y, self.height])
-        return Reference(
-            np.array([q1, q2, q3]), np.array([q1d, q2d, q3d]), np.array([q1dd, q2dd, q3dd]), tcp, self.force
+        return ReferenceBlock(
+            np.stack([q1, q2, q3], axis=-1), np.stack([q1d, q2d, q3d], axis=-1),
+            np.stack([q1dd, q2dd, q3dd], axis=-1), self.arm.world(q1, x, self.height),
+            np.full(t.shape, self.force),
         )
 
 
-class PaperJoint:
+class PaperJoint(Task):
     """The paper's joint trajectory (64): q_d = A [sin w1 t, sin w2 t, sin w3 t], from q = 0."""
 
     cartesian = False
@@ -169,15 +206,20 @@ class PaperJoint:
         p = settings["paper_joint"]
         self._A, self._w = p["amplitude"], np.array(p["frequencies"])
         self.force = settings["lambda_d"]
-        self._kin = Kinematics()
+        self.arm = ArmGeometry.from_model(load_robot_model())
 
     def initial_q(self) -> np.ndarray:
         return np.zeros(N_JOINTS)
 
-    def reference(self, t: float) -> Reference:
+    def reference_block(self, t: np.ndarray) -> ReferenceBlock:
         A, w = self._A, self._w
-        q = A * np.sin(w * t)
-        return Reference(q, A * w * np.cos(w * t), -A * w * w * np.sin(w * t), self._kin.tcp(q), self.force)
+        wt = np.multiply.outer(np.asarray(t, dtype=float), w)
+        q = A * np.sin(wt)
+        x, z = self.arm.forward(q[:, 1], q[:, 2])
+        return ReferenceBlock(
+            q, A * w * np.cos(wt), -A * w * w * np.sin(wt), self.arm.world(q[:, 0], x, z),
+            np.full(q.shape[0], self.force),
+        )
 
 
 def static_holding_torque(task: PlateSweep, nominal, reach: float) -> np.ndarray:
@@ -185,12 +227,12 @@ def static_holding_torque(task: PlateSweep, nominal, reach: float) -> np.ndarray
     G(q) + J^T (0, 0, lambda_d), from the unscaled model (a property of the task, not of a
     controller)."""
     q2, q3 = task.arm.inverse(reach, task.height)
-    nominal.update(np.array([0.0, q2, q3]), np.zeros(N_JOINTS))
+    nominal.update(np.array([0.0, float(q2), float(q3)]), np.zeros(N_JOINTS))
     return nominal.G + task.force * nominal.jac[2]
 
 
-TASKS = {"plate_sweep": PlateSweep, "paper_joint": PaperJoint}
+TASKS: dict[str, type[Task]] = {"plate_sweep": PlateSweep, "paper_joint": PaperJoint}
 
 
-def make_task(settings: Settings) -> PlateSweep | PaperJoint:
+def make_task(settings: Settings) -> Task:
     return TASKS[settings["task"]](settings)

@@ -2,12 +2,37 @@
 
 from __future__ import annotations
 
-from puma_contact.controllers.arhfpc import ARHFPC
-from puma_contact.controllers.backstepping import BacksteppingController
-from puma_contact.controllers.base import HybridController
-from puma_contact.controllers.pd import PDController
-from puma_contact.controllers.smc import SMCController
+from puma_contact.controllers import arhfpc, smc
+from puma_contact.controllers.base import CompiledController, HybridController
+from puma_contact.controllers.state import ARHFPC_KIND, BACKSTEPPING_KIND, PD_KIND, SMC_KIND
 from puma_contact.settings import Settings
+
+
+class ARHFPC(CompiledController):
+    """The paper's adaptive robust hybrid force/position controller (controllers/arhfpc.py)."""
+
+    name, kind = "arhfpc", ARHFPC_KIND
+    internal_groups = arhfpc.INTERNALS
+
+
+class PDController(CompiledController):
+    """The PD baseline (61) (controllers/pd.py)."""
+
+    name, kind = "pd", PD_KIND
+
+
+class SMCController(CompiledController):
+    """The sliding-mode baseline (62) (controllers/smc.py)."""
+
+    name, kind = "smc", SMC_KIND
+    internal_groups = HybridController.internal_groups + smc.INTERNALS
+
+
+class BacksteppingController(CompiledController):
+    """The backstepping baseline (63) (controllers/backstepping.py)."""
+
+    name, kind = "backstepping", BACKSTEPPING_KIND
+
 
 CONTROLLERS: dict[str, type[HybridController]] = {
     "arhfpc": ARHFPC,

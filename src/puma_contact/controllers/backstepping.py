@@ -3,30 +3,21 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from puma_contact.controllers.base import HybridController
-from puma_contact.plant import Measurement
-from puma_contact.settings import Settings
-from puma_contact.tasks import Reference
+from puma_contact.linalg import matvec
 
 
-class BacksteppingController(HybridController):
+@njit(cache=True)
+def backstepping_law(
+    inertia: np.ndarray, coriolis_x2: np.ndarray, gravity: np.ndarray, x1_err: np.ndarray, x2: np.ndarray,
+    qd_d: np.ndarray, qdd_d: np.ndarray, kb1: np.ndarray, kb2: np.ndarray,
+) -> np.ndarray:
     """tau = M x_d'' + (C - kb2 - M kb1) x2 + G - (kb1 kb2 + I) x1~ + (M kb1 + kb2) x_d', (63).
 
     M, C, G from the nominal model; x2 is the measured joint rate, as printed.
     """
-
-    name = "backstepping"
-
-    def __init__(self, settings: Settings) -> None:
-        super().__init__(settings)
-        self.kb1 = np.array(settings["backstepping"]["kb1"])
-        self.kb2 = np.array(settings["backstepping"]["kb2"])
-
-    def position_law(self, meas: Measurement, ref: Reference) -> np.ndarray:
-        nom, kb1, kb2 = self.nominal, self.kb1, self.kb2
-        x2, qd_d = meas.qd, ref.qd
-        return (
-            nom.M @ ref.qdd + nom.coriolis_qd() - kb2 * x2 - nom.M @ (kb1 * x2) + nom.G
-            - (kb1 * kb2 + 1.0) * self.x1_err + nom.M @ (kb1 * qd_d) + kb2 * qd_d
-        )
+    return (
+        matvec(inertia, qdd_d) + coriolis_x2 - kb2 * x2 - matvec(inertia, kb1 * x2) + gravity
+        - (kb1 * kb2 + 1.0) * x1_err + matvec(inertia, kb1 * qd_d) + kb2 * qd_d
+    )

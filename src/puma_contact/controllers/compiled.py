@@ -1,0 +1,106 @@
+"""One tick of a built-in controller, compiled: what `CompiledController` and the compiled
+loop (loop.py) both call.
+
+`controller_compute` is the shared part of every hybrid controller (nominal model at the
+measured state, position error (14), x1~' from the measured position's rate, force loop
+(41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
+the states once the saturated torque is known.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from puma_contact.controllers.arhfpc import arhfpc_advance, arhfpc_position_law
+from puma_contact.controllers.backstepping import backstepping_law
+from puma_contact.controllers.pd import pd_law
+from puma_contact.controllers.smc import sliding_surface, smc_law
+from puma_contact.controllers.state import (
+    ARHFPC_KIND, ERROR, FIRST, FORCE_CMD, HAS_PREV_ERROR, INTEGRAL, KI, KP, PD_KIND, PREV_ERROR, SMC_KIND,
+    ControllerParams, ControllerState,
+)
+from puma_contact.force import fuzzy_gains, pi_force
+from puma_contact.hybrid import force_torque, position_error
+from puma_contact.mjc import MjFunctions
+from puma_contact.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
+
+
+@njit(cache=True)
+def force_command(par: ControllerParams, st: ControllerState, force: float, force_d: float) -> float:
+    """F_z of the PI force loop (41), with fuzzy-scheduled gains (42)-(43) for ARHFPC."""
+    error = force - force_d
+    if par.fuzzy:
+        rate = (error - st.force[PREV_ERROR]) / par.period if st.flags[HAS_PREV_ERROR] else 0.0
+        dkp, dki = fuzzy_gains(error, rate, par.error_scale, par.rate_scale, par.dkp_step, par.dki_step)
+        st.force[KP], st.force[KI] = par.kp0 + dkp, par.ki0 + dki   # (43)
+    st.force[ERROR] = error
+    return pi_force(error, st.force[INTEGRAL], st.force[KP], st.force[KI])
+
+
+@njit(cache=True)
+def controller_compute(
+    fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
+    qd: np.ndarray, force: float, q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray, tcp_d: np.ndarray,
+    force_d: float,
+) -> np.ndarray:
+    """The commanded torque of this tick (before saturation)."""
+    nominal_update(fns, nom, q, qd)
+    st.x1_err[:] = position_error(par.literal, par.cartesian, q, q_d, nom.tcp, tcp_d, nom.jac)
+    # x1~' from the measured position's rate (slip included); on the first tick, from q'.
+    if st.flags[FIRST]:
+        st.x1_err_rate[:] = qd - qd_d
+    else:
+        st.x1_err_rate[:] = (q - st.q_prev) / par.period - qd_d
+    st.q_prev[:] = q
+    st.force[FORCE_CMD] = force_command(par, st, force, force_d)
+    st.force_torque[:] = force_torque(nom.jac, st.force[FORCE_CMD])
+    if par.kind == ARHFPC_KIND:
+        tau = arhfpc_position_law(fns, nom, par, st, q, qd, force, qd_d, qdd_d)
+    elif par.kind == PD_KIND:
+        tau = pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd)
+    elif par.kind == SMC_KIND:
+        st.s[:] = sliding_surface(st.x1_err, st.x1_err_rate, par.ks1)
+        tau = smc_law(nom.M, nominal_coriolis(fns, nom, qd - st.s), nom.G, qdd_d, st.x1_err_rate, st.s,
+                      par.ks1, par.ks2)
+    else:
+        tau = backstepping_law(nom.M, nominal_coriolis_qd(fns, nom), nom.G, st.x1_err, qd, qd_d, qdd_d,
+                               par.kb1, par.kb2)
+    st.tau_cmd[:] = tau
+    return tau + st.force_torque  # (46)
+
+
+@njit(cache=True)
+def controller_advance(
+    fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, applied: np.ndarray,
+) -> None:
+    """Step the states over one control period, told the saturated torque."""
+    if par.kind == ARHFPC_KIND:
+        arhfpc_advance(fns, nom, par, st, applied)
+    st.flags[FIRST] = 0.0
+    st.force[PREV_ERROR] = st.force[ERROR]
+    st.flags[HAS_PREV_ERROR] = 1.0
+    st.force[INTEGRAL] += st.force[ERROR] * par.period
+
+
+@njit(cache=True)
+def controller_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """Write this tick's internals into `out`, in the order of the kind's internal groups."""
+    if par.kind == ARHFPC_KIND:
+        out[0:3] = st.x1_err
+        out[3:6] = st.x2_err
+        out[6:9] = st.v
+        out[9:12] = st.d_hat
+        out[12:15] = st.theta
+        for i in range(3):
+            out[15 + i] = np.sqrt(np.sum(st.weights[i] ** 2))
+        out[18] = st.force[KP]
+        out[19] = st.force[KI]
+        out[20] = st.force[FORCE_CMD]
+    else:
+        out[0:3] = st.x1_err
+        out[3:6] = st.x1_err_rate
+        out[6] = st.force[FORCE_CMD]
+        out[7] = st.force[INTEGRAL]
+        if par.kind == SMC_KIND:
+            out[8:11] = st.s
