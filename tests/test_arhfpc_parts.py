@@ -24,15 +24,19 @@ import puma_contact.controllers as controllers_pkg
 from puma_contact import plant as plant_module
 from puma_contact.controllers import make_controller
 from puma_contact.controllers.arhfpc import position_law as arhfpc_position_law
-from puma_contact.filters import LowPassFilter
-from puma_contact.force import DKI_RULES, DKP_RULES, FuzzyPIForceLoop, fuzzy_gains, memberships
+from kinematics import Kinematics
+
+from puma_contact.controllers.compiled import force_advance, force_command
+from puma_contact.controllers.state import INTEGRAL, KI, KP
+from puma_contact.filters import filter_decay, filter_rate, low_pass_filter
+from puma_contact.force import DKI_RULES, DKP_RULES, fuzzy_gains, memberships
 from puma_contact.model import NominalModel
-from puma_contact.observers import DisturbanceObserver
+from puma_contact.observers import MDO, STANDARD, disturbance_observer, mdo_rate, observer_signal, standard_rate
 from puma_contact.plant import Measurement
 from puma_contact.rbf import adaptive_law, diagonal_centres, rbf_features
 from puma_contact.saturation import auxiliary_saturation_system, saturate
 from puma_contact.settings import resolve
-from puma_contact.tasks import Kinematics, Reference
+from puma_contact.tasks import Reference
 
 PERIOD = 1e-3                     # s, the control period of the defaults
 LIMIT = np.array([50.0, 50.0, 30.0])  # N m, saturation (9)
@@ -148,10 +152,26 @@ def christoffel_coriolis(nom: NominalModel, q: np.ndarray, qd: np.ndarray, eps: 
 # --------------------------------------------------------------------------- 1. filter (18)
 
 
+class Filter:
+    """The command filter (18) as the controller steps it: v(0) = alpha(0), then
+    v <- low_pass_filter(v, alpha, exp(-T/T0)) once per tick."""
+
+    def __init__(self, t0_const: float, period: float) -> None:
+        self.t0, self.decay, self.v = t0_const, filter_decay(t0_const, period), None
+
+    def output(self, alpha):
+        if self.v is None:
+            self.v = np.array(alpha, dtype=float)
+        return self.v, filter_rate(self.v, alpha, self.t0)
+
+    def advance(self, alpha):
+        self.v = low_pass_filter(self.v, alpha, self.decay)
+
+
 def test_filter_step_response_matches_closed_form():
     t0_const, n = 0.01, 400
     v0, a = np.array([0.7, -1.3, 2.0]), np.array([-0.4, 0.9, 2.0 - 3.1])
-    f = LowPassFilter(t0_const, PERIOD, 3)
+    f = Filter(t0_const, PERIOD)
     v, v_dot = f.output(v0)
     np.testing.assert_array_equal(v, v0)          # v(0) = alpha(0) on the first call
     np.testing.assert_array_equal(v_dot, np.zeros(3))
@@ -166,27 +186,17 @@ def test_filter_step_response_matches_closed_form():
         np.testing.assert_allclose(v_dot, exact_rate, rtol=0, atol=1e-12 / t0_const)
 
 
-def test_filter_first_output_sets_initial_state_and_reset_restarts_it():
-    f = LowPassFilter(0.01, PERIOD, 3)
-    alpha0 = np.array([3.0, -2.0, 0.5])
-    v, v_dot = f.output(alpha0)
-    np.testing.assert_array_equal(v, alpha0)
-    assert v is not alpha0                         # a copy, not the caller's array
-    f.advance(alpha0)
-    np.testing.assert_allclose(f.output(alpha0)[0], alpha0, atol=1e-15)  # at rest on alpha
-    alpha1 = alpha0 + 1.0
-    v, v_dot = f.output(alpha1)                    # later calls do not reset the state
-    np.testing.assert_allclose(v, alpha0, atol=1e-15)
-    np.testing.assert_allclose(v_dot, (alpha1 - v) / 0.01)
-    f.reset()
-    v, _ = f.output(alpha1)
-    np.testing.assert_array_equal(v, alpha1)
+def test_filter_decay_is_the_exact_one():
+    assert filter_decay(0.01, PERIOD) == math.exp(-0.1)
+    v, alpha = np.array([1.0, -2.0, 0.0]), np.array([0.5, 0.5, 0.5])
+    np.testing.assert_array_equal(low_pass_filter(v, alpha, 0.25), alpha + (v - alpha) * 0.25)
+    np.testing.assert_array_equal(filter_rate(v, alpha, 0.01), (alpha - v) / 0.01)
 
 
 def test_filter_as_the_controller_calls_it_delays_a_step_by_one_tick():
     """output(alpha_k) then advance(alpha_k): a step at tick 1 is seen from tick 2 on."""
     t0_const = 0.02
-    f = LowPassFilter(t0_const, PERIOD, 1)
+    f = Filter(t0_const, PERIOD)
     v0, a = np.array([1.0]), np.array([-2.0])
     f.output(v0)
     f.advance(v0)
@@ -390,6 +400,29 @@ OBS_T = 18.0
 OBS_SETTLE = 9.0                                       # s: e^(-9) of the L = 1 transient is left
 
 
+class Observer:
+    """The observer (31) (or the standard one) as the controller steps it, by hand around
+    the package's functions: delta(0) = -N so that d^(0) = 0, then forward Euler."""
+
+    def __init__(self, kind: int, gain: np.ndarray, period: float) -> None:
+        self.kind, self.gain, self.period = kind, gain, period
+        self.delta, self.estimate = None, None
+
+    def disturbance_observer(self, q, x1_err_rate):
+        n = observer_signal(self.kind, self.gain, q, x1_err_rate)
+        if self.delta is None:
+            self.delta = -n
+        self.estimate = disturbance_observer(self.delta, n)
+        return self.estimate
+
+    def advance(self, x2, gamma, psi_tau):
+        if self.kind == MDO:
+            rate = mdo_rate(self.gain, gamma, psi_tau, self.estimate)
+        else:
+            rate = standard_rate(self.gain, x2, self.estimate)
+        self.delta = self.delta + self.period * rate
+
+
 @pytest.fixture(scope="module")
 def observer_run():
     """x1' = x2 + d, x2' = u with M0 = I, C0 = G0 = 0, x_d = 0 (Gamma = 0, Psi tau = u).
@@ -398,8 +431,8 @@ def observer_run():
     a drive so that x2 is not trivial. The plant is stepped exactly for u held per step.
     """
     h, n = OBS_STEP, int(round(OBS_T / OBS_STEP))
-    mdo = DisturbanceObserver("mdo", OBS_L, h)
-    std = DisturbanceObserver("standard", OBS_L, h)
+    mdo = Observer(MDO, OBS_L, h)
+    std = Observer(STANDARD, OBS_L, h)
     x1, x2 = np.full(6, 0.2), np.zeros(6)
     x1_prev = None
     gamma = np.zeros(6)
@@ -452,13 +485,10 @@ def test_standard_observer_follows_l_over_s_plus_l(observer_run):
     assert np.abs(d_std - d_true).max(axis=0)[3] < 0.12  # w = 0.5, L = 5: |H - 1| = 0.1
 
 
-def test_observer_reset_restarts_from_zero_estimate():
-    obs = DisturbanceObserver("mdo", np.ones(3), PERIOD)
-    obs.disturbance_observer(np.zeros(3), np.array([1.0, 2.0, 3.0]))
-    obs.advance(np.zeros(3), np.ones(3), np.ones(3))
-    assert np.any(obs.disturbance_observer(np.zeros(3), np.array([1.0, 2.0, 3.0])) != 0)
-    obs.reset()
-    np.testing.assert_array_equal(obs.disturbance_observer(np.zeros(3), np.array([5.0, 6.0, 7.0])), np.zeros(3))
+def test_observer_signal_is_l_x1_rate_for_the_mdo_and_l_q_for_the_standard_one():
+    gain, q, rate = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3]), np.array([-1.0, 0.5, 2.0])
+    np.testing.assert_array_equal(observer_signal(MDO, gain, q, rate), gain * rate)
+    np.testing.assert_array_equal(observer_signal(STANDARD, gain, q, rate), gain * q)
 
 
 # --------------------------------------------------------------------------- 6. fuzzy gains (42)-(43)
@@ -515,15 +545,16 @@ def test_fuzzy_gains_are_continuous():
 
 
 def test_fuzzy_pi_loop_schedules_gains_from_error_and_rate():
-    loop = FuzzyPIForceLoop(10.0, 5.0, PERIOD, 20.0, 200.0, P_KP, P_KI)
-    f1 = loop.command(12.0, LAMBDA_D)                  # e = -8 N, rate 0 on the first tick
+    ctrl = build("arhfpc-paper")                       # Kp0 = 10, Ki0 = 5 (Table 1)
+    par, st = ctrl.params, ctrl.state
+    f1 = force_command(par, st, 12.0, LAMBDA_D)        # e = -8 N, rate 0 on the first tick
     dkp, dki = hand_fuzzy(-8.0, 0.0)
-    assert (loop.kp, loop.ki) == pytest.approx((10.0 + dkp, 5.0 + dki))
+    assert (st.force[KP], st.force[KI]) == pytest.approx((10.0 + dkp, 5.0 + dki))
     assert f1 == pytest.approx(-(10.0 + dkp) * -8.0)   # pushes into the wall (D4)
-    loop.advance()
-    f2 = loop.command(12.1, LAMBDA_D)                  # e = -7.9 N, rate +100 N/s
+    force_advance(par, st)
+    f2 = force_command(par, st, 12.1, LAMBDA_D)        # e = -7.9 N, rate +100 N/s
     dkp, dki = hand_fuzzy(-7.9, 100.0)
-    assert (loop.kp, loop.ki) == pytest.approx((10.0 + dkp, 5.0 + dki))
+    assert (st.force[KP], st.force[KI]) == pytest.approx((10.0 + dkp, 5.0 + dki))
     assert f2 == pytest.approx(-((10.0 + dkp) * -7.9 + (5.0 + dki) * (-8.0 * PERIOD)))
 
 
@@ -617,8 +648,8 @@ def test_reset_gives_bit_identical_rerun(case, kinematics):
     ctrl = build(case)
     tau_1, int_1 = drive(ctrl, inputs)
     if ctrl.name == "arhfpc":                            # the states really moved
-        assert np.abs(ctrl.weights).max() > 0 and np.abs(ctrl.observer.delta).max() > 0
-    assert ctrl.force_loop.integral != 0.0
+        assert np.abs(ctrl.state.weights).max() > 0 and np.abs(ctrl.state.delta).max() > 0
+    assert ctrl.state.force[INTEGRAL] != 0.0
     ctrl.reset()
     tau_2, int_2 = drive(ctrl, inputs)
     np.testing.assert_array_equal(tau_1, tau_2)
@@ -668,8 +699,8 @@ def baseline_tick1(case, hybrid, kinematics):
     nom = ctrl.nominal                                   # now at the state of tick 1
     x1 = hand_x1_err(hybrid, kinematics, NominalModel(), m1, r1)
     x1_rate = (m1.q - m0.q) / PERIOD - r1.qd
-    np.testing.assert_allclose(ctrl.x1_err, x1, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(ctrl.x1_err_rate, x1_rate, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ctrl.state.x1_err, x1, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ctrl.state.x1_err_rate, x1_rate, rtol=1e-9, atol=1e-12)
     # fixed-gain PI force loop: Kp0 = 10, Ki0 = 5, F_z = -(Kp e + Ki int e), tau_lambda = J^T (0, 0, F_z)
     e0, e1 = m0.force - LAMBDA_D, m1.force - LAMBDA_D
     f_z = -(10.0 * e1 + 5.0 * e0 * PERIOD)
@@ -681,7 +712,7 @@ def baseline_tick1(case, hybrid, kinematics):
 def test_pd_law_61(hybrid, kinematics):
     ctrl, tau1, m1, r1, x1, x1_rate, force_torque = baseline_tick1("pd", hybrid, kinematics)
     expected = -200.0 * x1 - 150.0 * x1_rate
-    np.testing.assert_allclose(ctrl.position_law(m1, r1), expected, rtol=1e-9)
+    np.testing.assert_allclose(ctrl.state.tau_cmd, expected, rtol=1e-9)
     np.testing.assert_allclose(tau1, expected + force_torque, rtol=1e-9)
 
 
@@ -694,7 +725,7 @@ def test_smc_law_62_read_with_ks1(hybrid, kinematics):
     expected = nom.M @ (r1.qdd - ks1 @ x1_rate) + nom.coriolis(m1.qd - s) + nom.G - ks2 @ np.sign(s)
     assert np.all(s != 0)
     np.testing.assert_allclose(tau1, expected + force_torque, rtol=1e-9)
-    np.testing.assert_allclose(ctrl.s, s, rtol=1e-9)
+    np.testing.assert_allclose(ctrl.state.s, s, rtol=1e-9)
 
 
 @pytest.mark.parametrize("hybrid", ["literal", "projected"])
@@ -772,9 +803,9 @@ def test_arhfpc_ticks_by_hand(hybrid, kinematics):
     gamma0 = -m_inv @ (cqd_0 + g_0) - r0.qdd
     psi_tau0 = m_inv @ (applied0 + jac_0.T @ np.array([0.0, 0.0, -m0.force]))  # D8
     delta1 = -L @ x1r_0 + PERIOD * (-L @ (gamma0 + psi_tau0) - L @ np.zeros(3))
-    np.testing.assert_allclose(ctrl.theta, theta1, rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(ctrl.weights, w1, rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(ctrl.observer.delta, delta1, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ctrl.state.theta, theta1, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(ctrl.state.weights, w1, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(ctrl.state.delta, delta1, rtol=1e-9, atol=1e-12)
 
     # tick 1
     x1_1 = hand_x1_err(hybrid, kinematics, nom, m1, r1)
@@ -795,13 +826,13 @@ def test_arhfpc_ticks_by_hand(hybrid, kinematics):
     total1 = tau_s1 + np.eye(3) @ theta1 + nom.jac.T @ np.array([0.0, 0.0, f_z1])
     got1 = ctrl.compute(m1, r1)
     np.testing.assert_allclose(got1, total1, rtol=1e-9)
-    np.testing.assert_allclose(ctrl.observer.estimate, d_hat1, rtol=1e-9)
-    np.testing.assert_allclose(ctrl.v, v1, rtol=1e-12)
-    np.testing.assert_allclose(ctrl.x2_err, x2e1, rtol=1e-9)
+    np.testing.assert_allclose(ctrl.state.d_hat, d_hat1, rtol=1e-9)
+    np.testing.assert_allclose(ctrl.state.v, v1, rtol=1e-12)
+    np.testing.assert_allclose(ctrl.state.x2_err, x2e1, rtol=1e-9)
 
     # tick 2: the filter has stepped exactly on alpha1, v2 = alpha1 + (v1 - alpha1) e^(-T/T0)
     ctrl.advance(saturate(got1, LIMIT))
     m2 = Measurement(2 * PERIOD, m1.q + PERIOD * m1.qd, m1.qd, m1.force)
     r2 = Reference(r1.q + PERIOD * r1.qd, r1.qd, r1.qdd, kinematics.tcp(r1.q + PERIOD * r1.qd), LAMBDA_D)
     ctrl.compute(m2, r2)
-    np.testing.assert_allclose(ctrl.v, alpha1 + (v1 - alpha1) * math.exp(-PERIOD / t0_const), rtol=1e-12)
+    np.testing.assert_allclose(ctrl.state.v, alpha1 + (v1 - alpha1) * math.exp(-PERIOD / t0_const), rtol=1e-12)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.controllers.arhfpc import ARHFPC
+from puma_contact.controllers import ARHFPC
 from puma_contact.force import pi_force
 from puma_contact.hybrid import position_error
 from puma_contact.loop import Experiment
@@ -26,12 +26,12 @@ def test_d1_projected_error_has_no_z_component():
         nom.update(q, np.zeros(3))
         q_d = q + 0.05 * rng.standard_normal(3)
         tcp_d = nom.tcp + 0.05 * rng.standard_normal(3)
-        cart = position_error("projected", True, q, q_d, nom.tcp, tcp_d, nom.jac)
+        cart = position_error(False, True, q, q_d, nom.tcp, tcp_d, nom.jac)
         assert (nom.jac @ cart)[2] == pytest.approx(0.0, abs=1e-12)
         assert (nom.jac @ cart)[:2] == pytest.approx((nom.tcp - tcp_d)[:2], abs=1e-12)
-        joint = position_error("projected", False, q, q_d, nom.tcp, tcp_d, nom.jac)
+        joint = position_error(False, False, q, q_d, nom.tcp, tcp_d, nom.jac)
         assert (nom.jac @ joint)[2] == pytest.approx(0.0, abs=1e-12)
-        assert np.array_equal(position_error("literal", True, q, q_d, nom.tcp, tcp_d, nom.jac), q - q_d)
+        assert np.array_equal(position_error(True, True, q, q_d, nom.tcp, tcp_d, nom.jac), q - q_d)
 
 
 def _late_force(hybrid: str) -> float:
@@ -71,7 +71,7 @@ def test_d8_observer_takes_a_static_push_for_no_disturbance():
     for k in range(500):
         ctrl.compute(Measurement(k * 1e-3, q, np.zeros(3), 20.0), ref)
         ctrl.advance(holding)
-    assert np.abs(ctrl.observer.estimate).max() < 1e-9
+    assert np.abs(ctrl.state.d_hat).max() < 1e-9
     m_inv = np.linalg.inv(nom.M)
     # The term D8 adds is large: M0^-1 J^T (0, 0, 20) is several rad/s^2.
     assert np.abs(m_inv @ (20.0 * nom.jac[2])).max() > 1.0

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 from puma_contact import runner
-from puma_contact.controllers.pd import PDController
-from puma_contact.loop import Experiment
+from puma_contact.controllers import CONTROLLERS
+from puma_contact.controllers.base import HybridController
+from puma_contact.controllers.pd import pd_law
+from puma_contact.loop import Experiment, StopRequest
 from puma_contact.model import load_scene_model
 from puma_contact.readback import read_recording
 from puma_contact.settings import resolve
@@ -88,8 +90,33 @@ def test_actuator_force_is_the_last_applied_torque():
     np.testing.assert_array_equal(exp.plant.model.actuator_ctrlrange[:3], [[-50, 50], [-50, 50], [-30, 30]])
 
 
+class PythonPD(HybridController):
+    """The PD law (61) written as a Python controller: it runs on the callback path."""
+
+    name = "pd"
+
+    def position_law(self, meas, ref):
+        return pd_law(self.x1_err, self.x1_err_rate, 200.0, 150.0)
+
+
+def python_experiment(**extra) -> Experiment:
+    exp = Experiment(pd_settings(**extra))
+    exp.controller = PythonPD(exp.settings)
+    return exp
+
+
+@pytest.mark.parametrize("dt", [0.001, 0.0005, 0.00025])
+def test_compiled_and_python_paths_give_identical_rows(dt):
+    """The same law on both paths: the compiled loop steps the plant, holds the torque,
+    saturates and writes rows exactly as the callback path does."""
+    compiled = Experiment(pd_settings(duration=0.3, dt=dt)).simulate()
+    python = python_experiment(duration=0.3, dt=dt).simulate()
+    assert compiled.status == python.status == "completed"
+    assert compiled.rows.tobytes() == python.rows.tobytes()
+
+
 def test_controller_is_told_the_applied_torque():
-    exp = Experiment(pd_settings(duration=0.1))
+    exp = python_experiment(duration=0.1)
     told = []
     original = exp.controller.advance
 
@@ -106,7 +133,7 @@ def test_controller_is_told_the_applied_torque():
 
 
 def test_callback_is_removed_after_a_run():
-    exp = Experiment(pd_settings(duration=0.05))
+    exp = python_experiment(duration=0.05)
     seen = []
     original = exp.controller.compute
 
@@ -120,6 +147,13 @@ def test_callback_is_removed_after_a_run():
     assert len(seen) == 50 and all(cb is not None for cb in seen)
     # ...and none is left after it.
     assert mujoco.get_mjcb_control() is None
+
+
+def test_compiled_path_installs_no_callback():
+    exp = Experiment(pd_settings(duration=0.05))
+    seen = []
+    exp.simulate(sinks=(lambda rows: seen.append(mujoco.get_mjcb_control()),))
+    assert seen == [None]
 
 
 def _raising_after(exp: Experiment, n: int, exc: BaseException):
@@ -137,7 +171,7 @@ def _raising_after(exp: Experiment, n: int, exc: BaseException):
 
 
 def test_callback_is_removed_after_an_error_in_the_controller():
-    exp = Experiment(pd_settings(duration=0.5))
+    exp = python_experiment(duration=0.5)
     calls = _raising_after(exp, 7, RuntimeError("controller exploded"))
     with pytest.raises(RuntimeError, match="controller exploded"):
         exp.simulate()
@@ -156,16 +190,16 @@ def test_callback_is_removed_after_an_error_in_the_controller():
 
 
 def test_callback_is_removed_after_an_error_in_a_recorded_run(tmp_path, monkeypatch):
-    original = PDController.position_law
     calls = {"n": 0}
 
     def position_law(self, meas, ref):
         calls["n"] += 1
         if calls["n"] > 120:
             raise ValueError("bad law")
-        return original(self, meas, ref)
+        return pd_law(self.x1_err, self.x1_err_rate, 200.0, 150.0)
 
-    monkeypatch.setattr(PDController, "position_law", position_law)
+    monkeypatch.setattr(PythonPD, "position_law", position_law)
+    monkeypatch.setitem(CONTROLLERS, "pd", PythonPD)
     path = tmp_path / "err.mcap"
     with pytest.raises(ValueError, match="bad law"):
         runner.run_recorded(pd_settings(), path)
@@ -179,7 +213,7 @@ def test_callback_is_removed_after_an_error_in_a_recorded_run(tmp_path, monkeypa
 
 
 def test_non_finite_torque_is_a_fault_and_removes_the_callback():
-    exp = Experiment(pd_settings(duration=0.5))
+    exp = python_experiment(duration=0.5)
     original = exp.controller.compute
     calls = {"n": 0}
 
@@ -196,13 +230,33 @@ def test_non_finite_torque_is_a_fault_and_removes_the_callback():
     assert mujoco.get_mjcb_control() is None
 
 
-def test_keyboard_interrupt_ends_the_run_as_interrupted():
+def test_non_finite_torque_is_a_fault_on_the_compiled_path():
     exp = Experiment(pd_settings(duration=0.5))
+    exp.controller.params = exp.controller.params._replace(pd_kd=np.nan)
+    result = exp.simulate()
+    assert result.status == "fault"
+    assert result.reason == "non-finite state or torque at t=0.000 s"
+    assert result.ticks == 0
+
+
+def test_keyboard_interrupt_ends_the_run_as_interrupted():
+    exp = python_experiment(duration=0.5)
     _raising_after(exp, 40, KeyboardInterrupt())
     result = exp.simulate()
     assert result.status == "interrupted"
     assert result.ticks == 40
     assert mujoco.get_mjcb_control() is None
+
+
+def test_a_stop_request_ends_the_compiled_run_at_the_next_chunk():
+    exp = Experiment(pd_settings(duration=0.5, **{"recording.block_ticks": 150}))
+    try:
+        result = exp.simulate(sinks=(lambda rows: StopRequest.request("SIGTERM"),))
+    finally:
+        StopRequest.signal_name = None
+    assert result.status == "interrupted"
+    assert result.reason.startswith("SIGTERM at t=0.150")
+    assert result.ticks == 150
 
 
 # --------------------------------------------------------------------------- zero-order hold
@@ -211,7 +265,7 @@ def test_keyboard_interrupt_ends_the_run_as_interrupted():
 @pytest.mark.parametrize("dt, substeps", [(0.001, 1), (0.0005, 2), (0.00025, 4)])
 def test_zero_order_hold_between_ticks(dt, substeps):
     duration, period = 0.2, 0.001
-    exp = Experiment(pd_settings(duration=duration, dt=dt, control_period=period))
+    exp = python_experiment(duration=duration, dt=dt, control_period=period)
     assert exp.plant.model.opt.timestep == dt
     ticks = []
     original_compute = exp.controller.compute
@@ -283,7 +337,7 @@ def test_recorded_and_unrecorded_runs_agree(recorded):
 
 def test_contact_loss_fault_fires_after_exactly_the_allowed_time():
     """max_contact_loss = 0.05 s at 1 kHz: 50 ticks without contact pass, the 51st is a fault."""
-    from puma_contact.faults import FaultMonitor, RunFault
+    from puma_contact.faults import CONTACT_LOST, NO_FAULT, check_faults, fault_checks
     from puma_contact.plant import Plant
     from puma_contact.tasks import make_task
 
@@ -291,9 +345,8 @@ def test_contact_loss_fault_fires_after_exactly_the_allowed_time():
     s["faults"]["max_contact_loss"] = 0.05
     plant = Plant(s)
     plant.reset(make_task(s).initial_q())
-    monitor = FaultMonitor(s, plant)
+    checks = fault_checks(s, plant)
     t0 = s["metrics"]["contact_grace"]
     for k in range(50):
-        monitor.check(t0 + k * 1e-3, 0.0)
-    with pytest.raises(RunFault, match="contact lost"):
-        monitor.check(t0 + 0.05, 0.0)
+        assert check_faults(checks, t0 + k * 1e-3, 0.0)[0] == NO_FAULT
+    assert check_faults(checks, t0 + 0.05, 0.0)[0] == CONTACT_LOST

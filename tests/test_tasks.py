@@ -6,6 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from kinematics import Kinematics
+
 from puma_contact import tasks
 from puma_contact.model import load_robot_model
 from puma_contact.plant import Plant
@@ -16,8 +18,8 @@ H = 1e-5
 
 
 @pytest.fixture(scope="module")
-def kin() -> tasks.Kinematics:
-    return tasks.Kinematics()
+def kin() -> Kinematics:
+    return Kinematics()
 
 
 def make(task: str, **overrides):

@@ -14,7 +14,9 @@ import pytest
 from puma_contact.model import NominalModel, load_robot_model
 from puma_contact.plant import Plant
 from puma_contact.settings import resolve
-from puma_contact.tasks import ArmGeometry, Kinematics
+from kinematics import Kinematics
+
+from puma_contact.tasks import ArmGeometry
 
 QUIET = {"d_scale": 0.0, "tau_d_scale": 0.0}
 REACH = 0.4521

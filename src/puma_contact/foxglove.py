@@ -4,6 +4,8 @@ into transforms."""
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
@@ -39,10 +41,6 @@ def schema_data(message_class) -> bytes:
     return fds.SerializeToString()
 
 
-def _stamp(ts, t_ns: int) -> None:
-    ts.seconds, ts.nanos = divmod(int(t_ns), 1_000_000_000)
-
-
 def _pose(pos: np.ndarray, quat_wxyz: np.ndarray) -> Pose:
     w, x, y, z = (float(v) for v in quat_wxyz)
     return Pose(position=Vector3(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
@@ -76,16 +74,85 @@ def scene_update(shapes: list[Shape]) -> bytes:
     return SceneUpdate(entities=list(entities.values())).SerializeToString()
 
 
-def frame_transforms(bodies: list[str], pos: np.ndarray, quat_wxyz: np.ndarray, t_ns: int) -> bytes:
-    """FrameTransforms world -> each body at one instant."""
-    msg = FrameTransforms()
-    for b, body in enumerate(bodies):
-        w, x, y, z = (float(v) for v in quat_wxyz[b])
-        tf = msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=body,
-                                translation=Vector3(x=float(pos[b, 0]), y=float(pos[b, 1]), z=float(pos[b, 2])),
-                                rotation=Quaternion(x=x, y=y, z=z, w=w))
-        _stamp(tf.timestamp, t_ns)
-    return msg.SerializeToString()
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        low = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(low | 0x80)
+        else:
+            out.append(low)
+            return bytes(out)
 
 
-__all__ = ["FrameTransforms", "SceneUpdate", "schema_data", "scene_update", "frame_transforms"]
+def _field(number: int, payload: bytes) -> bytes:
+    """A length-delimited protobuf field."""
+    return _varint(number << 3 | 2) + _varint(len(payload)) + payload
+
+
+def _stamp_field(t_ns: int) -> bytes:
+    """The Timestamp field (number 1) of a FrameTransform, as protobuf writes it."""
+    seconds, nanos = divmod(int(t_ns), 1_000_000_000)
+    return _field(1, (b"\x08" + _varint(seconds) if seconds else b"") + (b"\x10" + _varint(nanos) if nanos else b""))
+
+
+class FrameTransformsEncoder:
+    """FrameTransforms world -> each body, serialized for a whole block at once.
+
+    Every message has the same frame names and field layout; only the time stamp (whose
+    varints change length) and the 7 doubles per body change. Messages whose stamps have
+    the same length share one numpy structured layout, so a block is encoded without a
+    Python loop over bodies. The bytes decode as the protobuf message (tests compare them
+    with protobuf's own serializer).
+    """
+
+    _DOUBLE = np.dtype([("tag", "u1"), ("value", "<f8")])
+
+    def __init__(self, bodies: list[str]) -> None:
+        self._frames = [_field(2, WORLD_FRAME.encode()) + _field(3, body.encode()) for body in bodies]
+        self._templates: dict[int, np.ndarray] = {}
+
+    def _template(self, stamp_size: int) -> np.ndarray:
+        """One message's layout for stamps of this size, with every constant byte filled in."""
+        if stamp_size not in self._templates:
+            fields: list[tuple] = []
+            for b, frames in enumerate(self._frames):
+                fields += [(f"head{b}", "u1", (2,)), (f"stamp{b}", f"V{stamp_size}"), (f"frames{b}", f"V{len(frames)}"),
+                           (f"vec{b}", "u1", (2,)), (f"t{b}", self._DOUBLE, (3,)), (f"quat{b}", "u1", (2,)),
+                           (f"r{b}", self._DOUBLE, (4,))]
+            template = np.zeros(1, dtype=np.dtype(fields))
+            for b, frames in enumerate(self._frames):
+                body_size = stamp_size + len(frames) + 2 + 27 + 2 + 36
+                assert body_size < 128  # one-byte lengths
+                template[f"head{b}"] = (0x0A, body_size)
+                template[f"frames{b}"] = np.void(frames)
+                template[f"vec{b}"] = (0x22, 27)
+                template[f"quat{b}"] = (0x2A, 36)
+                template[f"t{b}"]["tag"] = (0x09, 0x11, 0x19)
+                template[f"r{b}"]["tag"] = (0x09, 0x11, 0x19, 0x21)
+            self._templates[stamp_size] = template
+        return self._templates[stamp_size]
+
+    def encode(self, pos: np.ndarray, quat_wxyz: np.ndarray, t_ns: np.ndarray) -> list[bytes]:
+        """Messages for n instants: pos (n, bodies, 3), quat_wxyz (n, bodies, 4), t_ns (n,)."""
+        stamps = [_stamp_field(t) for t in t_ns]
+        out: list[bytes] = [b""] * len(stamps)
+        sizes = np.array([len(s) for s in stamps])
+        xyzw = quat_wxyz[:, :, [1, 2, 3, 0]]
+        for size in np.unique(sizes):
+            rows = np.flatnonzero(sizes == size)
+            block = np.repeat(self._template(int(size)), len(rows))
+            stamp_bytes = np.frombuffer(b"".join(stamps[r] for r in rows), dtype=f"V{size}")
+            for b in range(len(self._frames)):
+                block[f"stamp{b}"] = stamp_bytes
+                block[f"t{b}"]["value"] = pos[rows, b]
+                block[f"r{b}"]["value"] = xyzw[rows, b]
+            raw = block.tobytes()
+            width = block.dtype.itemsize
+            for i, r in enumerate(rows):
+                out[r] = raw[i * width:(i + 1) * width]
+        return out
+
+
+__all__ = ["FrameTransforms", "FrameTransformsEncoder", "SceneUpdate", "schema_data", "scene_update"]

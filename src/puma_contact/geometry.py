@@ -71,14 +71,24 @@ def shapes(m: mujoco.MjModel) -> list[Shape]:
     return out
 
 
+def plate_origin_z(m: mujoco.MjModel, wall: dict) -> float:
+    """Height of the plate body's origin: its face at x_e on the robot's side (below the
+    plate when the wall is above, on top of it for a table)."""
+    if wall.get("side", "above") == "above":
+        return float(wall["x_e"])
+    return float(wall["x_e"] - 2.0 * m.geom_size[m.geom("plate").id, 2])
+
+
 class BodyPoses:
     """World poses of the moving bodies (and, with_tcp, of the TCP frame, last) from
-    (q, plate deflection) samples."""
+    (q, wall deflection) samples. The plate moves into the wall by the deflection; with the
+    `spring` environment there is no plate in the loop and it stays at rest."""
 
-    def __init__(self, m: mujoco.MjModel, x_e: float, with_tcp: bool = False) -> None:
+    def __init__(self, m: mujoco.MjModel, wall: dict, with_tcp: bool = False) -> None:
         self._m, self._d = m, mujoco.MjData(m)
-        plate = m.body("plate").id
-        m.body_pos[plate, 2] = x_e
+        m.body_pos[m.body("plate").id, 2] = plate_origin_z(m, wall)
+        into = 1.0 if wall.get("side", "above") == "above" else -1.0
+        self._plate_travel = 0.0 if wall.get("model", "plate") == "spring" else into
         self._plate_qpos = int(m.joint("plate_z").qposadr[0])
         self._tcp = m.site("tcp").id if with_tcp else None
         self.bodies = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)]
@@ -91,7 +101,7 @@ class BodyPoses:
         quat = np.empty((n, len(self.frames), 4))
         for i in range(n):
             self._d.qpos[:N_JOINTS] = q[i]
-            self._d.qpos[self._plate_qpos] = deflection[i]
+            self._d.qpos[self._plate_qpos] = self._plate_travel * deflection[i]
             mujoco.mj_kinematics(self._m, self._d)
             pos[i, :nb] = self._d.xpos[1:]
             quat[i, :nb] = self._d.xquat[1:]

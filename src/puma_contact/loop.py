@@ -48,7 +48,7 @@ from puma_contact.signals import BASE_GROUPS, Layout
 from puma_contact.tasks import ReferenceBlock, make_task
 
 BlockSink = Callable[[np.ndarray], None]
-CHUNK_TICKS = 100  # ticks per compiled call: a stop request waits at most this long
+CHUNK_TICKS = 250  # ticks per compiled call: a stop request waits at most this long
 CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
 
 
@@ -253,7 +253,14 @@ class Experiment:
                     if StopRequest.signal_name:
                         raise KeyboardInterrupt
                     n = min(CHUNK_TICKS, len(block) - state["row"], self.ticks - state["ticks"])
-                    done, fault = run_chunk(block, state["row"], n)
+                    try:
+                        done, fault = run_chunk(block, state["row"], n)
+                    except BaseException:
+                        # A Python controller raised inside the callback: keep its completed ticks.
+                        done = self._tick_state.get("i", 0)
+                        state["row"] += done
+                        state["ticks"] += done
+                        raise
                     state["row"] += done
                     state["ticks"] += done
                     if fault:
@@ -278,6 +285,7 @@ class Experiment:
         )
 
     def _references(self, n: int) -> tuple[np.ndarray, ReferenceBlock]:
+        self.plant.sync_clock()
         times = tick_times(self.plant.arrays.scalars[TIME], self.settings["dt"], self.substeps, n)
         return times, self.task.reference_block(times)
 

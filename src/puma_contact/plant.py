@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from puma_contact import disturbances
+from puma_contact.geometry import plate_origin_z
 from puma_contact.mjc import mj_functions
 from puma_contact.model import N_JOINTS, load_scene_model
 from puma_contact.settings import Settings
@@ -212,8 +213,7 @@ class Plant:
     def _place_plate(self, wall: dict) -> None:
         """The plate's face at z = x_e, on the robot's side; it deflects into the wall only."""
         m = self.model
-        thickness = 2.0 * m.geom_size[m.geom("plate").id, 2]
-        m.body_pos[self._plate_body, 2] = wall["x_e"] if self.into > 0 else wall["x_e"] - thickness
+        m.body_pos[self._plate_body, 2] = plate_origin_z(m, wall)
         travel = PLATE_TRAVEL * self.into
         m.jnt_range[self._plate_joint.id] = sorted((0.0, travel))
         m.jnt_stiffness[self._plate_joint.id] = wall["k_e"]
@@ -288,11 +288,17 @@ class Plant:
 
         MuJoCo's control callback, if one is installed, runs inside `mj_step1`."""
         pl = self.arrays
+        self.sync_clock()
         apply_disturbances(pl)
         mujoco.mj_step1(self.model, self.data)
         apply_wall(pl)
         mujoco.mj_step2(self.model, self.data)
         after_step(pl)
+
+    def sync_clock(self) -> None:
+        """The compiled parts keep their own copy of MuJoCo's clock (d->time is not an
+        array they can see); take it from MjData, where Python may have set it."""
+        self.arrays.scalars[TIME] = self.data.time
 
     def fatal_warnings(self) -> np.ndarray:
         """MuJoCo's warning counters (a view; see faults.FATAL_WARNINGS)."""

@@ -63,12 +63,17 @@ class FixedEncoder:
                 self._template[f"tag_{name}"] = (number << 3) | _WIRE_LENGTH
                 self._template[f"len_{name}"] = 8 * size
 
-    def encode(self, t: np.ndarray, values: dict[str, np.ndarray]) -> list[bytes]:
+    def encode_block(self, t: np.ndarray, values: dict[str, np.ndarray]) -> np.ndarray:
+        """The messages of a block of rows as one structured array (a message per element)."""
         block = np.repeat(self._template, len(t))
         block["t"] = t
         for name, _ in self.fields:
             block[name] = values[name]
-        raw = block.tobytes()
+        return block
+
+    def encode(self, t: np.ndarray, values: dict[str, np.ndarray]) -> list[bytes]:
+        """One serialized message per row."""
+        raw = self.encode_block(t, values).tobytes()
         size = self.dtype.itemsize
         return [raw[i : i + size] for i in range(0, len(raw), size)]
 

@@ -15,11 +15,11 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from puma_contact import __version__
-from puma_contact.foxglove import FrameTransforms, SceneUpdate, frame_transforms, scene_update, schema_data
+from puma_contact.foxglove import FrameTransforms, FrameTransformsEncoder, SceneUpdate, scene_update, schema_data
 from puma_contact.geometry import BodyPoses, scene_from_files, shapes
+from puma_contact.mcap_writer import McapWriter
 from puma_contact.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
 from puma_contact.settings import Settings, flatten
 from puma_contact.signals import TOPICS, Layout
@@ -37,7 +37,6 @@ STATUS_SCHEMA = {
         "ticks": {"type": "integer"},
     },
 }
-CHUNK_BYTES = 256 * 1024
 
 
 def library_versions() -> dict[str, str]:
@@ -67,7 +66,7 @@ class McapRecorder:
     ) -> None:
         self.path = Path(path)
         self._file = self.path.open("wb")
-        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.LZ4)
+        self._writer = McapWriter(self._file, compression="lz4")
         self._writer.start(profile="", library=f"puma_contact {__version__}")
         self._layout = layout
         self._channels: dict[str, tuple[int, FixedEncoder]] = {}
@@ -87,7 +86,8 @@ class McapRecorder:
         self._tf_channel = self._foxglove_channel(TF_TOPIC, FrameTransforms)
         scene_channel = self._foxglove_channel(SCENE_TOPIC, SceneUpdate)
         model = scene_from_files(mjcf)
-        self._poses = BodyPoses(model, settings["wall"]["x_e"], with_tcp=True)
+        self._poses = BodyPoses(model, settings["wall"], with_tcp=True)
+        self._transforms = FrameTransformsEncoder(self._poses.frames)
         self._period = settings["control_period"]
         self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * self._period)))
         self._writer.add_message(scene_channel, 0, scene_update(shapes(model)), 0)
@@ -121,25 +121,20 @@ class McapRecorder:
         if len(view) == 0:
             return
         pos, quat = self._poses(values["q"][view], values["deflection"][view])
-        for i, k in enumerate(view):
-            stamp = int(stamps[k])
-            self._writer.add_message(
-                self._tf_channel, stamp, frame_transforms(self._poses.frames, pos[i], quat[i], stamp), stamp
-            )
+        for stamp, data in zip(stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view])):
+            self._writer.add_message(self._tf_channel, stamp, data, stamp)
 
     def write_block(self, rows: np.ndarray) -> None:
         if len(rows) == 0:
             return
         t = rows[:, self._layout["t"]][:, 0]
         stamps_ns = np.round(t * 1e9).astype(np.int64)
-        stamps = stamps_ns.tolist()
         values = self._layout.split(rows)
-        add = self._writer.add_message
-        for channel, encoder in self._channels.values():
-            for stamp, data in zip(stamps, encoder.encode(t, values)):
-                add(channel, stamp, data, stamp)
+        channels = [channel for channel, _ in self._channels.values()]
+        blocks = [encoder.encode_block(t, values) for _, encoder in self._channels.values()]
+        self._writer.add_fixed_messages(stamps_ns, channels, blocks)
         self._write_transforms(values, stamps_ns)
-        self._last_time = stamps[-1]
+        self._last_time = int(stamps_ns[-1])
         self.ticks_written += len(rows)
         self._writer.flush()
 

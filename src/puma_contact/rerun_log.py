@@ -107,7 +107,7 @@ class RerunSink:
             if sinks:  # spawn() replaces the sinks; stream to the viewer as well
                 self.rec.set_sinks(*sinks, rr.GrpcSink("rerun+http://127.0.0.1:9876/proxy"), default_blueprint=bp)
         model = scene_from_files(mjcf)
-        self._poses = BodyPoses(model, settings["wall"]["x_e"])
+        self._poses = BodyPoses(model, settings["wall"])
         period = settings["control_period"]
         self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * period)))
         self._limits = np.array(settings["torque_limit"])

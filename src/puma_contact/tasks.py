@@ -93,8 +93,9 @@ class ArmGeometry:
         y = -self.lateral
         return np.stack(np.broadcast_arrays(c * x - s * y, s * x + c * y, z), axis=-1)
 
-    def inverse(self, x, z):  # type: ignore[no-untyped-def]
-        """(q2, q3) reaching (x, z), elbow up (the branch through q = 0)."""
+    def inverse(self, x, z, branch: float = 1.0):  # type: ignore[no-untyped-def]
+        """(q2, q3) reaching (x, z): branch +1 is elbow up (the branch through q = 0), -1 the
+        other one (upper arm raised, forearm reaching down)."""
         reach = self.reach
         rx, rz = x, z - self.shoulder_z
         cos_elbow = (rx * rx + rz * rz - self.upper**2 - reach**2) / (2.0 * self.upper * reach)
@@ -103,7 +104,7 @@ class ArmGeometry:
             bx, bz = np.broadcast_to(x, np.shape(cos_elbow)), np.broadcast_to(z, np.shape(cos_elbow))
             bx, bz = float(np.atleast_1d(bx)[bad]), float(np.atleast_1d(bz)[bad])
             raise SettingsError(f"the TCP cannot reach x={bx:.4f} m, z={bz:.4f} m (wall.x_e or task)")
-        elbow = np.arccos(cos_elbow)
+        elbow = branch * np.arccos(cos_elbow)
         q3 = elbow - self.beta
         q2 = np.arctan2(rz, rx) - np.arctan2(reach * np.sin(elbow), self.upper + reach * np.cos(elbow))
         return q2, q3
@@ -150,8 +151,10 @@ class Task:
 class PlateSweep(Task):
     """Press the wall with lambda_d while the TCP sweeps along it (EXPERIMENT.md section 5).
 
-    With the wall above (default) the TCP works at z_c = x_e + lambda_d / k_e, pressing up;
-    with a table below (wall.side = below) at z_c = x_e - lambda_d / k_e, pressing down.
+    With the wall above (default) the TCP works at z_c = x_e + lambda_d / k_e, pressing up,
+    elbow up. With a table below (wall.side = below) it works at z_c = x_e - lambda_d / k_e,
+    pressing down, on the other elbow branch: elbow up would put joint 2 at -51..-64 deg,
+    beyond its -45 deg stop, while the raised upper arm (q2 near 90 deg) stays in range.
     """
 
     cartesian = True
@@ -162,11 +165,12 @@ class PlateSweep(Task):
         self._c, self._a, self._wr = p["reach_center"], p["reach_amplitude"], p["reach_frequency"]
         self.force = settings["lambda_d"]
         self.x_e = settings["wall"]["x_e"]
-        self.height = self.x_e + wall_direction(settings) * self.force / settings["k_e_nominal"]
+        self.into = wall_direction(settings)  # also the elbow branch: +1 up, -1 the other
+        self.height = self.x_e + self.into * self.force / settings["k_e_nominal"]
         self.arm = ArmGeometry.from_model(load_robot_model())
         for reach in (self._c - self._a, self._c + self._a):
-            self.arm.inverse(reach, self.height)
-            self.arm.inverse(reach, self.x_e)
+            self.arm.inverse(reach, self.height, self.into)
+            self.arm.inverse(reach, self.x_e, self.into)
 
     @property
     def min_reach(self) -> float:
@@ -178,7 +182,7 @@ class PlateSweep(Task):
 
     def initial_q(self) -> np.ndarray:
         """At x_arm(0), the TCP on the undeflected wall, q1 = q1_d(0)."""
-        q2, q3 = self.arm.inverse(self._c, self.x_e)
+        q2, q3 = self.arm.inverse(self._c, self.x_e, self.into)
         return np.array([0.0, float(q2), float(q3)])
 
     def reference_block(self, t: np.ndarray) -> ReferenceBlock:
@@ -188,7 +192,7 @@ class PlateSweep(Task):
         q1, q1d, q1dd = self._A * sw, self._A * w * cw, -self._A * w * w * sw
         sr, cr = np.sin(wr * t), np.cos(wr * t)
         x, xd, xdd = self._c + self._a * sr, self._a * wr * cr, -self._a * wr * wr * sr
-        q2, q3 = self.arm.inverse(x, self.height)
+        q2, q3 = self.arm.inverse(x, self.height, self.into)
         (q2d, q3d), (q2dd, q3dd) = self.arm.rates(q2, q3, xd, 0.0, xdd, 0.0)
         return ReferenceBlock(
             np.stack([q1, q2, q3], axis=-1), np.stack([q1d, q2d, q3d], axis=-1),
@@ -224,11 +228,11 @@ class PaperJoint(Task):
 
 def static_holding_torque(task: PlateSweep, nominal, reach: float) -> np.ndarray:
     """Joint torque that holds the arm still at `reach` on the path pressing lambda_d:
-    G(q) + J^T (0, 0, lambda_d), from the unscaled model (a property of the task, not of a
-    controller)."""
-    q2, q3 = task.arm.inverse(reach, task.height)
+    G(q) - J^T f_wall with the wall's reaction f_wall = (0, 0, -+lambda_d) (out of the wall),
+    from the unscaled model (a property of the task, not of a controller)."""
+    q2, q3 = task.arm.inverse(reach, task.height, task.into)
     nominal.update(np.array([0.0, float(q2), float(q3)]), np.zeros(N_JOINTS))
-    return nominal.G + task.force * nominal.jac[2]
+    return nominal.G + task.into * task.force * nominal.jac[2]
 
 
 TASKS: dict[str, type[Task]] = {"plate_sweep": PlateSweep, "paper_joint": PaperJoint}

@@ -39,6 +39,14 @@ def force_command(par: ControllerParams, st: ControllerState, force: float, forc
 
 
 @njit(cache=True)
+def force_advance(par: ControllerParams, st: ControllerState) -> None:
+    """Step the force loop: the integral of (41) by forward Euler, the error kept for its rate."""
+    st.force[PREV_ERROR] = st.force[ERROR]
+    st.flags[HAS_PREV_ERROR] = 1.0
+    st.force[INTEGRAL] += st.force[ERROR] * par.period
+
+
+@njit(cache=True)
 def controller_compute(
     fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
     qd: np.ndarray, force: float, q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray, tcp_d: np.ndarray,
@@ -78,9 +86,7 @@ def controller_advance(
     if par.kind == ARHFPC_KIND:
         arhfpc_advance(fns, nom, par, st, applied)
     st.flags[FIRST] = 0.0
-    st.force[PREV_ERROR] = st.force[ERROR]
-    st.flags[HAS_PREV_ERROR] = 1.0
-    st.force[INTEGRAL] += st.force[ERROR] * par.period
+    force_advance(par, st)
 
 
 @njit(cache=True)

@@ -1,0 +1,237 @@
+"""The compiled fast path against the numpy implementation it replaced (tests/reference/).
+
+The closed loop amplifies a one-ulp change to 6e-2 within 5 s, so a closed-loop identity
+check cannot hold once the float order changes. Equivalence is checked where it can be:
+- per tick: the compiled controller, fed the reference run's own per-tick inputs
+  (measurement, reference and the previous applied torque, all read from its rows), gives
+  its commanded torque and every internal to a relative 1e-9;
+- per physics step: the plant, from a state of the reference run with its torque, gives
+  the reference plant's next state (and its disturbances) to 1e-10;
+- closed loop: the first 0.2 s of every run agree to 1e-6 rad;
+- and the checks fail when one gain or one disturbance coefficient changes by 1e-6.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+import pytest
+from reference.loop import Experiment as ReferenceExperiment
+from reference.plant import Plant as ReferencePlant
+
+from puma_contact.controllers import make_controller
+from puma_contact.controllers.state import ControllerParams
+from puma_contact.filters import filter_decay
+from puma_contact.loop import Experiment
+from puma_contact.plant import FORCE, SLIP_TIME, TIME, Plant, PlantArrays
+from puma_contact.settings import resolve
+
+CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
+CASES = [(c, s, t) for c in CONTROLLERS for s in (1, 3) for t in ("plate_sweep", "paper_joint")]
+TICK_TOLERANCE = 1e-9
+STEP_TOLERANCE = 1e-10
+
+
+def settings_of(controller: str, scenario: int, task: str, duration: float, **extra) -> dict:
+    return resolve(scenario=scenario, overrides={"controller": controller, "task": task, "duration": duration, **extra})
+
+
+@functools.lru_cache(maxsize=None)
+def reference_run(controller: str, scenario: int, task: str, duration: float = 5.0):
+    result = ReferenceExperiment(settings_of(controller, scenario, task, duration)).simulate()
+    return result.layout, result.arrays(), result.rows
+
+
+def replay_ticks(controller, arrays: dict, layout) -> tuple[np.ndarray, np.ndarray]:
+    """Drive a fresh compiled controller with the recorded per-tick inputs; return its
+    commanded torques and internals, tick by tick."""
+    from puma_contact.plant import Measurement
+    from puma_contact.tasks import Reference
+
+    n = len(arrays["t"])
+    tau_cmd = np.empty((n, 3))
+    internals = np.empty((n, controller.internals_size))
+    controller.reset()
+    for k in range(n):
+        meas = Measurement(float(arrays["t"][k]), arrays["q"][k].copy(), arrays["qd"][k].copy(), float(arrays["force"][k]))
+        ref = Reference(arrays["q_d"][k].copy(), arrays["qd_d"][k].copy(), arrays["qdd_d"][k].copy(),
+                        arrays["tcp_d"][k].copy(), float(arrays["force_d"][k]))
+        tau_cmd[k] = controller.compute(meas, ref)
+        controller.advance(arrays["tau"][k].copy())
+        internals[k] = controller.internals()
+    return tau_cmd, internals
+
+
+def worst_relative(a: np.ndarray, b: np.ndarray) -> float:
+    """max over every value of |a - b| / max(|b|, 1e-3).
+
+    Below 1e-3 (rad, rad/s, N m, N) the comparison is absolute, to 1e-12: a signal that
+    stays near zero, such as theta on a joint that never saturates, integrates the rounding
+    of the ~50 N m torques it is fed (1e-14 per tick).
+    """
+    return float((np.abs(a - b) / np.maximum(np.abs(b), 1e-3)).max())
+
+
+def recorded_internals(layout, rows: np.ndarray, size: int) -> np.ndarray:
+    return rows[:, layout.width - size:]
+
+
+@pytest.mark.parametrize("controller,scenario,task", CASES)
+def test_compiled_controller_matches_the_reference_on_every_tick(controller, scenario, task):
+    layout, arrays, rows = reference_run(controller, scenario, task)
+    fast = make_controller(settings_of(controller, scenario, task, 5.0))
+    tau_cmd, internals = replay_ticks(fast, arrays, layout)
+    assert len(arrays["t"]) >= 1900  # 5 s, or until a fault ended the reference run
+    assert worst_relative(tau_cmd, arrays["tau_cmd"]) < TICK_TOLERANCE
+    assert worst_relative(internals, recorded_internals(layout, rows, fast.internals_size)) < TICK_TOLERANCE
+
+
+@pytest.mark.parametrize("controller,scenario,task", CASES)
+def test_closed_loop_agrees_with_the_reference_for_0_2_s(controller, scenario, task):
+    _, reference, _ = reference_run(controller, scenario, task)
+    fast = Experiment(settings_of(controller, scenario, task, 0.2)).simulate().arrays()
+    assert len(fast["t"]) == 200
+    np.testing.assert_array_equal(fast["t"], reference["t"][:200])
+    assert np.abs(fast["q"] - reference["q"][:200]).max() < 1e-6
+    assert np.abs(fast["tau"] - reference["tau"][:200]).max() < 1e-6 * 50
+
+
+# ----------------------------------------------------------------- the check can fail
+
+GAINS = ("kp0", "ki0", "error_scale", "rate_scale", "dkp_step", "dki_step", "pd_kp", "pd_kd", "ks1", "ks2",
+         "kb1", "kb2", "k0", "k1", "k2", "ka", "t0", "observer_gain", "rbf_width", "adaptation_gain", "leakage")
+USED_BY = {
+    "arhfpc": ("kp0", "ki0", "error_scale", "rate_scale", "dkp_step", "dki_step", "k0", "k1", "k2", "ka", "t0",
+               "observer_gain", "rbf_width", "adaptation_gain", "leakage"),
+    "pd": ("kp0", "ki0", "pd_kp", "pd_kd"),
+    "smc": ("kp0", "ki0", "ks1", "ks2"),
+    "backstepping": ("kp0", "ki0", "kb1", "kb2"),
+}
+
+
+def perturbed(params: ControllerParams, name: str, joint: int) -> ControllerParams:
+    value = getattr(params, name)
+    if isinstance(value, np.ndarray):
+        value = value.copy()
+        value[joint] *= 1.0 + 1e-6
+    else:
+        value = value * (1.0 + 1e-6)
+    changes = {name: value}
+    if name == "t0":
+        changes["decay"] = filter_decay(value, params.period)
+    return params._replace(**changes)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
+    # Two runs of 1 s, so that every gain acts in at least one of them: at d_scale 0 the
+    # network's basis is not vanishingly small; at d_scale 1 every joint saturates, so the
+    # ADS moves on all three.
+    runs = []
+    for d_scale in (0.0, 1.0):
+        s = settings_of(controller, 1, "plate_sweep", 1.0, d_scale=d_scale)
+        result = ReferenceExperiment(s).simulate()
+        fast = make_controller(s)
+        expected = np.hstack([result.arrays()["tau_cmd"],
+                              recorded_internals(result.layout, result.rows, fast.internals_size)])
+        tau, internals = replay_ticks(fast, result.arrays(), result.layout)
+        assert worst_relative(np.hstack([tau, internals]), expected) < TICK_TOLERANCE
+        runs.append((fast, result, expected))
+    for name in USED_BY[controller]:
+        joints = range(3) if isinstance(getattr(runs[0][0].params, name), np.ndarray) else range(1)
+        for joint in joints:
+            worst = 0.0
+            for fast, result, expected in runs:
+                original = fast.params
+                fast.params = perturbed(original, name, joint)
+                tau, internals = replay_ticks(fast, result.arrays(), result.layout)
+                worst = max(worst, worst_relative(np.hstack([tau, internals]), expected))
+                fast.params = original
+            assert worst > TICK_TOLERANCE, (name, joint, worst)
+
+
+# ----------------------------------------------------------------- the plant, step by step
+
+STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def plant_steps(overrides: dict, steps: int = 1500, every: int = 7):
+    """(state before, torque, force before, next qpos/qvel/time, truth, force) of a reference
+    plant driven by the reference PD controller."""
+    from reference.controllers import make_controller as make_reference_controller
+    from reference.saturation import saturate
+
+    from puma_contact.tasks import make_task
+
+    s = resolve(overrides={"controller": "pd", **overrides})
+    plant, task, ctrl = ReferencePlant(s), make_task(s), make_reference_controller(s)
+    plant.reset(task.initial_q())
+    ctrl.reset()
+    m, d = plant.model, plant.data
+    size = mujoco.mj_stateSize(m, STATE)
+    samples = []
+    for k in range(steps):
+        meas = plant.measure()
+        tau = saturate(ctrl.compute(meas, task.reference(meas.t)), plant.torque_limit)
+        plant.actuate(tau)
+        ctrl.advance(tau)
+        before = np.empty(size)
+        mujoco.mj_getState(m, d, before, STATE)
+        force_before = plant.wall_force()
+        plant.step()
+        if k % every == 0:
+            samples.append((before, force_before, d.qpos.copy(), d.qvel.copy(), d.time, plant.truth.copy(),
+                            plant.wall_force()))
+    return s, samples
+
+
+def fast_step(plant: Plant, before: np.ndarray, force_before: float) -> None:
+    m, d = plant.model, plant.data
+    mujoco.mj_setState(m, d, before, STATE)
+    scalars = plant.arrays.scalars
+    scalars[TIME], scalars[FORCE], scalars[SLIP_TIME] = d.time, force_before, -1.0
+    plant.step()
+
+
+def step_errors(plant: Plant, samples) -> float:
+    worst = 0.0
+    for before, force_before, qpos, qvel, time, truth, force in samples:
+        fast_step(plant, before, force_before)
+        d = plant.data
+        assert d.time == time
+        for got, want in ((d.qpos, qpos), (d.qvel, qvel), (plant.truth, truth), (plant.wall_force(), force)):
+            scale = max(np.abs(want).max(), 1.0)
+            worst = max(worst, float(np.abs(np.asarray(got) - want).max() / scale))
+    return worst
+
+
+PLANT_CASES = [{}, {"tau_d_amplitude": 5.0}, {"disturbance_seed": 3}, {"d_scale": 0.3, "dt": 0.0005}]
+
+
+@pytest.mark.parametrize("overrides", PLANT_CASES)
+def test_plant_step_matches_the_reference_step(overrides):
+    s, samples = plant_steps(overrides)
+    assert any(force > 0 for *_, force in samples)  # the contact is in the samples
+    assert step_errors(Plant(s), samples) < STEP_TOLERANCE
+
+
+DISTURBANCE_COEFFICIENTS = ("friction", "tau_d_amplitude", "d_scale")
+
+
+@pytest.mark.parametrize("field", DISTURBANCE_COEFFICIENTS)
+def test_the_step_check_fails_when_a_disturbance_coefficient_changes_by_1e_6(field):
+    s, samples = plant_steps({}, steps=300, every=10)
+    plant = Plant(s)
+    value = getattr(plant.arrays, field)
+    indices = range(value.size) if isinstance(value, np.ndarray) else range(1)
+    for i in indices:
+        if isinstance(value, np.ndarray):
+            changed = value.copy()
+            changed[i] *= 1.0 + 1e-6
+        else:
+            changed = value * (1.0 + 1e-6)
+        plant.arrays = PlantArrays(**{**plant.arrays._asdict(), field: changed})
+        assert step_errors(plant, samples) > STEP_TOLERANCE, (field, i)
+        plant.arrays = PlantArrays(**{**plant.arrays._asdict(), field: value})
