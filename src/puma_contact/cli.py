@@ -1,4 +1,4 @@
-"""Command line: `puma-contact run | compare | sweep | smoke | replay | info`.
+"""Command line: `puma-contact run | compare | sweep | smoke | replay | info | settings | feasibility`.
 
 Bad input exits with code 2 and one line naming the setting; a run that ends in a fault
 exits with 3, one stopped by SIGINT or SIGTERM with 130 or 143.
@@ -37,15 +37,22 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hybrid", help="projected | literal")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time")
     p.add_argument("--dt", type=float, metavar="SECONDS", help="physics step (<= 0.001)")
+    _add_config_option(p)
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override any setting of experiments/defaults.toml (dotted keys for tables)",
     )
 
 
+def _add_config_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="NAME|PATH",
+                   help="an experiment TOML: a name in experiments/ (paper_sim, table) or a path of your own; "
+                        "applied after the scenario and preset, before --set")
+
+
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     overrides = dict(settings_mod.parse_override(text) for text in args.set)
-    for key in ("controller", "task", "hybrid", "duration", "dt"):
+    for key in ("controller", "task", "hybrid", "duration", "dt", "config"):
         value = getattr(args, key)
         if value is not None:
             overrides[key] = value
@@ -121,12 +128,13 @@ def cmd_smoke(args: argparse.Namespace) -> int:
 
     if not args.duration > 0:
         raise SettingsError(f"--duration {args.duration}: must be > 0")
+    config = settings_mod.resolve(config=args.config or "")["config"]  # a bad config stops here
     install_stop_handlers()
     with tempfile.TemporaryDirectory(prefix="puma-smoke-") as tmp:
         folder = Path(args.out) if args.out else Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
         try:
-            rows = run_smoke(args.duration, folder, args.jobs)
+            rows = run_smoke(args.duration, folder, args.jobs, config)
         except GridInterrupted as exc:
             print(f"puma-contact: smoke stopped by {exc}", file=sys.stderr)
             return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
@@ -259,6 +267,9 @@ def _grid_overrides(args: argparse.Namespace) -> dict[str, Any]:
     overrides = dict(settings_mod.parse_override(text) for text in args.set)
     if args.duration is not None:
         overrides["duration"] = args.duration
+    if args.config is not None:
+        overrides["config"] = args.config
+    settings_mod.resolve(overrides=overrides)  # a bad config or --set stops before any folder is made
     return overrides
 
 
@@ -331,12 +342,45 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="write into a non-empty folder")
     p.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    _add_config_option(p)
     p.add_argument("--backend", default="local", help="local (process pool, default) | dask")
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a scheduler address, or local:N")
     p.add_argument("--resume", action="store_true", help="skip runs already in the folder with the same settings")
     p.add_argument("--rerun-save", action="store_true", help="also save every run's Rerun stream (.rrd)")
     p.add_argument("--repeat", type=int, default=1, metavar="N",
                    help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)")
+
+
+def cmd_settings(args: argparse.Namespace) -> int:
+    s, sources = settings_mod.resolve_sources(overrides=_overrides(args))
+    print("# puma-contact settings: the resolved settings; each value's source is its comment")
+    print(f"# ({', '.join(settings_mod.SOURCES)}). Saved as a file, it runs again with --config PATH.")
+    print(settings_mod.to_toml(s, sources), end="")
+    return 0
+
+
+def cmd_feasibility(args: argparse.Namespace) -> int:
+    import time
+
+    from puma_contact import feasibility
+
+    s = settings_mod.resolve(overrides=_overrides(args))
+    folder = Path(args.out) if args.out else Path("recordings") / f"feasibility_{time.strftime('%Y%m%d-%H%M%S')}"
+    target = folder / "feasibility.json"
+    if target.exists() and not args.force:
+        raise SettingsError(f"--out {folder}: feasibility.json exists (use --force to overwrite)")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SettingsError(f"--out {folder}: cannot create the folder ({exc.strerror})") from None
+    if not os.access(folder, os.W_OK):
+        raise SettingsError(f"--out {folder}: the folder is not writable")
+    result = feasibility.analyse(s)
+    print(feasibility.report(result))
+    feasibility.write_json(result, target)
+    feasibility.figure(result, folder / "feasibility.png")
+    print(f"wrote {target} and {folder / 'feasibility.png'}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -366,6 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     smoke.add_argument("--duration", type=float, default=0.5, metavar="SECONDS", help="per run (default 0.5)")
     smoke.add_argument("--junit", metavar="PATH.xml", help="write a JUnit XML report")
     smoke.add_argument("--out", metavar="FOLDER", help="keep the recordings here (default: a temporary folder)")
+    _add_config_option(smoke)
     from puma_contact.grid import default_jobs
 
     smoke.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")
@@ -380,6 +425,14 @@ def build_parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="print the model summary")
     _add_run_options(info)
     info.set_defaults(func=cmd_info)
+    shown = sub.add_parser("settings", help="print the resolved settings as TOML, with each value's source")
+    _add_run_options(shown)
+    shown.set_defaults(func=cmd_settings)
+    feasible = sub.add_parser("feasibility", help="the largest d_scale any controller can track exactly (d_max)")
+    _add_run_options(feasible)
+    feasible.add_argument("--out", metavar="FOLDER", help="for feasibility.json and .png (default: recordings/feasibility_<time>)")
+    feasible.add_argument("--force", action="store_true", help="overwrite feasibility.json in --out")
+    feasible.set_defaults(func=cmd_feasibility)
     return parser
 
 

@@ -1,7 +1,8 @@
 """Experiment settings: loaded from experiments/*.toml, overridden, validated in one place.
 
 Resolution order: defaults.toml, then scenarioN.toml, then the ARHFPC preset
-(presets/NAME.toml, chosen by the `preset` setting), then `--set key=value` overrides
+(presets/NAME.toml, chosen by the `preset` setting), then the experiment file of
+`--config NAME|PATH` (the `config` setting), then `--set key=value` overrides
 (dotted keys for nested tables). defaults.toml plus presets/paper.toml is the schema: a key
 they do not have is unknown, and a value must have the type of its default (an integer is
 accepted where a float is expected). Every preset defines the same keys as the paper's.
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -25,7 +27,11 @@ CHOICES: dict[str, tuple] = {
     "controller": ("arhfpc", "pd", "smc", "backstepping"),
     "task": ("plate_sweep", "paper_joint"),
     "hybrid": ("projected", "literal"),
+    "wall.model": ("plate", "spring"),
+    "wall.side": ("above", "below"),
 }
+# Where a resolved value came from, in the order the layers apply.
+SOURCES = ("default", "scenario", "preset", "config", "--set")
 # Values that must be > 0, or >= 0; a key ending in ".*" covers a whole table.
 POSITIVE = (
     "duration", "dt", "control_period", "torque_limit", "wall.k_e", "pd.kp", "pd.kd",
@@ -224,26 +230,135 @@ def _choose(key: str, overrides: dict[str, Any], default: Any, allowed: tuple | 
     return chosen
 
 
+def config_path(name: str, folder: Path | None = None) -> Path:
+    """The file of `--config NAME|PATH`: a file of the user's own if it exists, else
+    experiments/NAME.toml (NAME with or without .toml)."""
+    folder = folder or experiments_dir()
+    path = Path(name).expanduser()
+    if path.is_file():
+        return path.resolve()
+    if "/" not in name and "\\" not in name:
+        packaged = folder / (name if name.endswith(".toml") else f"{name}.toml")
+        if packaged.is_file():
+            return packaged
+    shipped = ", ".join(configs(folder))
+    raise SettingsError(f"config {name!r}: no such file, and no experiments/{Path(name).stem}.toml (shipped: {shipped})")
+
+
+def configs(folder: Path | None = None) -> list[str]:
+    """Names of the experiment files shipped in experiments/ (not defaults or scenarios)."""
+    files = ((folder or experiments_dir())).glob("*.toml")
+    return sorted(p.stem for p in files if p.stem != "defaults" and not p.stem.startswith("scenario"))
+
+
+def _config_label(path: Path, folder: Path) -> str:
+    """A shipped file by its name, a user's file by its absolute path (so workers find it)."""
+    return path.stem if path.parent == folder else str(path)
+
+
+def _load_config(name: str, folder: Path, schema: dict[str, Any]) -> tuple[Path, dict[str, Any]]:
+    path = config_path(name, folder)
+    try:
+        values = flatten(_load_toml(path))
+        if "config" in values:
+            raise SettingsError("setting config: an experiment file cannot name another one")
+        for key, allowed in (("scenario", CHOICES["scenario"]), ("preset", presets(folder))):
+            if key in values:
+                _choose(key, values, None, allowed)
+        for key, value in values.items():
+            if key not in schema:
+                raise _unknown(key, list(schema))
+            values[key] = _coerce(key, value, schema[key])
+    except SettingsError as exc:
+        raise SettingsError(f"config {path}: {exc}") from None
+    return path, values
+
+
 def resolve(
     scenario: int | None = None,
     overrides: dict[str, Any] | None = None,
     folder: Path | None = None,
+    config: str | None = None,
 ) -> Settings:
-    """Build the validated settings of one run from the TOML files and the overrides."""
+    """Build the validated settings of one run from the TOML files and the overrides.
+
+    `config` (or the override `config`) names an experiment file, see `config_path`."""
+    return resolve_sources(scenario, overrides, folder, config)[0]
+
+
+def resolve_sources(
+    scenario: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    folder: Path | None = None,
+    config: str | None = None,
+) -> tuple[Settings, dict[str, str]]:
+    """`resolve`, plus the source of every value (flat key -> one of SOURCES)."""
     folder = folder or experiments_dir()
     defaults = _load_toml(folder / "defaults.toml")
     defaults.update(_load_toml(folder / "presets" / f"{REFERENCE_PRESET}.toml"))
     schema = flatten(defaults)
+    sources = dict.fromkeys(schema, "default")
     overrides = dict(overrides or {})
     if scenario is not None:
         overrides["scenario"] = scenario
-    chosen = _choose("scenario", overrides, defaults["scenario"], CHOICES["scenario"])
-    settings = merge(defaults, flatten(_load_toml(folder / f"scenario{chosen}.toml")), schema)
-    preset = _choose("preset", overrides, settings["preset"], presets(folder))
+    if config is not None:
+        overrides["config"] = config
+    config_values: dict[str, Any] = {}
+    if overrides.get("config"):
+        if not isinstance(overrides["config"], str):
+            raise SettingsError(f"setting config={overrides['config']!r}: expected a file name or path")
+        path, config_values = _load_config(overrides["config"], folder, schema)
+        overrides["config"] = _config_label(path, folder)
+    # The config may choose the scenario and the preset; the command line still wins.
+    chosen = _choose("scenario", overrides, config_values.get("scenario", defaults["scenario"]), CHOICES["scenario"])
+    scenario_values = flatten(_load_toml(folder / f"scenario{chosen}.toml"))
+    settings = merge(defaults, scenario_values, schema)
+    preset = _choose("preset", overrides, config_values.get("preset", settings["preset"]), presets(folder))
     preset_values = flatten(_load_toml(folder / "presets" / f"{preset}.toml"))
     missing = sorted(set(k for k in schema if k.startswith("arhfpc.")) - set(preset_values))
     if missing:
         raise SettingsError(f"preset {preset!r} does not set {', '.join(missing)}")
     settings = merge(settings, preset_values, schema)
+    if config_values:
+        settings = merge(settings, config_values, schema)
+        try:
+            validate(settings)
+        except SettingsError as exc:
+            raise SettingsError(f"config {path}: {exc}") from None
     settings = merge(settings, overrides, schema)
-    return validate(settings)
+    for label, layer in zip(SOURCES[1:], (scenario_values, preset_values, config_values, overrides)):
+        sources.update(dict.fromkeys(layer, label))
+    if overrides.get("config"):
+        sources["config"] = "config"
+    return validate(settings), sources
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string has JSON's escapes
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def to_toml(settings: Settings, sources: dict[str, str] | None = None) -> str:
+    """The settings as TOML, each value commented with its source when sources are given.
+
+    `config` is written as a comment: an experiment file cannot name another one, and so the
+    text can be saved and passed back with --config."""
+    flat = flatten(settings)
+
+    def line(key: str, leaf: str) -> str:
+        text = f"{'# ' if key == 'config' else ''}{leaf} = {_toml_value(flat[key])}"
+        return f"{text:35s} # {sources[key]}" if sources else text
+
+    top = [line(k, k) for k in flat if "." not in k]
+    tables: dict[str, list[str]] = {}
+    for key in flat:
+        if "." in key:
+            table, leaf = key.rsplit(".", 1)
+            tables.setdefault(table, []).append(line(key, leaf))
+    parts = ["\n".join(top)] + [f"[{t}]\n" + "\n".join(lines) for t, lines in tables.items()]
+    return "\n\n".join(parts) + "\n"

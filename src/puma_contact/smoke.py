@@ -20,13 +20,15 @@ from puma_contact.runner import run_recorded
 from puma_contact.settings import CHOICES, resolve
 
 
-def smoke_cells(duration: float, folder: Path) -> list[Cell]:
+def smoke_cells(duration: float, folder: Path, config: str = "") -> list[Cell]:
+    """Every task x scenario x controller; a config applies to all, beneath the cell's choices."""
     cells = []
     for task in CHOICES["task"]:
         for scenario in CHOICES["scenario"]:
             for controller in CHOICES["controller"]:
                 label = {"controller": controller, "scenario": scenario, "task": task}
-                overrides = {"controller": controller, "scenario": scenario, "task": task, "duration": duration}
+                overrides = {"controller": controller, "scenario": scenario, "task": task, "duration": duration,
+                             "config": config}
                 cells.append(Cell(label, overrides, folder / f"{task}_s{scenario}_{controller}.mcap"))
     return cells
 
@@ -66,5 +68,5 @@ def junit_xml(rows: list[dict[str, Any]]) -> str:
     return ET.tostring(suite, encoding="unicode", xml_declaration=True)
 
 
-def run_smoke(duration: float, folder: Path, jobs: int) -> list[dict[str, Any]]:
-    return run_grid(smoke_cells(duration, folder), jobs, worker=smoke_check)
+def run_smoke(duration: float, folder: Path, jobs: int, config: str = "") -> list[dict[str, Any]]:
+    return run_grid(smoke_cells(duration, folder, config), jobs, worker=smoke_check)
