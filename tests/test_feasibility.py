@@ -156,3 +156,13 @@ def test_feasibility_bad_input_exits_2_with_one_line(tmp_path, args, needle):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert not (tmp_path / "f").exists()
+
+
+def test_a_cartesian_path_outside_the_wall_is_flagged():
+    from puma_contact.feasibility import analyse
+
+    pressed = analyse(resolve(overrides=dict(duration=1.0)))
+    assert pressed["path_off_the_wall"] == 0.0
+    # lambda_d = 0 puts the desired TCP on the undeflected face: nothing is pressed.
+    touching = analyse(resolve(overrides=dict(duration=1.0, lambda_d=0.0)))
+    assert touching["path_off_the_wall"] == pytest.approx(1.001)

@@ -17,6 +17,7 @@ import numpy as np
 from puma_contact import settings as settings_mod
 from puma_contact.grid import GridInterrupted
 from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.resources import experiments_dir
 from puma_contact.settings import SettingsError
 from puma_contact.targets import RerunTargets
 
@@ -355,6 +356,7 @@ def cmd_settings(args: argparse.Namespace) -> int:
     s, sources = settings_mod.resolve_sources(overrides=_overrides(args))
     print("# puma-contact settings: the resolved settings; each value's source is its comment")
     print(f"# ({', '.join(settings_mod.SOURCES)}). Saved as a file, it runs again with --config PATH.")
+    print(f"# packaged settings in use: {experiments_dir()}")
     print(settings_mod.to_toml(s, sources), end="")
     return 0
 

@@ -72,6 +72,7 @@ class TorqueTerms:
     q: np.ndarray          # q_d, rad (N x 3)
     qd: np.ndarray         # q_d', rad/s
     d: np.ndarray          # d(t) at d_scale 1, rad/s
+    tcp_z: np.ndarray      # desired TCP height, m
     base: np.ndarray       # M q_d'' + h(q_d') + G + tau_d - J^T f_wall, N m
     lin: np.ndarray        # -(M d' + [h(q_d' + d) - h(q_d' - d)] / 2), N m
     quad: np.ndarray       # h(d), N m
@@ -146,7 +147,7 @@ def torque_terms(settings: Settings) -> TorqueTerms:
         inverse(minus, k, qd[k] - d[k], zero, skip_pos)
         inverse(slip, k, d[k], zero, skip_pos)
     return TorqueTerms(
-        t=t, q=q, qd=qd, d=d,
+        t=t, q=q, qd=qd, d=d, tcp_z=tcp_z,
         base=full + tau_d - jt_f,
         lin=-((inertial - gravity) + 0.5 * (plus - minus)),
         quad=slip - gravity,
@@ -202,6 +203,16 @@ def _outside_range(settings: Settings, terms: TorqueTerms) -> list[float]:
     return [float(x) for x in outside.sum(axis=0) * settings["control_period"]]
 
 
+def _off_the_wall(settings: Settings, terms: TorqueTerms, cartesian: bool) -> float:
+    """Seconds a Cartesian task's desired TCP is not pressed into the wall's side (a task that
+    does not follow wall.side); 0 for joint-space tasks, which may leave the wall."""
+    if not cartesian:
+        return 0.0
+    wall = settings["wall"]
+    depth = terms.tcp_z - wall["x_e"] if wall["side"] == "above" else wall["x_e"] - terms.tcp_z
+    return float((depth <= 0.0).sum() * settings["control_period"])
+
+
 def analyse(settings: Settings) -> dict[str, Any]:
     """Everything `puma-contact feasibility` reports, as a JSON-ready dict."""
     terms = torque_terms(settings)
@@ -225,6 +236,7 @@ def analyse(settings: Settings) -> dict[str, Any]:
         "holding_time": [float(terms.t[k[i]]) for i in range(N_JOINTS)],
         "torque_limit": terms.limit.tolist(),
         "outside_joint_range": _outside_range(settings, terms),
+        "path_off_the_wall": _off_the_wall(settings, terms, make_task(settings).cartesian),
         "ticks": len(terms.t),
         "note": NOTE,
         "settings": flatten(settings),
@@ -255,6 +267,9 @@ def report(result: dict[str, Any]) -> str:
         if seconds > 0:
             lines.append(f"joint {i + 1}'s desired path is beyond its range for {seconds:.3f} s: exact tracking "
                          "is impossible with robot.joint_limits = true, whatever the torque")
+    if result["path_off_the_wall"] > 0:
+        lines.append(f"warning: the task's desired TCP is not pressed into the wall (side {s['wall.side']}) for "
+                     f"{result['path_off_the_wall']:.3f} s: f_wall = lambda_d there does not describe a real contact")
     lines.append(NOTE)
     return "\n".join(lines)
 
