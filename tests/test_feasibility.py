@@ -19,7 +19,9 @@ import pytest
 
 import dh_reference as ref
 from puma_contact import disturbances
-from puma_contact.feasibility import D_SCALE_BOUND, d_max_for, mismatched_rate, search_d_max, torque_terms
+from puma_contact.feasibility import (
+    D_SCALE_BOUND, analyse, d_max_for, mismatched_rate, report, search_d_max, torque_terms,
+)
 from puma_contact.settings import resolve
 from puma_contact.tasks import make_task
 
@@ -114,14 +116,22 @@ def test_d_max_is_the_edge_of_the_feasible_scales(paper_terms):
     assert 0.0 < d_max < D_SCALE_BOUND
     assert paper_terms.margin(d_max).min() >= 0.0
     assert paper_terms.margin(d_max + 2e-3).min() < 0.0
+    # To the bisection's 1e-3: the first infeasible scale on a 1e-4 grid lies within it.
+    grid = np.arange(max(d_max - 0.02, 0.0), d_max + 0.02, 1e-4)
+    first = next(float(x) for x in grid if not paper_terms.feasible(float(x)))
+    assert d_max < first <= d_max + 1e-3 + 1e-4, (d_max, first)
     # Every scale below d_max is feasible, on a 1e-3 grid.
     assert all(paper_terms.feasible(float(x)) for x in np.arange(0.0, d_max, 1e-3))
 
 
 def test_d_max_at_the_ends_of_the_search():
     short = dict(config="paper_sim", duration=2.0)
-    assert d_max_for(resolve(overrides=dict(short, torque_limit=[1.0, 1.0, 1.0]))) == 0.0
-    assert d_max_for(resolve(overrides=dict(short, torque_limit=[1e4, 1e4, 1e4]))) == D_SCALE_BOUND
+    weak = analyse(resolve(overrides=dict(short, torque_limit=[1.0, 1.0, 1.0])))
+    assert weak["d_max"] == 0.0 and weak["infeasible_at_zero"] and not weak["d_max_at_bound"]
+    assert "d_max = 0: infeasible even at d_scale 0" in report(weak)
+    strong = analyse(resolve(overrides=dict(short, torque_limit=[1e4, 1e4, 1e4])))
+    assert strong["d_max"] == D_SCALE_BOUND and strong["d_max_at_bound"] and not strong["infeasible_at_zero"]
+    assert f"d_max >= {D_SCALE_BOUND:g}: feasible up to the search bound" in report(strong)
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -159,8 +169,6 @@ def test_feasibility_bad_input_exits_2_with_one_line(tmp_path, args, needle):
 
 
 def test_a_cartesian_path_outside_the_wall_is_flagged():
-    from puma_contact.feasibility import analyse
-
     pressed = analyse(resolve(overrides=dict(duration=1.0)))
     assert pressed["path_off_the_wall"] == 0.0
     # lambda_d = 0 puts the desired TCP on the undeflected face: nothing is pressed.

@@ -170,7 +170,7 @@ def search_d_max(terms: TorqueTerms, bound: float = D_SCALE_BOUND) -> float:
     if not terms.feasible(0.0):
         return 0.0
     low = 0.0
-    for high in np.append(np.arange(SCAN_STEP, bound, SCAN_STEP), bound):
+    for high in np.linspace(SCAN_STEP, bound, round(bound / SCAN_STEP)):  # ends at bound
         if not terms.feasible(float(high)):
             break
         low = float(high)
