@@ -156,3 +156,14 @@ def test_settings_command_prints_toml_with_sources(tmp_path):
     (tmp_path / "dump.toml").write_text(proc.stdout)
     again = resolve(config=str(tmp_path / "dump.toml"))
     assert {k: v for k, v in again.items() if k != "config"} == parsed
+
+
+def test_grid_cells_carry_the_config(tmp_path):
+    from puma_contact.compare import GridOptions, compare_cells
+    from puma_contact.smoke import smoke_cells
+
+    cells = smoke_cells(0.1, tmp_path, "table") + compare_cells(
+        ["pd"], [1, 2], {"config": "table"}, tmp_path, GridOptions(jobs=1))
+    for cell in cells:
+        s = resolve(overrides=cell.overrides)
+        assert (s["config"], s["wall"]["side"]) == ("table", "below"), cell.label
