@@ -341,9 +341,11 @@ def test_ads_above_omega_follows_printed_law():
     h = 1e-8
     step = auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, h)
     np.testing.assert_allclose((step - theta) / h, printed, rtol=1e-6)
-    # the linearly implicit step at the real period: theta_new (1 + h (K0 + excess/|theta|^2)) = theta + h dtau
+    # backward Euler at the real period (D19): theta_new (1 + h (K0 + excess/|theta_new|^2)) = theta + h dtau
     step = auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD)
-    np.testing.assert_allclose(step * (1 + PERIOD * (K0 + excess / float(theta @ theta))), theta + PERIOD * dtau)
+    assert np.linalg.norm(step) > OMEGA
+    np.testing.assert_allclose(step * (1 + PERIOD * (K0 + excess / float(step @ step))), theta + PERIOD * dtau,
+                               rtol=1e-12)
 
 
 def test_ads_huge_dtau_stays_finite_and_bounded():
@@ -383,12 +385,65 @@ def test_ads_reduces_saturation_excess_in_a_loop():
     excess = np.array(excess)
     np.testing.assert_array_equal(excess[0], excess_without)
     assert np.all(excess[1:] < excess_without)         # every tick after the first: less excess
-    assert np.all(excess[1:].mean(axis=0) < excess_without)
     # theta points against the excess (each component with the sign of dtau)
     assert np.all(np.sign(theta) == np.sign(saturate(tau_nominal, LIMIT) - tau_nominal))
-    # but the printed law (26) caps |theta| near omega: the reduction is of order Ka omega,
-    # not of the excess itself (a property of (26)+D3, recorded here, not a code bug)
-    assert np.all(excess[1:] > excess_without - 0.1)
+    # but (26) holds |theta| at omega: the reduction is Ka omega, not the excess itself
+    np.testing.assert_allclose(excess_without - excess[1:].min(axis=0), np.abs(theta), rtol=1e-9)
+    assert np.linalg.norm(theta) == pytest.approx(OMEGA, rel=1e-12)
+
+
+@pytest.mark.parametrize("excess", [30.0, 800.0, 8000.0])
+def test_ads_holds_theta_on_the_omega_sphere_whatever_the_excess(excess):
+    """In continuous time, an excess |dtau| > 2 omega traps theta at |theta| = omega: the
+    radial rate there is -K0 omega - E/omega + dtau . theta/omega < 0 with E >= |dtau|^2/2.
+    The discrete law must do the same from the first tick on, with no jump to T |dtau| and
+    no collapse after it (the linearly implicit step cycled between ~0 and T |dtau|)."""
+    direction = np.array([1.0, -0.5, 0.2]) / np.linalg.norm([1.0, -0.5, 0.2])
+    dtau, x2 = excess * direction, np.array([0.3, -0.2, 0.1])
+    theta, norms = np.zeros(3), []
+    for _ in range(1000):
+        theta = auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD)
+        norms.append(np.linalg.norm(theta))
+    np.testing.assert_allclose(norms, OMEGA, rtol=1e-12)
+    np.testing.assert_allclose(theta / np.linalg.norm(theta), direction, rtol=1e-9)
+    # the printed law's radial rate at |theta| = omega is negative: the sphere holds it
+    e = np.sum(np.abs(x2 * dtau)) + 0.5 * dtau @ dtau
+    radial = -K0[0] * OMEGA - e / OMEGA + dtau @ direction
+    assert radial < 0
+
+
+def test_ads_small_excess_settles_inside_the_ball_at_dtau_over_k0():
+    dtau = np.array([1e-3, -2e-3, 5e-4])                 # |dtau| / K0 < omega
+    theta = np.zeros(3)
+    for _ in range(20000):
+        theta = auxiliary_saturation_system(theta, np.ones(3), dtau, K0, OMEGA, PERIOD)
+    np.testing.assert_allclose(theta, dtau / K0, rtol=1e-9)
+
+
+def test_ads_branches_by_hand():
+    """Each case of the backward-Euler step written out, with |theta|^2 between omega^2 and
+    omega (the outside law, although |theta|^2 < omega)."""
+    x2 = np.array([0.5, -1.0, 2.0])
+    # inside: theta_new = (theta + T dtau) / (1 + T K0), and |theta_new| < omega
+    theta, dtau = np.array([0.003, 0.0, -0.002]), np.array([1.0, 0.5, -2.0])
+    inside = (theta + PERIOD * dtau) / (1 + PERIOD * K0)
+    assert np.linalg.norm(inside) < OMEGA
+    np.testing.assert_allclose(auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD), inside, rtol=1e-15)
+    # outside, |theta|^2 = 0.0025 in (omega^2, omega): r solves (1 + T K0) r^2 - |b| r + T E = 0
+    theta, dtau = np.array([0.03, -0.04, 0.0]), np.array([0.2, 0.1, -0.1])
+    assert OMEGA**2 < theta @ theta < OMEGA
+    b = theta + PERIOD * dtau
+    e = sum(abs(x2[i] * dtau[i]) for i in range(3)) + 0.5 * sum(d * d for d in dtau)
+    a = 1 + PERIOD * K0[0]
+    r = (np.linalg.norm(b) + math.sqrt(np.linalg.norm(b) ** 2 - 4 * a * PERIOD * e)) / (2 * a)
+    assert r > OMEGA
+    np.testing.assert_allclose(auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD),
+                               b / (a + PERIOD * e / r**2), rtol=1e-12)
+    # on the sphere: neither law is consistent, theta_new = omega b / |b| (one K0)
+    theta, dtau = np.zeros(3), np.array([40.0, -20.0, 10.0])
+    b = PERIOD * dtau
+    np.testing.assert_allclose(auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD),
+                               OMEGA * b / np.linalg.norm(b), rtol=1e-12)
 
 
 # --------------------------------------------------------------------------- 5. observers (31), D2

@@ -23,9 +23,11 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import NamedTuple
 
 import mujoco
@@ -200,6 +202,18 @@ def run_ticks(
     return n, NO_FAULT, 0, 0.0
 
 
+def compiled_loop_is_cached() -> bool:
+    """Whether numba's on-disk cache holds the compiled loop (it compiles once per install)."""
+    return Path(run_ticks._cache._cache_file._index_path).exists()
+
+
+def compile_notice() -> None:
+    """Say so before the one-time compilation, which takes tens of seconds."""
+    if not compiled_loop_is_cached():
+        print("puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
+              file=sys.stderr, flush=True)
+
+
 def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
     """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way."""
     steps = np.full(n * substeps, dt)
@@ -244,7 +258,10 @@ class Experiment:
                 kept.append(rows.copy())
             state["row"] = 0
 
-        run_chunk = self._compiled_chunk if isinstance(self.controller, CompiledController) else self._python_chunk
+        compiled = isinstance(self.controller, CompiledController)
+        if compiled:
+            compile_notice()
+        run_chunk = self._compiled_chunk if compiled else self._python_chunk
         start = time.perf_counter()
         status, reason = "completed", ""
         try:

@@ -14,16 +14,34 @@ def auxiliary_saturation_system(
     theta: np.ndarray, x2_err: np.ndarray, delta_tau: np.ndarray, k0: np.ndarray, omega: float,
     period: float,
 ) -> np.ndarray:
-    """One control period of the ADS (26): theta[k+1] from theta[k].
+    """One control period of the ADS (26), backward Euler of the switched law (D19).
 
-    |theta| >= omega: theta' = -K0 theta - (sum |x2~_i dtau_i| + 0.5 dtau'dtau) / |theta|^2 theta + dtau;
-    |theta| < omega: theta' = -K0 theta + dtau (deviation D3: the printed 0 never leaves 0).
-    The decay terms are stepped implicitly (linearly implicit Euler): the 1/|theta|^2 gain
-    reaches 1e4/s and more, far beyond what forward Euler at 1 kHz can integrate.
+    The reference for the compiled version: the same three cases (inside the ball, outside
+    it, on the sphere |theta| = omega), the outside radius and the sphere's gain found
+    with scipy's root finder instead of the compiled fixed-point iteration and bisection.
     """
-    norm2 = float(theta @ theta)
-    decay = k0.copy()
-    if norm2 >= omega * omega:
-        excess = float(np.sum(np.abs(x2_err * delta_tau)) + 0.5 * delta_tau @ delta_tau)
-        decay = decay + excess / norm2
-    return (theta + period * delta_tau) / (1.0 + period * decay)
+    from scipy.optimize import brentq
+
+    b = theta + period * delta_tau
+    a = 1.0 + period * k0
+    inside = b / a
+    if np.linalg.norm(inside) < omega:
+        return inside
+    te = period * float(np.sum(np.abs(x2_err * delta_tau)) + 0.5 * delta_tau @ delta_tau)
+    if te == 0.0:
+        return inside
+
+    def radius(gain: float) -> float:
+        return float(np.linalg.norm(b / (a + gain)))
+
+    # outside: the largest r >= omega with r = radius(T E / r^2)
+    high = float(np.linalg.norm(b) / a.min())
+    fixed = lambda r: radius(te / (r * r)) - r  # noqa: E731
+    grid = np.geomspace(omega, high, 400)
+    values = [fixed(r) for r in grid]
+    for k in range(len(grid) - 1, 0, -1):
+        if values[k - 1] >= 0.0 >= values[k]:
+            r = brentq(fixed, grid[k - 1], grid[k], xtol=1e-16, rtol=1e-15)
+            return b / (a + te / (r * r))
+    gain = brentq(lambda g: radius(g) - omega, 0.0, te / (omega * omega), xtol=1e-16, rtol=1e-15)
+    return b / (a + gain)
