@@ -6,19 +6,33 @@ exits with 3, one stopped by SIGINT or SIGTERM with 130 or 143.
 
 from __future__ import annotations
 
-import argparse
-import os
+import signal
 import sys
-from pathlib import Path
-from typing import Any
 
-import numpy as np
+# A signal during the imports below (about a second) is noted, not a traceback; main() ends
+# the command with its exit code before anything starts.
+_EARLY_SIGNALS: list[str] = []
+_PREVIOUS_HANDLERS = {
+    sig: signal.signal(sig, lambda signum, _frame: _EARLY_SIGNALS.append(signal.Signals(signum).name))
+    for sig in (signal.SIGINT, signal.SIGTERM)
+}
 
-from puma_contact import settings as settings_mod
-from puma_contact.grid import GridInterrupted
-from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
-from puma_contact.settings import SettingsError
-from puma_contact.targets import RerunTargets
+import argparse  # noqa: E402
+import os  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from puma_contact import settings as settings_mod  # noqa: E402
+from puma_contact.grid import GridInterrupted  # noqa: E402
+from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers  # noqa: E402
+from puma_contact.outputs import FolderLock, LOCK_NAME, check_new_file, check_path, make_folder  # noqa: E402
+from puma_contact.settings import SettingsError  # noqa: E402
+from puma_contact.targets import RerunTargets  # noqa: E402
+
+for _sig, _handler in _PREVIOUS_HANDLERS.items():  # importers other than main() keep their own
+    signal.signal(_sig, _handler)
 
 EXIT_USAGE = 2
 EXIT_FAULT = 3
@@ -75,8 +89,7 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     if save is not None:
         if not save.endswith(".rrd"):
             raise SettingsError(f"--rerun-save {save}: the file must end in .rrd")
-        if Path(save).exists() and not args.force:
-            raise SettingsError(f"--rerun-save {save}: the file exists (use --force to overwrite)")
+        check_new_file("--rerun-save", Path(save), args.force)
         folder = Path(save).parent
         if not folder.is_dir() or not os.access(folder, os.W_OK):
             raise SettingsError(f"--rerun-save {save}: the folder {folder} does not exist or is not writable")
@@ -89,19 +102,30 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     return RerunTargets(save=save, connect=connect, serve_port=port, spawn=getattr(args, "rerun_spawn", False))
 
 
+def _stopped_before_start() -> int:
+    print(f"puma-contact: stopped by {StopRequest.signal_name} before anything started", file=sys.stderr)
+    return EXIT_CODES.get(StopRequest.signal_name, EXIT_INTERRUPTED)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from puma_contact.runner import check_disk_space, check_output, default_recording_path, run_recorded
+    from puma_contact.runner import (check_disk_space, check_output, check_sizes, default_recording_path,
+                                     recording_bytes, run_recorded)
     from puma_contact.summary import run_summary
 
     s = settings_mod.resolve(overrides=_overrides(args))
-    path = Path(args.out) if args.out else default_recording_path(s)
+    check_sizes(s)
+    if args.out == "":
+        raise SettingsError("--out '': give a file name")
+    path = Path(args.out) if args.out is not None else default_recording_path(s)
     check_output(path, args.force)
-    check_disk_space(path.parent, s["duration"])
     targets = _rerun_targets(args)
+    check_disk_space(path.parent, recording_bytes(s, rrd=bool(targets.save)))
+    if StopRequest.signal_name:
+        return _stopped_before_start()
+    make_folder("--out", path.parent)  # only now: bad input leaves no folder behind
     update, close = _progress(round(s["duration"] / s["control_period"]))
-    install_stop_handlers()
     try:
-        result = run_recorded(s, path, progress=update, rerun=targets)
+        result = run_recorded(s, path, progress=update, rerun=targets, force=args.force)
     finally:
         close()
     print(run_summary(result))
@@ -121,10 +145,18 @@ def cmd_smoke(args: argparse.Namespace) -> int:
 
     if not args.duration > 0:
         raise SettingsError(f"--duration {args.duration}: must be > 0")
-    install_stop_handlers()
+    if args.junit is not None:  # checked before the runs, not after them
+        check_new_file("--junit", Path(args.junit), args.force)
+        if not Path(args.junit).parent.is_dir():
+            raise SettingsError(f"--junit {args.junit}: the folder {Path(args.junit).parent} does not exist")
+    if args.out is not None:
+        check_path("--out", Path(args.out))
+        check_path("--out", Path(args.out) / "x")
+    if StopRequest.signal_name:
+        return _stopped_before_start()
     with tempfile.TemporaryDirectory(prefix="puma-smoke-") as tmp:
-        folder = Path(args.out) if args.out else Path(tmp)
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = Path(args.out) if args.out is not None else Path(tmp)
+        make_folder("--out", folder)
         try:
             rows = run_smoke(args.duration, folder, args.jobs)
         except GridInterrupted as exc:
@@ -137,7 +169,7 @@ def cmd_smoke(args: argparse.Namespace) -> int:
     failed = sum(not r["ok"] for r in rows)
     print(f"smoke: {len(rows) - failed} passed, {failed} failed")
     if args.junit:
-        write_atomic(Path(args.junit), junit_xml(rows))
+        write_atomic(Path(args.junit), junit_xml(rows), replace=args.force)
     return 1 if failed else 0
 
 
@@ -152,13 +184,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
         return 0
     if path.suffix != ".mcap":
         raise SettingsError(f"replay {path}: expected a .mcap or .rrd file")
-    if args.save and Path(args.save).exists() and not args.force:
-        raise SettingsError(f"--save {args.save}: the file exists (use --force to overwrite)")
-    if args.save and not Path(args.save).parent.is_dir():
-        raise SettingsError(f"--save {args.save}: the folder {Path(args.save).parent} does not exist")
+    if args.save is not None:
+        check_new_file("--save", Path(args.save), args.force)
+        if not Path(args.save).parent.is_dir():
+            raise SettingsError(f"--save {args.save}: the folder {Path(args.save).parent} does not exist")
     if not (args.save or args.connect or args.spawn):
         raise SettingsError("replay: say where to: --spawn, --save OUT.rrd or --connect URL")
-    print(replay_mcap(path, RerunTargets(save=args.save, connect=args.connect, spawn=args.spawn)))
+    print(replay_mcap(path, RerunTargets(save=args.save, connect=args.connect, spawn=args.spawn), args.force))
     return 0
 
 
@@ -210,16 +242,26 @@ def _list(text: str, setting: str, allowed: tuple) -> list:
 
 
 def _grid_folder(args: argparse.Namespace, kind: str) -> Path:
+    """The grid's output folder, checked (not created: that waits until every check passed)."""
     import time
 
-    folder = Path(args.out) if args.out else Path("recordings") / f"{kind}_{time.strftime('%Y%m%d-%H%M%S')}"
-    if folder.exists() and any(folder.iterdir()) and not (args.force or args.resume):
+    if args.out is not None:
+        folder = Path(args.out)
+        check_path("--out", Path(args.out))
+        check_path("--out", folder / "x")
+    else:
+        folder = Path("recordings") / f"{kind}_{time.strftime('%Y%m%d-%H%M%S')}"
+    if folder.exists() and not folder.is_dir():
+        raise SettingsError(f"--out {folder}: is a file, expected a folder")
+    if folder.exists() and any(p.name != LOCK_NAME for p in folder.iterdir()) and not (args.force or args.resume):
         raise SettingsError(f"--out {folder}: the folder is not empty (use --force to overwrite, --resume to go on)")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SettingsError(f"--out {folder}: cannot create the folder ({exc.strerror})") from None
     return folder
+
+
+def _open_grid_folder(folder: Path) -> FolderLock:
+    """Create the folder and lock it: a second grid (or --resume) on it exits 2."""
+    make_folder("--out", folder)
+    return FolderLock(folder)
 
 
 def _grid_options(args: argparse.Namespace):
@@ -239,19 +281,27 @@ def _grid_options(args: argparse.Namespace):
     if args.repeat < 1:
         raise SettingsError(f"--repeat {args.repeat}: must be >= 1")
     return GridOptions(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, resume=args.resume,
-                       repeat=args.repeat, rrd=args.rerun_save)
+                       repeat=args.repeat, rrd=args.rerun_save, force=args.force)
 
 
-def _check_grid(cells: list, folder: Path) -> None:
-    """Validate every cell's settings, its task's reach and the disk space before any run starts."""
-    from puma_contact.runner import check_disk_space
+def _check_grid(cells: list, folder: Path, option: str) -> None:
+    """Validate every cell's settings, its task's reach, distinct cells and the disk space
+    before any run starts."""
+    from puma_contact.recording import settings_hash
+    from puma_contact.runner import check_disk_space, check_sizes, recording_bytes
     from puma_contact.tasks import make_task
 
     total = 0.0
+    seen: dict[Any, dict] = {}
     for cell in cells:
         s = settings_mod.resolve(overrides=cell.overrides)
+        check_sizes(s)
         make_task(s)  # an unreachable wall or path is a SettingsError
-        total += s["duration"]
+        for key in (cell.path, settings_hash(s)):  # two cells on one file, or one run twice
+            if key in seen:
+                raise SettingsError(f"{option}: {cell.label} and {seen[key]} are the same run; give distinct values")
+            seen[key] = cell.label
+        total += recording_bytes(s, rrd=cell.rrd)
     check_disk_space(folder, total)
 
 
@@ -264,8 +314,10 @@ def _grid_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def _run_grid_command(kind: str, folder: Path, total: int, run) -> int:
     """Run a grid with a progress bar and stop handlers; map its outcome to an exit code."""
+    if StopRequest.signal_name:
+        return _stopped_before_start()
+    lock = _open_grid_folder(folder)  # noqa: F841 - held until the command ends
     update, close = _progress(total, unit="run")
-    install_stop_handlers()
     try:
         rows = run(update)
     except GridInterrupted as exc:
@@ -286,7 +338,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     options = _grid_options(args)
     folder = _grid_folder(args, "compare")
     cells = compare_cells(controllers, scenarios, overrides, folder, options)
-    _check_grid(cells, folder)
+    _check_grid(cells, folder, "--controllers/--scenarios")
     command = "puma-contact compare " + " ".join(sys.argv[2:])
 
     def run(update):
@@ -309,9 +361,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.scenario is not None:
         overrides["scenario"] = settings_mod.parse_override(f"scenario={args.scenario}")[1]
     options = _grid_options(args)
+    _check_sweep_param(args.param, overrides, options)
     folder = _grid_folder(args, "sweep")
     cells = sweep_cells(args.param, values, controllers, overrides, folder, options)
-    _check_grid(cells, folder)
+    _check_grid(cells, folder, "--values")
 
     def run(update):
         rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update)
@@ -320,6 +373,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return rows
 
     return _run_grid_command("sweep", folder, len(cells), run)
+
+
+def _check_sweep_param(param: str, overrides: dict[str, Any], options) -> None:
+    """A swept setting must be one the grid leaves alone: else runs would be mislabelled."""
+    varied = {"controller": "--controllers"}
+    if options.repeat > 1:
+        varied["disturbance_seed"] = "--repeat"
+    if param in varied:
+        raise SettingsError(f"--param {param}: the grid already varies it (use {varied[param]})")
+    if param in overrides:
+        raise SettingsError(f"--param {param}: also given by --set/--duration/--scenario; give it once")
 
 
 def _add_grid_options(p: argparse.ArgumentParser) -> None:
@@ -366,6 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
     smoke.add_argument("--duration", type=float, default=0.5, metavar="SECONDS", help="per run (default 0.5)")
     smoke.add_argument("--junit", metavar="PATH.xml", help="write a JUnit XML report")
     smoke.add_argument("--out", metavar="FOLDER", help="keep the recordings here (default: a temporary folder)")
+    smoke.add_argument("--force", action="store_true", help="overwrite --junit")
     from puma_contact.grid import default_jobs
 
     smoke.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")
@@ -384,13 +449,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # SIGINT/SIGTERM stop runs at their next tick; a signal during the imports counts too.
+    install_stop_handlers()
+    if _EARLY_SIGNALS:
+        StopRequest.request(_EARLY_SIGNALS[0])
     parser = build_parser()
     args = parser.parse_args(argv)
+    if StopRequest.signal_name:
+        return _stopped_before_start()
+    if args.func in (cmd_replay, cmd_info):  # no run to stop: a signal ends them at once
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, lambda signum, _frame: sys.exit(EXIT_CODES["SIGTERM"]))
     try:
         return args.func(args)
     except SettingsError as exc:
         print(f"puma-contact: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("puma-contact: stopped by SIGINT", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from puma_contact.figures import scenario_figures, sweep_figures
-from puma_contact.grid import Cell, fmt, rows_to_csv, run_grid, write_atomic
+from puma_contact.grid import Cell, check_stop, fmt, rows_to_csv, run_grid, write_atomic
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
@@ -35,16 +35,17 @@ class GridOptions:
     resume: bool = False
     repeat: int = 1
     rrd: bool = False
+    force: bool = False  # replace the recordings already in the folder
 
 
 def _repeated(label: dict[str, Any], overrides: dict[str, Any], stem: str, folder: Path,
               options: GridOptions) -> list[Cell]:
     """One cell, or `repeat` cells with seeded disturbance phases (disturbance_seed = 1..N)."""
     if options.repeat <= 1:
-        return [Cell(label, overrides, folder / f"{stem}.mcap", options.rrd)]
+        return [Cell(label, overrides, folder / f"{stem}.mcap", options.rrd, options.force)]
     return [
         Cell(dict(label, repeat=r), dict(overrides, disturbance_seed=r + 1), folder / f"{stem}_r{r}.mcap",
-             options.rrd)
+             options.rrd, options.force)
         for r in range(options.repeat)
     ]
 
@@ -122,17 +123,19 @@ def run_compare(controllers: list[str], scenarios: list[int], overrides: dict[st
     cells = compare_cells(controllers, scenarios, overrides, folder, options)
     rows = run_grid(cells, options.jobs, progress, backend=options.backend, scheduler=options.scheduler,
                     results=folder / RESULTS_CSV, resume=options.resume)
-    table = compare_table(rows, command)
-    write_atomic(folder / "table.csv", rows_to_csv(rows))
-    write_atomic(folder / "table.md", table)
     figures = []
     for scenario in scenarios:
+        check_stop()  # a signal in this phase stops the command too; the tables come last
         # The figures show one run per controller: the first repeat.
         recs = {}
         for r in rows:
             if r["scenario"] == scenario and r["status"] != "lost":
                 recs.setdefault(r["controller"], folder / r["recording"])
         figures += scenario_figures(recs, scenario, folder)
+    check_stop()
+    table = compare_table(rows, command)
+    write_atomic(folder / "table.csv", rows_to_csv(rows))
+    write_atomic(folder / "table.md", table)
     return rows, table, figures
 
 
@@ -155,9 +158,11 @@ def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: 
     rows = run_grid(cells, options.jobs, progress, backend=options.backend, scheduler=options.scheduler,
                     results=folder / RESULTS_CSV, resume=options.resume)
     name = param.replace(".", "_")
-    write_atomic(folder / f"sweep_{name}.csv", rows_to_csv(rows))
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    check_stop()  # a signal in this phase stops the command too; the table comes last
     figures = sweep_figures(rows, param, SWEEP_METRICS, folder) if numeric else []
+    check_stop()
+    write_atomic(folder / f"sweep_{name}.csv", rows_to_csv(rows))
     return rows, figures
 
 

@@ -5,28 +5,35 @@ records it, and returns its metrics row. Backends: `local`, a process pool (MuJo
 callback is process-global, so runs are parallel in processes, never threads), and `dask`,
 a Dask `distributed` cluster (`pip install puma-contact[cluster]`). Rows are appended to a
 results CSV as they arrive, so an interrupted or partly failed grid keeps every finished run;
-with `resume` a cell whose row and recording already exist with the same settings hash is
-not run again.
+with `resume` a cell is not run again only if its row says completed and its recording is
+complete and carries the same settings hash. Local workers die with the client (a parent
+death signal and a watchdog on the parent pid).
 """
 
 from __future__ import annotations
 
 import csv
-import hashlib
+import ctypes
 import io
-import json
 import math
 import os
 import signal
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from puma_contact import settings as settings_mod
-from puma_contact.loop import StopRequest, install_stop_handlers
+from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.outputs import write_new
+from puma_contact.readback import read_recording
+from puma_contact.recording import settings_hash
 from puma_contact.runner import run_recorded
+from puma_contact.settings import SettingsError
 from puma_contact.targets import RerunTargets
 
 METRIC_KEYS = (
@@ -35,6 +42,9 @@ METRIC_KEYS = (
     "contact_lost_time",
 )
 BACKENDS = ("local", "dask")
+DASK_CONNECT_TIMEOUT = "5s"
+PR_SET_PDEATHSIG = 1
+ORPHAN_GRACE = 5.0  # s an orphaned worker gets to close its recording before it exits
 Worker = Callable[["Cell"], dict[str, Any]]
 
 
@@ -46,11 +56,11 @@ class Cell:
     overrides: dict[str, Any]
     path: Path
     rrd: bool = False  # also save the run's Rerun stream beside its recording
+    force: bool = False  # replace an existing recording (--force, or a resumed run's partial one)
 
     def settings_hash(self) -> str:
         """Hash of the resolved settings: the identity of a run for --resume."""
-        resolved = settings_mod.flatten(settings_mod.resolve(overrides=self.overrides))
-        return hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:16]
+        return settings_hash(settings_mod.resolve(overrides=self.overrides))
 
 
 def run_cell(cell: Cell) -> dict[str, Any]:
@@ -59,7 +69,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         raise GridInterrupted(StopRequest.signal_name)
     s = settings_mod.resolve(overrides=cell.overrides)
     rerun = RerunTargets(save=str(cell.path.with_suffix(".rrd"))) if cell.rrd else None
-    result = run_recorded(s, cell.path, rerun=rerun)
+    result = run_recorded(s, cell.path, rerun=rerun, force=cell.force)
     row = dict(cell.label)
     row.update(status=result.status, reason=result.reason, wall_time=result.wall_time)
     row.update({k: result.metrics[k] for k in METRIC_KEYS})
@@ -80,13 +90,40 @@ class GridInterrupted(Exception):
     """A signal stopped the grid; finished runs keep their recordings, no table is written."""
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int) -> None:
     install_stop_handlers()
+    try:  # Linux: SIGTERM when the client dies, and the run in progress closes its recording
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass  # elsewhere the watchdog alone
+    if os.getppid() != parent:  # the client died before the death signal was set
+        os._exit(EXIT_CODES["SIGTERM"])
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
-def _check_stop() -> None:
+def _watch_parent(parent: int) -> None:
+    """An orphaned worker stops its run, then exits even if it hangs on the dead client's pipe."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    StopRequest.request("SIGTERM")
+    time.sleep(ORPHAN_GRACE)
+    os._exit(EXIT_CODES["SIGTERM"])
+
+
+def check_stop() -> None:
+    """Raise GridInterrupted once SIGINT or SIGTERM was received."""
     if StopRequest.signal_name:
         raise GridInterrupted(StopRequest.signal_name)
+
+
+def _outcome(cell: Cell, future) -> dict[str, Any] | None:
+    """A finished future's row; a run whose worker crashed is 'lost'; None if it never ran."""
+    try:
+        return future.result()
+    except (GridInterrupted, CancelledError):
+        return None
+    except Exception as exc:  # noqa: BLE001 - a crashed worker (BrokenProcessPool) or an error in the run
+        return lost_row(cell, f"{type(exc).__name__}: {exc}".splitlines()[0])
 
 
 def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, dict[str, Any]]]:
@@ -94,23 +131,33 @@ def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, 
     if jobs <= 1:
         for i, cell in enumerate(cells):
             yield i, worker(cell)
-            _check_stop()
+            check_stop()
         return
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(),))
     futures = {pool.submit(worker, cell): i for i, cell in enumerate(cells)}
+    reported = set()
     try:
         pending = set(futures)
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for future in done:
-                yield futures[future], future.result()
-            _check_stop()
+                reported.add(future)
+                row = _outcome(cells[futures[future]], future)
+                if row is not None:
+                    yield futures[future], row
+            check_stop()
     except GridInterrupted:
         for future in futures:
             future.cancel()
         for process in list(getattr(pool, "_processes", {}).values()):
             if process.is_alive():
                 os.kill(process.pid, signal.SIGTERM)
+        pool.shutdown(wait=True, cancel_futures=True)
+        # Runs that finished (or stopped at the signal) after the last look still get their rows.
+        for future, i in futures.items():
+            row = _outcome(cells[i], future) if future not in reported and future.done() else None
+            if row is not None:
+                yield i, row
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -130,7 +177,10 @@ def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[i
                                processes=True, host="127.0.0.1", dashboard_address=None)
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise SettingsError(f"--scheduler {scheduler}: cannot connect ({str(exc).splitlines()[0]})") from None
     try:
         futures = {client.submit(worker, cell, pure=False, retries=1): i for i, cell in enumerate(cells)}
         for future in as_completed(futures):
@@ -139,7 +189,7 @@ def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[i
                 yield i, future.result()
             except Exception as exc:  # KilledWorker and the like: the run is lost, the grid goes on
                 yield i, lost_row(cells[i], f"{type(exc).__name__}: {exc}".splitlines()[0])
-            _check_stop()
+            check_stop()
     except GridInterrupted:
         client.cancel(list(futures))
         raise
@@ -150,19 +200,42 @@ def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[i
 
 
 class ResultsLog:
-    """A CSV that grows by one row per finished run (the client writes it, workers never)."""
+    """A CSV that grows by one row per finished run (the client writes it, workers never).
+
+    Each row is written and fsynced as its run arrives. A torn last line (a killed client)
+    is dropped when the file is read, so the next row never glues onto it."""
 
     def __init__(self, path: Path | None) -> None:
         self.path = path
         self.rows: dict[str, dict[str, Any]] = {}
-        if path is not None and path.exists():
-            with path.open(newline="") as f:
-                for row in csv.DictReader(f):
-                    self.rows[row["settings_hash"]] = row
+        if path is None or not path.exists():
+            return
+        text = path.read_text(errors="replace")
+        if text and not text.endswith("\n"):
+            text = text[: text.rfind("\n") + 1]
+        reader = csv.DictReader(io.StringIO(text))
+        if text and "settings_hash" not in (reader.fieldnames or ()):
+            raise SettingsError(f"{path}: not a results file of puma-contact (no settings_hash column); "
+                                "move it away or use --force without --resume")
+        for row in reader:
+            if None not in row and None not in row.values():  # a row with too few or many fields
+                self.rows[row["settings_hash"]] = row
 
-    def done(self, cell: Cell, digest: str) -> bool:
+    def trusted(self, cell: Cell, digest: str) -> bool:
+        """The row says completed and the recording is complete, completed, of these settings."""
         row = self.rows.get(digest)
-        return row is not None and row["status"] == "completed" and cell.path.exists()
+        if row is None or row["status"] != "completed":
+            return False
+        return _recording_identity(cell.path) == ("completed", digest)
+
+    def restart(self, keep: list[dict[str, Any]]) -> None:
+        """Rewrite the file with only `keep` (rows of other or replaced runs go)."""
+        if self.path is None:
+            return
+        if keep:
+            write_new(self.path, rows_to_csv(keep).encode(), replace=True)
+        else:
+            self.path.unlink(missing_ok=True)
 
     def append(self, row: dict[str, Any]) -> None:
         if self.path is None:
@@ -175,6 +248,22 @@ class ResultsLog:
             writer.writerow(row)
             f.flush()
             os.fsync(f.fileno())
+
+
+def _recording_identity(path: Path) -> tuple[str, str] | None:
+    """(final status, settings hash) of a complete recording; None if missing, cut or damaged."""
+    if not path.exists():
+        return None
+    try:
+        rec = read_recording(path)
+    except SettingsError:
+        return None
+    if not rec.complete:
+        return None
+    stored = rec.metadata["run"].get("settings_hash")
+    if stored is None:  # a recording from before the hash was stored: hash its settings
+        stored = settings_hash(settings_mod.unflatten(rec.settings))
+    return rec.status["status"], stored
 
 
 def _parse(value: str) -> Any:
@@ -195,15 +284,24 @@ def run_grid(
     On SIGINT or SIGTERM the pending runs are cancelled, the running ones stop at their
     next control tick (closing their recordings) and GridInterrupted is raised.
     """
-    log = ResultsLog(results)
+    cells = list(cells)
+    log = ResultsLog(results if resume else None)
     digests = [cell.settings_hash() for cell in cells]
     rows: dict[int, dict[str, Any]] = {}
     todo = []
     for i, (cell, digest) in enumerate(zip(cells, digests)):
-        if resume and log.done(cell, digest):
+        if resume and log.trusted(cell, digest):
             rows[i] = {k: _parse(v) if k not in cell.label else cell.label[k] for k, v in log.rows[digest].items()}
-        else:
-            todo.append(i)
+            continue
+        if cell.path.exists() and not cell.force:
+            identity = _recording_identity(cell.path)
+            if identity is not None and identity[1] != digest:
+                raise SettingsError(f"{cell.path} holds a finished run of other settings "
+                                    "(use --force to replace it, or another --out)")
+            cells[i] = dataclasses.replace(cell, force=True)  # a cut, stopped or unlisted run of these settings: run again
+        todo.append(i)
+    log.path = results
+    log.restart([log.rows[digests[i]] for i in sorted(rows)])
     if progress and rows:
         progress(len(rows))
     pending = [cells[i] for i in todo]
@@ -222,14 +320,10 @@ def default_jobs() -> int:
     return os.cpu_count() or 1
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write to a temporary name, then rename: a crash never leaves a half file at `path`."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+def write_atomic(path: Path, text: str, replace: bool = True) -> None:
+    """Write to a unique temporary name, then rename (or link, without replace): a crash never
+    leaves a half file at `path`, and two writers never share a temporary file."""
+    write_new(path, text.encode(), replace=replace)
 
 
 def rows_to_csv(rows: Iterable[dict[str, Any]]) -> str:

@@ -63,6 +63,40 @@ def _read_records(path: Path, records: str, keep) -> bool:
     return True
 
 
+def _layout(metadata: dict[str, dict[str, str]]) -> tuple[Layout, dict[str, tuple]]:
+    """The record layout and the topics of a recording, checked to be well formed."""
+    groups = json.loads(metadata["run"]["layout"])
+    controller_groups = json.loads(metadata["run"]["controller_groups"])
+    for g in (groups, controller_groups):
+        if not isinstance(g, list) or not all(
+            isinstance(x, list) and len(x) == 2 and isinstance(x[0], str) and type(x[1]) is int and 0 < x[1] <= 1000
+            for x in g
+        ):
+            raise ValueError(f"the layout {str(g)[:60]} is not a list of [name, size]")
+    layout = Layout(tuple(tuple(g) for g in groups))
+    if "t" not in layout.slices:
+        raise ValueError("the layout has no time column")
+    controller = json.loads(metadata["settings"]["controller"])
+    if not isinstance(controller, str):
+        raise ValueError(f"the controller {controller!r} is not a name")
+    return layout, topic_groups(layout, controller, tuple(tuple(g) for g in controller_groups))
+
+
+def _decode(topic: str, fields: tuple, messages: list[bytes]) -> np.ndarray:
+    """Decode one topic's messages; every one must have the exact size and field tags."""
+    encoder = FixedEncoder(fields)
+    size = encoder.dtype.itemsize
+    bad = next((k for k, m in enumerate(messages) if len(m) != size), None)
+    if bad is not None:
+        raise ValueError(f"message {bad} on {topic} has {len(messages[bad])} bytes, expected {size}")
+    decoded = encoder.decode(messages)
+    template = encoder.decode(encoder.encode(np.zeros(1), {name: np.zeros((1, n) if n > 1 else 1) for name, n in fields}))
+    for name in encoder.dtype.names:
+        if name.startswith(("tag_", "len_")) and (decoded[name] != template[name][0]).any():
+            raise ValueError(f"garbled messages on {topic}")
+    return decoded
+
+
 def read_recording(path: Path) -> Recording:
     """Decode every channel; stop at the first damaged record of a truncated file."""
     metadata: dict[str, dict[str, str]] = {}
@@ -76,21 +110,26 @@ def read_recording(path: Path) -> Recording:
     run = metadata.get("run")
     if run is None or "layout" not in run or "settings" not in metadata:
         raise RecordingError(f"{path}: not a puma_contact recording (no run metadata)")
-    layout = Layout(tuple(tuple(g) for g in json.loads(run["layout"])))
-    controller_groups = tuple(tuple(g) for g in json.loads(run["controller_groups"]))
-    status = json.loads(messages[STATUS_TOPIC][-1][1]) if STATUS_TOPIC in messages else None
+    try:
+        layout, topics = _layout(metadata)
+        status = json.loads(messages[STATUS_TOPIC][-1][1]) if STATUS_TOPIC in messages else None
+        if status is not None and not (isinstance(status, dict) and {"status", "reason", "sim_time"} <= set(status)):
+            raise ValueError("the /run/status message is not a status")
+        # Only ticks present on every topic make a row (a cut-short block may be partial).
+        n = min((len(messages.get(topic, [])) for topic in topics), default=0)
+        rows = np.empty((n, layout.width))
+        if n:
+            for topic, fields in topics.items():
+                decoded = _decode(topic, fields, [data for _, data in messages[topic][:n]])
+                rows[:, layout["t"]] = decoded["t"][:, None]
+                for name, _size in fields:
+                    rows[:, layout[name]] = decoded[name].reshape(n, -1)
+    except RecordingError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - whatever is damaged, one line that says what
+        raise RecordingError(f"{path}: a damaged puma_contact recording ({type(exc).__name__}: {exc})"
+                             .splitlines()[0]) from None
     complete &= status is not None
-    controller = json.loads(metadata["settings"]["controller"])
-    topics = topic_groups(layout, controller, controller_groups)
-    # Only ticks present on every topic make a row (a cut-short block may be partial).
-    n = min((len(messages.get(topic, [])) for topic in topics), default=0)
-    rows = np.empty((n, layout.width))
-    if n:
-        for topic, fields in topics.items():
-            decoded = FixedEncoder(fields).decode([data for _, data in messages[topic][:n]])
-            rows[:, layout["t"]] = decoded["t"][:, None]
-            for name, _size in fields:
-                rows[:, layout[name]] = decoded[name].reshape(n, -1)
     return Recording(layout, rows, metadata, attachments, status, complete, messages)
 
 

@@ -3,11 +3,14 @@
 Rows arrive in blocks (see signals.py); each block is encoded, written and flushed, so a
 killed run loses at most the block in progress. Metadata: the resolved settings, the
 versions, the start time and the record layout; attachment: the exact MJCF of the run.
-The final `/run/status` message says how the run ended.
+The final `/run/status` message says how the run ended. The file is created exclusively
+(outputs.open_exclusive). A write that fails (a full disk) ends the run as a fault; the
+file is then closed as far as the disk allows, and everything flushed before stays readable.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import platform
 import time
@@ -19,7 +22,9 @@ from mcap.writer import CompressionType, Writer
 
 from puma_contact import __version__
 from puma_contact.foxglove import FrameTransforms, SceneUpdate, frame_transforms, scene_update, schema_data
+from puma_contact.faults import RunFault
 from puma_contact.geometry import BodyPoses, scene_from_files, shapes
+from puma_contact.outputs import OutputError, describe, open_exclusive
 from puma_contact.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
 from puma_contact.settings import Settings, flatten
 from puma_contact.signals import TOPICS, Layout
@@ -50,6 +55,11 @@ def library_versions() -> dict[str, str]:
     return out
 
 
+def settings_hash(settings: Settings) -> str:
+    """Hash of resolved settings: a run's identity for --resume (stored in its recording)."""
+    return hashlib.sha256(json.dumps(flatten(settings), sort_keys=True).encode()).hexdigest()[:16]
+
+
 def topic_groups(layout: Layout, controller: str, controller_groups: tuple[tuple[str, int], ...]) -> dict[str, tuple]:
     """Topic -> ((group, size), ...) for every recorded topic of this layout."""
     sizes = layout.sizes()
@@ -63,10 +73,20 @@ class McapRecorder:
 
     def __init__(
         self, path: Path, layout: Layout, controller_groups: tuple[tuple[str, int], ...],
-        settings: Settings, mjcf: dict[str, str],
+        settings: Settings, mjcf: dict[str, str], force: bool = False,
     ) -> None:
         self.path = Path(path)
-        self._file = self.path.open("wb")
+        self._file = open_exclusive("--out", self.path, force)
+        self.write_error: str | None = None
+        try:
+            self._start(layout, controller_groups, settings, mjcf)
+        except OSError as exc:  # a full disk before the run: nothing worth keeping
+            self._file.close()
+            self.path.unlink(missing_ok=True)
+            raise OutputError(f"--out {self.path}: the recording could not be written ({describe(exc)})") from None
+
+    def _start(self, layout: Layout, controller_groups: tuple[tuple[str, int], ...], settings: Settings,
+               mjcf: dict[str, str]) -> None:
         self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.LZ4)
         self._writer.start(profile="", library=f"puma_contact {__version__}")
         self._layout = layout
@@ -100,6 +120,7 @@ class McapRecorder:
                 "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                 "layout": json.dumps(layout.groups),
                 "controller_groups": json.dumps(controller_groups),
+                "settings_hash": settings_hash(settings),
             },
         )
         now = time.time_ns()
@@ -128,8 +149,17 @@ class McapRecorder:
             )
 
     def write_block(self, rows: np.ndarray) -> None:
-        if len(rows) == 0:
+        """Write and flush a block; a failed write (full disk) ends the run as a fault."""
+        if len(rows) == 0 or self.write_error is not None:
             return
+        try:
+            self._write_block(rows)
+        except OSError as exc:
+            t = float(rows[0, self._layout["t"]][0])
+            self.write_error = f"writing the recording failed at t={t:.3f} s ({describe(exc)})"
+            raise RunFault(self.write_error) from None
+
+    def _write_block(self, rows: np.ndarray) -> None:
         t = rows[:, self._layout["t"]][:, 0]
         stamps_ns = np.round(t * 1e9).astype(np.int64)
         stamps = stamps_ns.tolist()
@@ -144,9 +174,23 @@ class McapRecorder:
         self._writer.flush()
 
     def close(self, status: str, reason: str, sim_time: float, ticks: int) -> None:
-        """Write the final status, finish the file (summary and index) and close it."""
-        message = {"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}
-        stamp = max(self._last_time, int(round(sim_time * 1e9)))
-        self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
-        self._writer.finish()
-        self._file.close()
+        """Write the final status, finish the file (summary and index) and close it.
+
+        After a failed write this is tried too (the disk may have room again); if it fails,
+        the file is only closed and holds what was flushed before."""
+        failed_before = self.write_error is not None
+        try:
+            message = {"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}
+            stamp = max(self._last_time, int(round(sim_time * 1e9)))
+            self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
+            self._writer.finish()
+        except OSError as exc:
+            self.write_error = self.write_error or f"closing the recording failed ({describe(exc)})"
+        except Exception:  # noqa: BLE001 - the writer's state after a failed write is its own
+            if not failed_before:
+                raise
+        finally:
+            try:
+                self._file.close()
+            except OSError as exc:  # the buffered tail of a full disk
+                self.write_error = self.write_error or f"closing the recording failed ({describe(exc)})"

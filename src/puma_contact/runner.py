@@ -2,20 +2,26 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 from puma_contact.loop import Experiment, RunResult
+from puma_contact.outputs import check_new_file, free_bytes, open_exclusive
 from puma_contact.recording import McapRecorder
-from puma_contact.targets import RerunTargets
 from puma_contact.resources import assets_dir
 from puma_contact.settings import Settings, SettingsError
+from puma_contact.targets import RerunTargets
 
 MJCF_FILES = ("scene.xml", "puma560.xml")
-BYTES_PER_SIM_SECOND = 800_000  # measured: about 0.72 MB per simulated second of MCAP
+# Bytes per simulated second = BASE + PER_VIEW_HZ * recording.view_rate, about 10 % above
+# what 5 s ARHFPC runs wrote (the largest controller record): MCAP 0.718 MB/s at 100 Hz and
+# 1.034 MB/s at 1000 Hz, .rrd 0.560 and 0.840 MB/s (tests/test_reliability_files.py checks).
+MCAP_BASE, MCAP_PER_VIEW_HZ = 750_000, 400
+RRD_BASE, RRD_PER_VIEW_HZ = 600_000, 350
+HEADER_BYTES = 1_000_000  # metadata, MJCF attachments, index: less than this
+MAX_BLOCK_TICKS = 100_000  # rows buffered in memory before a write (100 s at 1 kHz)
 
 
 def mjcf_files() -> dict[str, str]:
@@ -34,58 +40,103 @@ def default_recording_path(settings: Settings, folder: Path = Path("recordings")
     return path
 
 
-def check_output(path: Path, force: bool) -> None:
-    """Refuse to overwrite without force; make sure the folder exists and is writable."""
+def check_output(path: Path, force: bool, option: str = "--out") -> None:
+    """Before a run: the recording may be created there (nothing is created yet)."""
     if path.suffix != ".mcap":
-        raise SettingsError(f"--out {path}: the recording must be a .mcap file")
-    if path.exists() and not force:
-        raise SettingsError(f"--out {path}: the file exists (use --force to overwrite)")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SettingsError(f"--out {path}: cannot create the folder ({exc.strerror})") from None
-    if not os.access(path.parent, os.W_OK):
-        raise SettingsError(f"--out {path}: the folder {path.parent} is not writable")
+        raise SettingsError(f"{option} {path}: the recording must be a .mcap file")
+    check_new_file(option, path, force)
 
 
-def check_disk_space(folder: Path, sim_seconds: float) -> None:
-    """Refuse to start a run whose recording would not fit on the disk."""
-    need = BYTES_PER_SIM_SECOND * sim_seconds + 1_000_000
-    free = shutil.disk_usage(folder).free
+def check_sizes(settings: Settings) -> None:
+    """Sizes the settings allow but memory does not (checked before any run starts)."""
+    block = settings["recording"]["block_ticks"]
+    if block > MAX_BLOCK_TICKS:
+        raise SettingsError(f"setting recording.block_ticks={block}: allowed 1 to {MAX_BLOCK_TICKS}")
+
+
+def recording_bytes(settings: Settings, rrd: bool = False) -> float:
+    """About how many bytes a run's recording (and its .rrd) take, on the high side."""
+    view = settings["recording"]["view_rate"]
+    per_second = MCAP_BASE + MCAP_PER_VIEW_HZ * view
+    if rrd:
+        per_second += RRD_BASE + RRD_PER_VIEW_HZ * view
+    return per_second * settings["duration"] + HEADER_BYTES * (2 if rrd else 1)
+
+
+def check_disk_space(folder: Path, need: float) -> None:
+    """Refuse to start runs whose recordings would not fit on the disk."""
+    free = free_bytes(folder)
     if free < need:
         raise SettingsError(
-            f"not enough disk space in {folder}: the recording needs about {need / 1e6:.0f} MB, "
+            f"not enough disk space in {folder}: the recordings need about {need / 1e6:.0f} MB, "
             f"{free / 1e6:.0f} MB are free"
         )
 
 
+def _rrd_problem(path: str) -> str | None:
+    """Why a saved .rrd is not a readable recording (a full disk cuts it), or None."""
+    from rerun.chunk import RrdReader
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            found = RrdReader(path).recordings()
+    except Exception as exc:  # noqa: BLE001 - the reader raises several types for a cut file
+        return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if any("no footer" in str(w.message) for w in caught):  # a file Rerun did not finish
+        return "it was cut short: no footer"
+    return None if found else "it holds no recording"
+
+
 def run_recorded(
     settings: Settings, path: Path, keep_rows: bool = False,
-    progress: Callable[[int], None] | None = None, rerun: RerunTargets | None = None,
+    progress: Callable[[int], None] | None = None, rerun: RerunTargets | None = None, force: bool = False,
 ) -> RunResult:
     """Run one experiment and record it to `path` (and to Rerun if asked); every output is
-    closed with the run's final status whatever happens."""
+    closed with the run's final status whatever happens. Without force an existing output is
+    an OutputError (exit 2), also one another writer created a moment ago."""
     experiment = Experiment(settings)
     ctrl = experiment.controller
     mjcf = mjcf_files()
-    viewer = None
-    if rerun is not None and rerun.any:  # first: if Rerun cannot start, no recording is left behind
-        from puma_contact.rerun_log import RerunSink
+    # The recording is claimed first (exclusively): a second writer stops here, before Rerun.
+    recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, settings, mjcf, force)
+    viewer, claimed = None, False
+    try:
+        if rerun is not None and rerun.save:
+            open_exclusive("--rerun-save", Path(rerun.save), force).close()
+            claimed = True
+        if rerun is not None and rerun.any:
+            from puma_contact.rerun_log import RerunSink
 
-        viewer = RerunSink(rerun, settings, experiment.layout, mjcf)
-    recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, settings, mjcf)
+            viewer = RerunSink(rerun, settings, experiment.layout, mjcf)
+    except BaseException:  # if Rerun cannot start, no recording is left behind
+        recorder.close("error", "Rerun could not start", 0.0, 0)
+        path.unlink(missing_ok=True)
+        if claimed:
+            Path(rerun.save).unlink(missing_ok=True)
+        raise
     sinks = [recorder.write_block] + ([viewer] if viewer is not None else [])
     result = None
     try:
         result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress)
     finally:
         if result is None:
-            status = ("error", "the run stopped on an unexpected error", experiment.plant.time, recorder.ticks_written)
+            status = ["error", "the run stopped on an unexpected error", experiment.plant.time, recorder.ticks_written]
         else:
-            status = (result.status, result.reason, result.sim_time, result.ticks)
-        recorder.close(*status)
+            status = [result.status, result.reason, result.sim_time, result.ticks]
         if viewer is not None:
             warning = viewer.close(*status[:3])
+            problem = _rrd_problem(rerun.save) if rerun.save else None
+            if problem is not None:  # never leave a cut .rrd behind a run that looks fine
+                Path(rerun.save).unlink(missing_ok=True)
+                warning = f"the Rerun recording {rerun.save} could not be written ({problem}); removed it"
+                if status[0] == "completed":
+                    status[:2] = ["fault", warning]
             if warning and result is not None:
                 result.warnings.append(warning)
+        recorder.close(*status)
+        if result is not None:
+            result.status, result.reason = status[0], status[1]
+            if recorder.write_error and result.status == "completed":
+                result.status, result.reason = "fault", recorder.write_error
     return result
