@@ -108,7 +108,7 @@ def _stopped_before_start() -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from puma_contact.runner import (check_disk_space, check_output, check_sizes, default_recording_path,
+    from puma_contact.runner import (check_output, check_space, check_sizes, default_recording_path,
                                      recording_bytes, run_recorded)
     from puma_contact.summary import run_summary
 
@@ -119,7 +119,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     path = Path(args.out) if args.out is not None else default_recording_path(s)
     check_output(path, args.force)
     targets = _rerun_targets(args)
-    check_disk_space(path.parent, recording_bytes(s, rrd=bool(targets.save)))
+    needs = [(path.parent, recording_bytes(s))]
+    if targets.save:
+        needs.append((Path(targets.save).parent, recording_bytes(s, rrd=True)))
+    check_space(needs)
     if StopRequest.signal_name:
         return _stopped_before_start()
     make_folder("--out", path.parent)  # only now: bad input leaves no folder behind
@@ -288,7 +291,7 @@ def _check_grid(cells: list, folder: Path, option: str) -> None:
     """Validate every cell's settings, its task's reach, distinct cells and the disk space
     before any run starts."""
     from puma_contact.recording import settings_hash
-    from puma_contact.runner import check_disk_space, check_sizes, recording_bytes
+    from puma_contact.runner import check_sizes, check_space, recording_bytes
     from puma_contact.tasks import make_task
 
     total = 0.0
@@ -301,8 +304,8 @@ def _check_grid(cells: list, folder: Path, option: str) -> None:
             if key in seen:
                 raise SettingsError(f"{option}: {cell.label} and {seen[key]} are the same run; give distinct values")
             seen[key] = cell.label
-        total += recording_bytes(s, rrd=cell.rrd)
-    check_disk_space(folder, total)
+        total += recording_bytes(s) + (recording_bytes(s, rrd=True) if cell.rrd else 0.0)
+    check_space([(folder, total)])
 
 
 def _grid_overrides(args: argparse.Namespace) -> dict[str, Any]:

@@ -109,6 +109,7 @@ class McapRecorder:
         model = scene_from_files(mjcf)
         self._poses = BodyPoses(model, settings["wall"]["x_e"], with_tcp=True)
         self._period = settings["control_period"]
+        self._block_ticks = settings["recording"]["block_ticks"]
         self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * self._period)))
         self._writer.add_message(scene_channel, 0, scene_update(shapes(model)), 0)
         flat = flatten(settings)
@@ -149,7 +150,10 @@ class McapRecorder:
             )
 
     def write_block(self, rows: np.ndarray) -> None:
-        """Write and flush a block; a failed write (full disk) ends the run as a fault."""
+        """Write and flush a block; a failed write (full disk) ends the run as a fault.
+
+        Full blocks come from inside the loop, where a RunFault ends the run as a fault; the
+        last, partial block comes after it, where the caller reads write_error instead."""
         if len(rows) == 0 or self.write_error is not None:
             return
         try:
@@ -157,7 +161,8 @@ class McapRecorder:
         except OSError as exc:
             t = float(rows[0, self._layout["t"]][0])
             self.write_error = f"writing the recording failed at t={t:.3f} s ({describe(exc)})"
-            raise RunFault(self.write_error) from None
+            if len(rows) == self._block_ticks:
+                raise RunFault(self.write_error) from None
 
     def _write_block(self, rows: np.ndarray) -> None:
         t = rows[:, self._layout["t"]][:, 0]

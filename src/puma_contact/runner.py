@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from puma_contact.loop import Experiment, RunResult
-from puma_contact.outputs import check_new_file, free_bytes, open_exclusive
+from puma_contact.outputs import check_new_file, existing_ancestor, free_bytes, open_exclusive
 from puma_contact.recording import McapRecorder
 from puma_contact.resources import assets_dir
 from puma_contact.settings import Settings, SettingsError
@@ -20,7 +20,7 @@ MJCF_FILES = ("scene.xml", "puma560.xml")
 # 1.034 MB/s at 1000 Hz, .rrd 0.560 and 0.840 MB/s (tests/test_reliability_files.py checks).
 MCAP_BASE, MCAP_PER_VIEW_HZ = 750_000, 400
 RRD_BASE, RRD_PER_VIEW_HZ = 600_000, 350
-HEADER_BYTES = 1_000_000  # metadata, MJCF attachments, index: less than this
+HEADER_BYTES = 200_000  # metadata, MJCF attachments, static scene: less than this
 MAX_BLOCK_TICKS = 100_000  # rows buffered in memory before a write (100 s at 1 kHz)
 
 
@@ -55,22 +55,29 @@ def check_sizes(settings: Settings) -> None:
 
 
 def recording_bytes(settings: Settings, rrd: bool = False) -> float:
-    """About how many bytes a run's recording (and its .rrd) take, on the high side."""
-    view = settings["recording"]["view_rate"]
-    per_second = MCAP_BASE + MCAP_PER_VIEW_HZ * view
-    if rrd:
-        per_second += RRD_BASE + RRD_PER_VIEW_HZ * view
-    return per_second * settings["duration"] + HEADER_BYTES * (2 if rrd else 1)
+    """About how many bytes a run's MCAP (or with rrd, its .rrd) takes, on the high side."""
+    base, per_hz = (RRD_BASE, RRD_PER_VIEW_HZ) if rrd else (MCAP_BASE, MCAP_PER_VIEW_HZ)
+    return (base + per_hz * settings["recording"]["view_rate"]) * settings["duration"] + HEADER_BYTES
 
 
-def check_disk_space(folder: Path, need: float) -> None:
-    """Refuse to start runs whose recordings would not fit on the disk."""
-    free = free_bytes(folder)
-    if free < need:
-        raise SettingsError(
-            f"not enough disk space in {folder}: the recordings need about {need / 1e6:.0f} MB, "
-            f"{free / 1e6:.0f} MB are free"
-        )
+def check_disk_space(folder: Path, sim_seconds: float) -> None:
+    """One run's MCAP at the default view rate (100 Hz) in `folder` (benchmarks/long_run.py)."""
+    check_space([(folder, (MCAP_BASE + MCAP_PER_VIEW_HZ * 100.0) * sim_seconds + HEADER_BYTES)])
+
+
+def check_space(needs: list[tuple[Path, float]]) -> None:
+    """Refuse to start runs whose outputs would not fit: (folder, bytes) summed per disk."""
+    per_disk: dict[int, list] = {}
+    for folder, need in needs:
+        entry = per_disk.setdefault(existing_ancestor(folder).stat().st_dev, [folder, 0.0])
+        entry[1] += need
+    for folder, need in per_disk.values():
+        free = free_bytes(folder)
+        if free < need:
+            raise SettingsError(
+                f"not enough disk space in {folder}: the recordings need about {need / 1e6:.0f} MB, "
+                f"{free / 1e6:.0f} MB are free"
+            )
 
 
 def _rrd_problem(path: str) -> str | None:
@@ -124,6 +131,8 @@ def run_recorded(
             status = ["error", "the run stopped on an unexpected error", experiment.plant.time, recorder.ticks_written]
         else:
             status = [result.status, result.reason, result.sim_time, result.ticks]
+        if recorder.write_error and status[0] != "fault":  # the last block did not fit on the disk
+            status[:2] = ["fault", recorder.write_error]
         if viewer is not None:
             warning = viewer.close(*status[:3])
             problem = _rrd_problem(rerun.save) if rerun.save else None
@@ -135,8 +144,8 @@ def run_recorded(
             if warning and result is not None:
                 result.warnings.append(warning)
         recorder.close(*status)
+        if recorder.write_error and status[0] != "fault":  # the summary did not fit
+            status[:2] = ["fault", recorder.write_error]
         if result is not None:
             result.status, result.reason = status[0], status[1]
-            if recorder.write_error and result.status == "completed":
-                result.status, result.reason = "fault", recorder.write_error
     return result
