@@ -131,7 +131,8 @@ def run_compare(controllers: list[str], scenarios: list[int], overrides: dict[st
         for r in rows:
             if r["scenario"] == scenario and r["status"] != "lost":
                 recs.setdefault(r["controller"], folder / r["recording"])
-        figures += scenario_figures(recs, scenario, folder)
+        if recs:  # every run of the scenario lost: no figure
+            figures += scenario_figures(recs, scenario, folder)
     check_stop()
     table = compare_table(rows, command)
     write_atomic(folder / "table.csv", rows_to_csv(rows))

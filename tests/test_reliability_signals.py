@@ -1,0 +1,132 @@
+"""Issue 13, classes 4 and 5: a grid whose client is killed leaves no workers and its folder
+locked while any live; a crashed worker is a lost run; every phase honours SIGINT/SIGTERM;
+every run that ended has its row. Real processes, real signals."""
+
+from __future__ import annotations
+
+import csv
+import signal
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from puma_contact.readback import read_recording
+from test_reliability_files import EXIT_FAULT, cli, finish, one_error_line, rejected, start, wait_for
+
+GRID = ("compare", "--duration", "30", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1")
+
+
+def wait_recording(path: Path, timeout: float = 60.0) -> None:
+    """Until the header and at least one block of ticks are on disk."""
+    wait_for(lambda: path.exists() and path.stat().st_size > 1_500_000, timeout, f"{path} to grow")
+
+
+def gone(proc: psutil.Process) -> bool:
+    try:
+        return proc.status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def results(folder: Path) -> list[dict[str, str]]:
+    with (folder / "results.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _running_grid(cwd: Path) -> tuple:
+    out = cwd / "g"
+    proc = start(*GRID, "--out", str(out), cwd=cwd)
+    for name in ("s1_pd.mcap", "s1_smc.mcap"):
+        wait_recording(out / name)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    assert len(workers) >= 2
+    return proc, out, workers
+
+
+# ==================================================================== 4. a killed client
+
+
+def test_a_killed_client_takes_its_workers_along_and_the_folder_stays_locked_meanwhile(tmp_path):
+    proc, out, workers = _running_grid(tmp_path)
+    try:
+        second = cli(*GRID, "--out", str(out), "--resume", cwd=tmp_path)
+        rejected(second, str(out), "in use by another grid", f"pid {proc.pid}")
+        proc.kill()
+        proc.wait()
+        wait_for(lambda: all(gone(w) for w in workers), 15, "the workers to exit")
+    finally:
+        for w in workers:
+            if not gone(w):
+                w.kill()
+    # They stopped at the parent's death and closed their recordings.
+    for name in ("s1_pd.mcap", "s1_smc.mcap"):
+        rec = read_recording(out / name)
+        assert rec.complete and rec.status["status"] == "interrupted", (name, rec.status)
+        assert len(rec.rows) < 30_000
+    from puma_contact.outputs import FolderLock
+
+    FolderLock(out)  # with every worker gone the lock is free
+
+
+def test_a_crashed_worker_is_a_lost_run_not_a_traceback(tmp_path):
+    proc, out, workers = _running_grid(tmp_path)
+    workers[0].kill()
+    done = finish(proc)
+    assert "Traceback" not in done.stderr, done.stderr
+    assert done.returncode == EXIT_FAULT, (done.stdout, done.stderr)
+    rows = results(out)
+    assert {r["status"] for r in rows} == {"lost"} and len(rows) == 2
+    assert "lost" in (out / "table.md").read_text()
+
+
+# ==================================================================== 5. signals at every phase
+
+
+def test_a_signal_in_the_figure_and_table_phase_stops_the_command(tmp_path):
+    out = tmp_path / "g"
+    proc = start("compare", "--duration", "0.3", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1,2,3",
+                 "--out", str(out), cwd=tmp_path)
+    try:
+        wait_for(lambda: (out / "results.csv").exists() and len(results(out)) == 6, 120, "all six runs")
+        proc.send_signal(signal.SIGTERM)
+    finally:
+        done = finish(proc)
+    assert done.returncode == 143, (done.stdout, done.stderr)
+    assert "stopped by SIGTERM" in one_error_line(done)
+    assert not (out / "table.md").exists() and not (out / "table.csv").exists()
+    assert [p.name for p in out.iterdir() if ".tmp" in p.name] == []
+
+
+def test_every_run_that_ended_has_its_row_after_a_stop(tmp_path):
+    proc, out, _ = _running_grid(tmp_path)
+    proc.send_signal(signal.SIGINT)
+    done = finish(proc)
+    assert done.returncode == 130, (done.stdout, done.stderr)
+    rows = {r["recording"]: r for r in results(out)}
+    for path in out.glob("*.mcap"):
+        rec = read_recording(path)
+        assert rec.complete, path
+        assert rows[path.name]["status"] == rec.status["status"] == "interrupted"
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_the_first_fifth_of_a_second_is_no_traceback(tmp_path, sig, code):
+    delays = (0.05, 0.08, 0.11, 0.14, 0.17, 0.2)
+    procs = []
+    for i, delay in enumerate(delays):
+        proc = start("run", "--duration", "5", "--out", f"x{i}.mcap", cwd=tmp_path)
+        time.sleep(delay)
+        proc.send_signal(sig)
+        procs.append(proc)
+    handled = 0
+    for delay, proc in zip(delays, procs):
+        done = finish(proc)
+        assert "Traceback" not in done.stderr, (delay, done.stderr)
+        if done.returncode == -sig:  # still in the interpreter's own start: ended by the signal
+            continue  # itself, which a shell reports as 128 + signal number too; no traceback
+        assert done.returncode == code, (delay, done.stdout, done.stderr)
+        assert f"stopped by {sig.name}" in done.stderr + done.stdout
+        handled += 1
+    assert handled >= 3  # most signals reach our handlers: the test tests them
