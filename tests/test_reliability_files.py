@@ -200,6 +200,25 @@ def test_force_then_resume_never_reports_a_replaced_run(tmp_path):
     assert all(len(read_recording(p).rows) == 300 for p in (tmp_path / "g").glob("*.mcap"))
 
 
+def test_resume_never_trusts_a_row_whose_recording_was_replaced(tmp_path):
+    assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
+    replaced = cli("run", "--controller", "pd", "--duration", "0.3", "--force", "--out", "g/s1_pd.mcap", cwd=tmp_path)
+    assert replaced.returncode == 0, replaced.stderr
+    rejected(cli(*GRID, "--duration", "0.2", "--resume", cwd=tmp_path), "s1_pd.mcap", "other settings")
+    assert len(read_recording(tmp_path / "g" / "s1_pd.mcap").rows) == 300
+
+
+def test_the_recording_itself_is_claimed_exclusively(tmp_path):
+    from puma_contact.outputs import OutputError
+    from puma_contact.runner import run_recorded
+
+    path = tmp_path / "x.mcap"
+    path.write_bytes(b"another writer's file")  # created after every check had passed
+    with pytest.raises(OutputError, match="exists"):
+        run_recorded(resolve(overrides={"controller": "pd", "duration": 0.1}), path)
+    assert path.read_bytes() == b"another writer's file"
+
+
 def test_resume_reruns_a_damaged_recording_and_a_torn_row(tmp_path):
     assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
     folder = tmp_path / "g"

@@ -203,7 +203,8 @@ class ResultsLog:
     """A CSV that grows by one row per finished run (the client writes it, workers never).
 
     Each row is written and fsynced as its run arrives. A torn last line (a killed client)
-    is dropped when the file is read, so the next row never glues onto it."""
+    has too few fields and is dropped when the file is read; a resumed grid rewrites the
+    file with the trusted rows only, so no new row ever glues onto a torn one."""
 
     def __init__(self, path: Path | None) -> None:
         self.path = path
@@ -211,8 +212,6 @@ class ResultsLog:
         if path is None or not path.exists():
             return
         text = path.read_text(errors="replace")
-        if text and not text.endswith("\n"):
-            text = text[: text.rfind("\n") + 1]
         reader = csv.DictReader(io.StringIO(text))
         if text and "settings_hash" not in (reader.fieldnames or ()):
             raise SettingsError(f"{path}: not a results file of puma-contact (no settings_hash column); "
