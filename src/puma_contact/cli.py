@@ -144,7 +144,7 @@ def cmd_smoke(args: argparse.Namespace) -> int:
     import tempfile
 
     from puma_contact.grid import write_atomic
-    from puma_contact.smoke import junit_xml, run_smoke
+    from puma_contact.smoke import junit_xml, run_smoke, smoke_cells
 
     if not args.duration > 0:
         raise SettingsError(f"--duration {args.duration}: must be > 0")
@@ -155,13 +155,17 @@ def cmd_smoke(args: argparse.Namespace) -> int:
     if args.out is not None:
         check_path("--out", Path(args.out))
         check_path("--out", Path(args.out) / "x")
+        taken = [c.path.name for c in smoke_cells(args.duration, Path(args.out)) if c.path.exists()]
+        if taken and not args.force:
+            raise SettingsError(f"--out {args.out}: holds recordings of an earlier smoke ({taken[0]}, ...); "
+                                "use --force to replace them")
     if StopRequest.signal_name:
         return _stopped_before_start()
     with tempfile.TemporaryDirectory(prefix="puma-smoke-") as tmp:
         folder = Path(args.out) if args.out is not None else Path(tmp)
         make_folder("--out", folder)
         try:
-            rows = run_smoke(args.duration, folder, args.jobs)
+            rows = run_smoke(args.duration, folder, args.jobs, args.force)
         except GridInterrupted as exc:
             print(f"puma-contact: smoke stopped by {exc}", file=sys.stderr)
             return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
@@ -433,7 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     smoke.add_argument("--duration", type=float, default=0.5, metavar="SECONDS", help="per run (default 0.5)")
     smoke.add_argument("--junit", metavar="PATH.xml", help="write a JUnit XML report")
     smoke.add_argument("--out", metavar="FOLDER", help="keep the recordings here (default: a temporary folder)")
-    smoke.add_argument("--force", action="store_true", help="overwrite --junit")
+    smoke.add_argument("--force", action="store_true", help="overwrite --junit and the recordings in --out")
     from puma_contact.grid import default_jobs
 
     smoke.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")

@@ -20,14 +20,14 @@ from puma_contact.runner import run_recorded
 from puma_contact.settings import CHOICES, resolve
 
 
-def smoke_cells(duration: float, folder: Path) -> list[Cell]:
+def smoke_cells(duration: float, folder: Path, force: bool = False) -> list[Cell]:
     cells = []
     for task in CHOICES["task"]:
         for scenario in CHOICES["scenario"]:
             for controller in CHOICES["controller"]:
                 label = {"controller": controller, "scenario": scenario, "task": task}
                 overrides = {"controller": controller, "scenario": scenario, "task": task, "duration": duration}
-                cells.append(Cell(label, overrides, folder / f"{task}_s{scenario}_{controller}.mcap"))
+                cells.append(Cell(label, overrides, folder / f"{task}_s{scenario}_{controller}.mcap", force=force))
     return cells
 
 
@@ -35,7 +35,7 @@ def smoke_check(cell: Cell) -> dict[str, Any]:
     """Worker: run one cell, read its recording back and check the invariants."""
     start = time.perf_counter()
     s = resolve(overrides=cell.overrides)
-    result = run_recorded(s, cell.path)
+    result = run_recorded(s, cell.path, force=cell.force)
     problems = []
     if result.status != "completed":
         problems.append(f"run ended {result.status}: {result.reason}")
@@ -66,5 +66,9 @@ def junit_xml(rows: list[dict[str, Any]]) -> str:
     return ET.tostring(suite, encoding="unicode", xml_declaration=True)
 
 
-def run_smoke(duration: float, folder: Path, jobs: int) -> list[dict[str, Any]]:
-    return run_grid(smoke_cells(duration, folder), jobs, worker=smoke_check)
+def run_smoke(duration: float, folder: Path, jobs: int, force: bool = False) -> list[dict[str, Any]]:
+    rows = run_grid(smoke_cells(duration, folder, force), jobs, worker=smoke_check)
+    for row in rows:
+        if row.get("status") == "lost":  # its worker crashed: a failed check
+            row.update(ok=False, problems=f"run lost: {row['reason']}", seconds=float("nan"))
+    return rows
