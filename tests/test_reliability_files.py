@@ -10,6 +10,7 @@ import csv
 import errno
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -178,20 +179,33 @@ def test_junit_report_is_never_overwritten_and_checked_before_the_runs(tmp_path)
 GRID = ("compare", "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "1", "--out", "g")
 
 
+@pytest.fixture(scope="module")
+def finished_grid(tmp_path_factory) -> Path:
+    cwd = tmp_path_factory.mktemp("grid")
+    proc = cli(*GRID, "--duration", "0.2", cwd=cwd)
+    assert proc.returncode == 0, proc.stderr
+    return cwd / "g"
+
+
+@pytest.fixture
+def grid_copy(finished_grid, tmp_path) -> Path:
+    """A copy of a finished 0.2 s grid at tmp_path/g (the tests change it)."""
+    shutil.copytree(finished_grid, tmp_path / "g")
+    return tmp_path / "g"
+
+
 def _snapshot(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in folder.glob("*.mcap")}
 
 
-def test_resume_with_other_settings_refuses_and_overwrites_nothing(tmp_path):
-    assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
+def test_resume_with_other_settings_refuses_and_overwrites_nothing(tmp_path, grid_copy):
     before = _snapshot(tmp_path / "g")
     proc = cli(*GRID, "--duration", "0.3", "--resume", cwd=tmp_path)
     rejected(proc, "s1_pd.mcap", "other settings", "--force")
     assert _snapshot(tmp_path / "g") == before
 
 
-def test_force_then_resume_never_reports_a_replaced_run(tmp_path):
-    assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
+def test_force_then_resume_never_reports_a_replaced_run(tmp_path, grid_copy):
     assert cli(*GRID, "--duration", "0.3", "--force", cwd=tmp_path).returncode == 0
     rows = rows_of(tmp_path / "g" / "results.csv")
     assert len(rows) == 2  # the rows of the replaced runs are gone
@@ -200,8 +214,7 @@ def test_force_then_resume_never_reports_a_replaced_run(tmp_path):
     assert all(len(read_recording(p).rows) == 300 for p in (tmp_path / "g").glob("*.mcap"))
 
 
-def test_resume_never_trusts_a_row_whose_recording_was_replaced(tmp_path):
-    assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
+def test_resume_never_trusts_a_row_whose_recording_was_replaced(tmp_path, grid_copy):
     replaced = cli("run", "--controller", "pd", "--duration", "0.3", "--force", "--out", "g/s1_pd.mcap", cwd=tmp_path)
     assert replaced.returncode == 0, replaced.stderr
     rejected(cli(*GRID, "--duration", "0.2", "--resume", cwd=tmp_path), "s1_pd.mcap", "other settings")
@@ -219,8 +232,7 @@ def test_the_recording_itself_is_claimed_exclusively(tmp_path):
     assert path.read_bytes() == b"another writer's file"
 
 
-def test_resume_reruns_a_damaged_recording_and_a_torn_row(tmp_path):
-    assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
+def test_resume_reruns_a_damaged_recording_and_a_torn_row(tmp_path, grid_copy):
     folder = tmp_path / "g"
     cut = folder / "s1_pd.mcap"
     cut.write_bytes(cut.read_bytes()[: cut.stat().st_size // 2])
@@ -237,8 +249,7 @@ def test_resume_reruns_a_damaged_recording_and_a_torn_row(tmp_path):
     assert len({r["settings_hash"] for r in rows}) == 2
 
 
-def test_results_file_without_settings_hash_is_one_line(tmp_path):
-    assert cli(*GRID, "--duration", "0.2", cwd=tmp_path).returncode == 0
+def test_results_file_without_settings_hash_is_one_line(tmp_path, grid_copy):
     (tmp_path / "g" / "results.csv").write_text("controller,status\npd,completed\n")
     rejected(cli(*GRID, "--duration", "0.2", "--resume", cwd=tmp_path), "results.csv", "settings_hash")
 
@@ -294,8 +305,8 @@ def test_a_disk_filling_during_a_run_ends_it_as_a_fault(tmpfs, rrd_too):
 
 
 def test_an_rrd_disk_filling_during_a_run_leaves_no_cut_rrd(tmpfs, tmp_path):
-    disk = tmpfs("20m")
-    proc = start("run", "--controller", "pd", "--duration", "20", "--out", "x.mcap", "--rerun-save",
+    disk = tmpfs("10m")
+    proc = start("run", "--controller", "pd", "--duration", "10", "--out", "x.mcap", "--rerun-save",
                  str(disk / "x.rrd"), cwd=tmp_path)
     wait_growing(tmp_path / "x.mcap")
     wait_for(lambda: (disk / "x.rrd").exists() and (disk / "x.rrd").stat().st_size > 100_000, 60, "the .rrd")
@@ -306,7 +317,7 @@ def test_an_rrd_disk_filling_during_a_run_leaves_no_cut_rrd(tmpfs, tmp_path):
     assert "x.rrd could not be written" in done.stdout
     assert not (disk / "x.rrd").exists()
     rec = read_recording(tmp_path / "x.mcap")
-    assert rec.complete and rec.status["status"] == "fault" and len(rec.rows) == 20_000
+    assert rec.complete and rec.status["status"] == "fault" and len(rec.rows) == 10_000
 
 
 def _rrd_readable(path: Path) -> bool:

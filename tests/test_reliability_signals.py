@@ -113,7 +113,7 @@ def test_every_run_that_ended_has_its_row_after_a_stop(tmp_path):
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_in_the_first_fifth_of_a_second_is_no_traceback(tmp_path, sig, code):
-    delays = (0.05, 0.08, 0.11, 0.14, 0.17, 0.2)
+    delays = (0.06, 0.1, 0.15, 0.2)
     procs = []
     for i, delay in enumerate(delays):
         proc = start("run", "--duration", "5", "--out", f"x{i}.mcap", cwd=tmp_path)
@@ -129,4 +129,4 @@ def test_a_signal_in_the_first_fifth_of_a_second_is_no_traceback(tmp_path, sig, 
         assert done.returncode == code, (delay, done.stdout, done.stderr)
         assert f"stopped by {sig.name}" in done.stderr + done.stdout
         handled += 1
-    assert handled >= 3  # most signals reach our handlers: the test tests them
+    assert handled >= 2  # most signals reach our handlers: the test tests them

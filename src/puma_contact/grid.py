@@ -44,7 +44,7 @@ METRIC_KEYS = (
 BACKENDS = ("local", "dask")
 DASK_CONNECT_TIMEOUT = "5s"
 PR_SET_PDEATHSIG = 1
-ORPHAN_GRACE = 5.0  # s an orphaned worker gets to close its recording before it exits
+ORPHAN_GRACE = 3.0  # s an orphaned worker gets to close its recording before it exits
 Worker = Callable[["Cell"], dict[str, Any]]
 
 
