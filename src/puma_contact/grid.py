@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import ctypes
+import dataclasses
 import io
 import math
 import os
@@ -22,7 +23,6 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
