@@ -74,8 +74,23 @@ def worst_relative(a: np.ndarray, b: np.ndarray) -> float:
     return float((np.abs(a - b) / np.maximum(np.abs(b), 1e-3)).max())
 
 
-def recorded_internals(layout, rows: np.ndarray, size: int) -> np.ndarray:
-    return rows[:, layout.width - size:]
+def internals_of(groups, values: np.ndarray, names) -> np.ndarray:
+    """The columns of the named internal groups, from rows of internals in `groups` order."""
+    starts, start = {}, 0
+    for name, size in groups:
+        starts[name] = (start, start + size)
+        start += size
+    return np.hstack([values[:, slice(*starts[n])] for n in names])
+
+
+def compared(fast, layout, rows: np.ndarray, tau: np.ndarray, internals: np.ndarray):
+    """(fast, reference) arrays of the commanded torque and of every internal both record
+    (the compiled ARHFPC also records its network output and largest basis value)."""
+    recorded = dict(layout.groups)
+    names = [n for n, _ in fast.internal_groups if n in recorded]
+    split = layout.split(rows)
+    reference = np.column_stack([split[n] for n in names])
+    return np.hstack([tau, internals_of(fast.internal_groups, internals, names)]), np.hstack([split["tau_cmd"], reference])
 
 
 @pytest.mark.parametrize("controller,scenario,task", CASES)
@@ -84,8 +99,9 @@ def test_compiled_controller_matches_the_reference_on_every_tick(controller, sce
     fast = make_controller(settings_of(controller, scenario, task, 5.0))
     tau_cmd, internals = replay_ticks(fast, arrays, layout)
     assert len(arrays["t"]) >= 1900  # 5 s, or until a fault ended the reference run
-    assert worst_relative(tau_cmd, arrays["tau_cmd"]) < TICK_TOLERANCE
-    assert worst_relative(internals, recorded_internals(layout, rows, fast.internals_size)) < TICK_TOLERANCE
+    got, expected = compared(fast, layout, rows, tau_cmd, internals)
+    assert got.shape[1] >= 3 + 8
+    assert worst_relative(got, expected) < TICK_TOLERANCE
 
 
 @pytest.mark.parametrize("controller,scenario,task", CASES)
@@ -126,18 +142,17 @@ def perturbed(params: ControllerParams, name: str, joint: int) -> ControllerPara
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
-    # Two runs of 1 s, so that every gain acts in at least one of them: at d_scale 0 the
-    # network's basis is not vanishingly small; at d_scale 1 every joint saturates, so the
-    # ADS moves on all three.
+    # Three runs of 1 s, so that every gain acts in at least one of them: at d_scale 0 the
+    # network's basis is not vanishingly small; at d_scale 1 every joint saturates; at 0.1
+    # the saturation excess is small enough that theta leaves the omega sphere, where K0 acts.
     runs = []
-    for d_scale in (0.0, 1.0):
+    for d_scale in (0.0, 0.1, 1.0):
         s = settings_of(controller, 1, "plate_sweep", 1.0, d_scale=d_scale)
         result = ReferenceExperiment(s).simulate()
         fast = make_controller(s)
-        expected = np.hstack([result.arrays()["tau_cmd"],
-                              recorded_internals(result.layout, result.rows, fast.internals_size)])
         tau, internals = replay_ticks(fast, result.arrays(), result.layout)
-        assert worst_relative(np.hstack([tau, internals]), expected) < TICK_TOLERANCE
+        got, expected = compared(fast, result.layout, result.rows, tau, internals)
+        assert worst_relative(got, expected) < TICK_TOLERANCE
         runs.append((fast, result, expected))
     for name in USED_BY[controller]:
         joints = range(3) if isinstance(getattr(runs[0][0].params, name), np.ndarray) else range(1)
@@ -147,7 +162,8 @@ def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
                 original = fast.params
                 fast.params = perturbed(original, name, joint)
                 tau, internals = replay_ticks(fast, result.arrays(), result.layout)
-                worst = max(worst, worst_relative(np.hstack([tau, internals]), expected))
+                got, _ = compared(fast, result.layout, result.rows, tau, internals)
+                worst = max(worst, worst_relative(got, expected))
                 fast.params = original
             assert worst > TICK_TOLERANCE, (name, joint, worst)
 

@@ -16,6 +16,26 @@ def pi_force(error: float, integral: float, kp: float, ki: float) -> float:
     return -(kp * error + ki * integral)
 
 
+NO_ANTI_WINDUP, CLAMP, CONDITIONAL = 0, 1, 2
+ANTI_WINDUP = {"none": NO_ANTI_WINDUP, "clamp": CLAMP, "conditional": CONDITIONAL}
+
+
+@njit(cache=True)
+def integrate_error(integral: float, error: float, period: float, anti_windup: int, limit: float,
+                    hold: bool) -> float:
+    """One forward-Euler step of the force loop's int e dt, with its anti-windup (D21).
+
+    none: as printed; clamp: kept within +-limit; conditional: not integrated on a tick
+    where `hold` (no contact, or a saturated joint), so a lost contact cannot wind it up.
+    """
+    if anti_windup == CONDITIONAL and hold:
+        return integral
+    integral = integral + error * period
+    if anti_windup == CLAMP:
+        integral = min(max(integral, -limit), limit)
+    return integral
+
+
 # Rule tables (deviation D6: Tables 2-3 are missing from our copy of the paper).
 # Rows: error N, Z, P; columns: error rate N, Z, P; entries in units of the output's P value.
 DKP_RULES = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 1.0]])

@@ -30,6 +30,8 @@ CHOICES: dict[str, tuple] = {
     "wall.model": ("plate", "spring"),
     "wall.side": ("above", "below"),
     "saturation": ("per_joint", "scaled"),
+    "force_pi.anti_windup": ("none", "clamp", "conditional"),
+    "arhfpc.rbf_inputs": ("raw", "normalised"),
 }
 # Where a resolved value came from, in the order the layers apply.
 SOURCES = ("default", "scenario", "preset", "config", "--set")
@@ -38,7 +40,7 @@ POSITIVE = (
     "duration", "dt", "control_period", "torque_limit", "wall.k_e", "pd.kp", "pd.kd",
     "recording.block_ticks", "metrics.settle_band", "k_e_nominal", "arhfpc.k1", "arhfpc.k2",
     "arhfpc.t0", "arhfpc.observer_gain", "arhfpc.rbf_nodes", "arhfpc.rbf_width",
-    "arhfpc.fuzzy_error_scale", "arhfpc.fuzzy_rate_scale", "arhfpc.omega", "smc.*",
+    "arhfpc.fuzzy_error_scale", "arhfpc.fuzzy_rate_scale", "arhfpc.omega", "arhfpc.rbf_input_range", "smc.*",
     "backstepping.*",
 )
 NON_NEGATIVE = (

@@ -24,7 +24,7 @@ from puma_contact.saturation import auxiliary_saturation_system
 
 INTERNALS = (
     ("x1_err", 3), ("x2_err", 3), ("v", 3), ("d_hat", 3), ("theta", 3), ("w_norm", 3),
-    ("kp", 1), ("ki", 1), ("force_cmd", 1),
+    ("kp", 1), ("ki", 1), ("force_cmd", 1), ("tau_a", 3), ("network", 3), ("basis_max", 1),
 )
 
 
@@ -46,7 +46,7 @@ def position_law(
 @njit(cache=True)
 def arhfpc_position_law(
     fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
-    qd: np.ndarray, force: float, qd_d: np.ndarray, qdd_d: np.ndarray,
+    qd: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray,
 ) -> np.ndarray:
     """tau_c = tau_s + Ka theta (24), (27) of this tick, from x1~ and x1~' already in `st`."""
     signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate)
@@ -61,15 +61,14 @@ def arhfpc_position_law(
     st.v[:] = st.v_state
     v_dot = filter_rate(st.v, st.alpha, par.t0)
     st.x2_err[:] = qd - st.v                                      # (19)
-    z = np.concatenate((q, qd, st.v, v_dot))                      # (23)
+    z = np.concatenate((q, qd, st.v, v_dot)) * par.rbf_scale       # (23), scaled if normalised (D20)
     st.features[:] = rbf_features(z, par.centres, par.rbf_width)
+    st.network[:] = matvec(st.weights, st.features)
     tau_s = position_law(
-        nominal_coriolis(fns, nom, st.v), nom.G, matvec(nom.M, v_dot), st.x1_err, st.x2_err, par.k2,
-        matvec(st.weights, st.features),
+        nominal_coriolis(fns, nom, st.v), nom.G, matvec(nom.M, v_dot), st.x1_err, st.x2_err, par.k2, st.network,
     )
     st.qd[:] = qd
     st.qdd_d[:] = qdd_d
-    st.force[MEASURED] = force
     return tau_s + par.ka * st.theta                              # (27)
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from puma_contact.controllers.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.controllers.state import controller_params, new_state, reset_state
-from puma_contact.force import pi_force
+from puma_contact.force import ANTI_WINDUP, integrate_error, pi_force
 from puma_contact.hybrid import HYBRID_MODES, force_torque, position_error
 from puma_contact.model import N_JOINTS, NominalModel
 from puma_contact.plant import Measurement
@@ -57,7 +57,9 @@ class HybridController:
         self.period = settings["control_period"]
         self.literal = HYBRID_MODES[settings["hybrid"]]
         self.cartesian = settings["task"] == "plate_sweep"
-        self.kp0, self.ki0 = settings["force_pi"]["kp0"], settings["force_pi"]["ki0"]
+        f = settings["force_pi"]
+        self.kp0, self.ki0 = f["kp0"], f["ki0"]
+        self.anti_windup, self.integral_limit = ANTI_WINDUP[f["anti_windup"]], f["integral_limit"]
         self.reset()
 
     def reset(self) -> None:
@@ -65,6 +67,8 @@ class HybridController:
         self._first = True
         self.force_integral = 0.0
         self._force_error = 0.0
+        self._force = 0.0
+        self._commanded = np.zeros(N_JOINTS)
         self._q_prev = np.zeros(N_JOINTS)
         self.q = np.zeros(N_JOINTS)
         self.x1_err = np.zeros(N_JOINTS)
@@ -86,9 +90,11 @@ class HybridController:
         rate = meas.qd if self._first else (meas.q - self._q_prev) / self.period
         self.x1_err_rate = rate - ref.qd
         self._force_error = meas.force - ref.force
+        self._force = meas.force
         self.force_cmd = pi_force(self._force_error, self.force_integral, self.kp0, self.ki0)
         self.force_torque = force_torque(nom.jac, self.force_cmd)
-        return self.position_law(meas, ref) + self.force_torque  # (46)
+        self._commanded = self.position_law(meas, ref) + self.force_torque  # (46)
+        return self._commanded
 
     def position_law(self, meas: Measurement, ref: Reference) -> np.ndarray:
         raise NotImplementedError
@@ -97,7 +103,9 @@ class HybridController:
         """Step the states over one control period, told the saturated torque."""
         self._q_prev = self.q
         self._first = False
-        self.force_integral += self._force_error * self.period
+        hold = bool(np.any(applied != self._commanded)) or self._force <= 0.0
+        self.force_integral = integrate_error(self.force_integral, self._force_error, self.period,
+                                              self.anti_windup, self.integral_limit, hold)
 
     def internals(self) -> np.ndarray:
         """This tick's internal values, in the order of `internal_groups`."""

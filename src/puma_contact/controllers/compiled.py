@@ -17,10 +17,10 @@ from puma_contact.controllers.backstepping import backstepping_law
 from puma_contact.controllers.pd import pd_law
 from puma_contact.controllers.smc import sliding_surface, smc_law
 from puma_contact.controllers.state import (
-    ARHFPC_KIND, ERROR, FIRST, FORCE_CMD, HAS_PREV_ERROR, INTEGRAL, KI, KP, PD_KIND, PREV_ERROR, SMC_KIND,
+    ARHFPC_KIND, ERROR, FIRST, FORCE_CMD, HAS_PREV_ERROR, INTEGRAL, KI, KP, MEASURED, PD_KIND, PREV_ERROR, SMC_KIND,
     ControllerParams, ControllerState,
 )
-from puma_contact.force import fuzzy_gains, pi_force
+from puma_contact.force import fuzzy_gains, integrate_error, pi_force
 from puma_contact.hybrid import force_torque, position_error
 from puma_contact.mjc import MjFunctions
 from puma_contact.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
@@ -39,11 +39,14 @@ def force_command(par: ControllerParams, st: ControllerState, force: float, forc
 
 
 @njit(cache=True)
-def force_advance(par: ControllerParams, st: ControllerState) -> None:
-    """Step the force loop: the integral of (41) by forward Euler, the error kept for its rate."""
+def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -> None:
+    """Step the force loop: the integral of (41) (with its anti-windup), the error kept for
+    its rate."""
     st.force[PREV_ERROR] = st.force[ERROR]
     st.flags[HAS_PREV_ERROR] = 1.0
-    st.force[INTEGRAL] += st.force[ERROR] * par.period
+    hold = saturated or st.force[MEASURED] <= 0.0
+    st.force[INTEGRAL] = integrate_error(st.force[INTEGRAL], st.force[ERROR], par.period, par.anti_windup,
+                                         par.integral_limit, hold)
 
 
 @njit(cache=True)
@@ -61,10 +64,11 @@ def controller_compute(
     else:
         st.x1_err_rate[:] = (q - st.q_prev) / par.period - qd_d
     st.q_prev[:] = q
+    st.force[MEASURED] = force
     st.force[FORCE_CMD] = force_command(par, st, force, force_d)
     st.force_torque[:] = force_torque(nom.jac, st.force[FORCE_CMD])
     if par.kind == ARHFPC_KIND:
-        tau = arhfpc_position_law(fns, nom, par, st, q, qd, force, qd_d, qdd_d)
+        tau = arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
     elif par.kind == PD_KIND:
         tau = pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd)
     elif par.kind == SMC_KIND:
@@ -86,7 +90,10 @@ def controller_advance(
     if par.kind == ARHFPC_KIND:
         arhfpc_advance(fns, nom, par, st, applied)
     st.flags[FIRST] = 0.0
-    force_advance(par, st)
+    saturated = False
+    for i in range(applied.size):
+        saturated = saturated or applied[i] != st.tau_cmd[i] + st.force_torque[i]
+    force_advance(par, st, saturated)
 
 
 @njit(cache=True)
@@ -103,6 +110,9 @@ def controller_internals(par: ControllerParams, st: ControllerState, out: np.nda
         out[18] = st.force[KP]
         out[19] = st.force[KI]
         out[20] = st.force[FORCE_CMD]
+        out[21:24] = par.ka * st.theta  # tau_a of (27), for the next tick
+        out[24:27] = st.network
+        out[27] = st.features.max()
     else:
         out[0:3] = st.x1_err
         out[3:6] = st.x1_err_rate

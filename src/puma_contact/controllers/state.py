@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from puma_contact.filters import filter_decay
+from puma_contact.force import ANTI_WINDUP
 from puma_contact.hybrid import HYBRID_MODES
 from puma_contact.model import N_JOINTS
 from puma_contact.observers import OBSERVERS
@@ -34,6 +35,8 @@ class ControllerParams(NamedTuple):
     literal: bool             # hybrid mode: literal (paper) or projected (D1)
     cartesian: bool           # the task is defined in Cartesian space (plate_sweep)
     fuzzy: bool               # fuzzy-scheduled force gains (42)-(45), else fixed PI (41)
+    anti_windup: int          # force.NO_ANTI_WINDUP, CLAMP or CONDITIONAL (D21)
+    integral_limit: float     # N s, for CLAMP
     kp0: float
     ki0: float
     error_scale: float        # fuzzy sets of the force error, N
@@ -56,6 +59,7 @@ class ControllerParams(NamedTuple):
     observer: int             # observers.MDO or observers.STANDARD
     observer_gain: np.ndarray
     centres: np.ndarray       # (l,) RBF centres on the diagonal
+    rbf_scale: np.ndarray     # (12,) multiplies Z = [q, q', v, v'] before the basis (1 when raw, D20)
     rbf_width: float
     adaptation_gain: float
     leakage: float
@@ -83,6 +87,7 @@ class ControllerState(NamedTuple):
     qdd_d: np.ndarray         # x_d'' of this tick
     weights: np.ndarray       # (3, l) RBF weights (25)
     features: np.ndarray      # (l,) S(Z) of this tick
+    network: np.ndarray       # W^T S(Z) of this tick
 
 
 def new_state(nodes: int) -> ControllerState:
@@ -103,6 +108,15 @@ def reset_state(st: ControllerState, par: ControllerParams) -> None:
     st.force[KP], st.force[KI] = par.kp0, par.ki0
 
 
+def rbf_input_scale(p: dict) -> np.ndarray:
+    """Per input of Z = [q, q', v, v'] (3 each): 1 for raw inputs; for normalised ones, the
+    stated range maps to the outermost centre, max |rbf_range| (D20)."""
+    if p["rbf_inputs"] == "raw":
+        return np.ones(4 * N_JOINTS)
+    top = max(abs(v) for v in p["rbf_range"])
+    return np.repeat(top / np.array(p["rbf_input_range"], dtype=float), N_JOINTS)
+
+
 def controller_params(settings: Settings, kind: int) -> ControllerParams:
     """The compiled controller's parameters from the settings (validated there)."""
     period = settings["control_period"]
@@ -118,6 +132,8 @@ def controller_params(settings: Settings, kind: int) -> ControllerParams:
     return ControllerParams(
         kind=kind, period=period, literal=HYBRID_MODES[settings["hybrid"]],
         cartesian=settings["task"] == "plate_sweep", fuzzy=fuzzy,
+        anti_windup=ANTI_WINDUP[settings["force_pi"]["anti_windup"]],
+        integral_limit=float(settings["force_pi"]["integral_limit"]),
         kp0=float(force["kp0"]), ki0=float(force["ki0"]),
         error_scale=float(p["fuzzy_error_scale"]), rate_scale=float(p["fuzzy_rate_scale"]),
         dkp_step=float(p["dkp_step"]), dki_step=float(p["dki_step"]),
@@ -127,6 +143,7 @@ def controller_params(settings: Settings, kind: int) -> ControllerParams:
         k0=arr(p["k0"]) if fuzzy else three, k1=arr(p["k1"]), k2=arr(p["k2"]), ka=arr(p["ka"]),
         t0=float(p["t0"]), decay=filter_decay(p["t0"], period), omega=float(p["omega"]),
         observer=OBSERVERS[p["observer"]], observer_gain=arr(p["observer_gain"]),
-        centres=diagonal_centres(nodes, *p["rbf_range"]), rbf_width=float(p["rbf_width"]),
+        centres=diagonal_centres(nodes, *p["rbf_range"]), rbf_scale=rbf_input_scale(p),
+        rbf_width=float(p["rbf_width"]),
         adaptation_gain=float(p["adaptation_gain"]), leakage=float(p["leakage"]),
     )

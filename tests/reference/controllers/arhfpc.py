@@ -39,7 +39,7 @@ class ARHFPC(HybridController):
     name = "arhfpc"
     internal_groups = (
         ("x1_err", 3), ("x2_err", 3), ("v", 3), ("d_hat", 3), ("theta", 3), ("w_norm", 3),
-        ("kp", 1), ("ki", 1), ("force_cmd", 1),
+        ("kp", 1), ("ki", 1), ("force_cmd", 1), ("tau_a", 3),
     )
 
     def __init__(self, settings: Settings) -> None:
@@ -117,5 +117,5 @@ class ARHFPC(HybridController):
         fl = self.force_loop
         return np.concatenate(
             [self.x1_err, self.x2_err, self.v, self.observer.estimate, self.theta, w_norm,
-             [fl.kp, fl.ki, self.force_cmd]]
+             [fl.kp, fl.ki, self.force_cmd], self.ka * self.theta]
         )
