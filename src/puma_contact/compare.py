@@ -15,7 +15,8 @@ from puma_contact.grid import Cell, fmt, rows_to_csv, run_grid, write_atomic
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
-    ("i_rse", "I_RSE"), ("rms_e1", "RMS e1 [rad]"), ("rms_e2", "RMS e2 [rad]"),
+    ("i_rse", "I_RSE"), ("i_rse_joint", "I_RSE joint part [rad]"), ("i_rse_force", "I_RSE force part [N]"),
+    ("rms_e1", "RMS e1 [rad]"), ("rms_e2", "RMS e2 [rad]"),
     ("rms_e3", "RMS e3 [rad]"), ("force_rms", "force RMS err [N]"), ("force_max", "force max err [N]"),
     ("settling_time", "settling [s]"), ("saturation_share", "saturated ticks"),
     ("limit_share", "ticks at a joint stop"),

@@ -30,7 +30,7 @@ from puma_contact.runner import run_recorded
 from puma_contact.targets import RerunTargets
 
 METRIC_KEYS = (
-    "i_rse", "rms_e1", "rms_e2", "rms_e3", "force_rms", "force_max", "settling_time",
+    "i_rse", "i_rse_joint", "i_rse_force", "rms_e1", "rms_e2", "rms_e3", "force_rms", "force_max", "settling_time",
     "max_tau1", "max_tau2", "max_tau3", "saturation_share", "limit_share", "observer_rms", "contact_lost",
     "contact_lost_time",
 )
@@ -162,7 +162,7 @@ class ResultsLog:
 
     def done(self, cell: Cell, digest: str) -> bool:
         row = self.rows.get(digest)
-        return row is not None and row["status"] == "completed" and cell.path.exists()
+        return row is not None and row["status"] == "completed" and _finished_mcap(cell.path)
 
     def append(self, row: dict[str, Any]) -> None:
         if self.path is None:
@@ -175,6 +175,19 @@ class ResultsLog:
             writer.writerow(row)
             f.flush()
             os.fsync(f.fileno())
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # an MCAP file starts and, once finished, ends with it
+
+
+def _finished_mcap(path: Path) -> bool:
+    """Whether the recording exists and was closed (a cut file lacks the closing magic)."""
+    try:
+        with path.open("rb") as f:
+            f.seek(-len(MCAP_MAGIC), os.SEEK_END)
+            return f.read() == MCAP_MAGIC
+    except OSError:  # missing, or shorter than the magic
+        return False
 
 
 def _parse(value: str) -> Any:

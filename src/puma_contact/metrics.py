@@ -22,18 +22,21 @@ class MetricsAccumulator:
         m = settings["metrics"]
         self._transient = m["transient"]
         self._band = m["settle_band"]
+        self._hold = m["settle_hold"]
         self._grace = m["contact_grace"]
         self._period = settings["control_period"]
         self._limit = np.array(settings["torque_limit"])
         self._has_observer = "d_hat" in layout.slices
         self.n = 0
         self._rse = 0.0
+        self._rse_joint = 0.0
+        self._rse_force = 0.0
         self._e2 = np.zeros(3)
         self._n_late = 0
         self._f2 = 0.0
         self._fmax = 0.0
-        self._last_out: float | None = None
-        self._last_t = 0.0
+        self._settle_start = math.nan  # time of the first tick of the final in-band stretch
+        self._n_in_band = 0  # ticks in that stretch
         self._taumax = np.zeros(3)
         self._n_sat = 0
         self._obs2 = 0.0
@@ -49,17 +52,26 @@ class MetricsAccumulator:
         ferr = rows[:, L["force"]][:, 0] - rows[:, L["force_d"]][:, 0]
         self.n += len(rows)
         # (68): mean of sqrt(e1^2 + e2^2 + e3^2 + lambda~^2).
-        self._rse += float(np.sqrt(np.sum(e * e, axis=1) + ferr * ferr).sum())
+        e2 = np.sum(e * e, axis=1)
+        self._rse += float(np.sqrt(e2 + ferr * ferr).sum())
+        # Its two parts, rad and N, which (68) adds: mean |x1~| and mean |lambda~|.
+        self._rse_joint += float(np.sqrt(e2).sum())
+        self._rse_force += float(np.abs(ferr).sum())
         self._e2 += np.sum(e * e, axis=0)
         late = t >= self._transient
         self._n_late += int(late.sum())
         self._f2 += float(np.sum(ferr[late] ** 2))
         if late.any():
             self._fmax = max(self._fmax, float(np.abs(ferr[late]).max()))
-        outside = np.abs(ferr) > self._band
-        if outside.any():
-            self._last_out = float(t[outside][-1])
-        self._last_t = float(t[-1])
+        outside = np.flatnonzero(np.abs(ferr) > self._band)
+        if len(outside):
+            first_in = outside[-1] + 1
+            self._n_in_band = len(rows) - first_in
+            self._settle_start = float(t[first_in]) if first_in < len(rows) else math.nan
+        else:
+            if self._n_in_band == 0:
+                self._settle_start = float(t[0])
+            self._n_in_band += len(rows)
         tau_cmd = rows[:, L["tau_cmd"]]
         self._taumax = np.maximum(self._taumax, np.abs(tau_cmd).max(axis=0))
         self._n_sat += int(np.any(np.abs(tau_cmd) > self._limit, axis=1).sum())
@@ -73,14 +85,13 @@ class MetricsAccumulator:
         n = max(self.n, 1)
         rms_e = np.sqrt(self._e2 / n)
         nl = max(self._n_late, 1)
-        if self._last_out is None:
-            settling = 0.0
-        elif self._last_out >= self._last_t:
-            settling = math.nan  # still outside the band at the end
-        else:
-            settling = self._last_out + self._period
+        # Settled: in the band from some tick to the end, and for at least settle_hold.
+        held = self._n_in_band * self._period >= self._hold * (1.0 - 1e-9)
+        settling = self._settle_start if held and self._n_in_band else math.nan
         out: dict[str, float | bool] = {
             "i_rse": self._rse / n,
+            "i_rse_joint": self._rse_joint / n,
+            "i_rse_force": self._rse_force / n,
             "rms_e1": float(rms_e[0]),
             "rms_e2": float(rms_e[1]),
             "rms_e3": float(rms_e[2]),
@@ -97,6 +108,17 @@ class MetricsAccumulator:
             "contact_lost_time": self._n_lost * self._period,
         }
         return out
+
+
+def force_window_note(settings: Settings) -> str | None:
+    """The note for a run too short for the force metrics (they are taken after the transient)."""
+    transient = settings["metrics"]["transient"]
+    if settings["duration"] > transient:
+        return None
+    return (
+        f"note: the force RMS and max need a run longer than metrics.transient = {transient:g} s "
+        f"(this one is {settings['duration']:g} s)"
+    )
 
 
 def compute_metrics(rows: np.ndarray, layout: Layout, settings: Settings) -> dict[str, float | bool]:

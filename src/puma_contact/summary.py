@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from puma_contact.loop import RunResult
+from puma_contact.metrics import force_window_note
 
 
 def _fmt(x: float, unit: str = "", digits: int = 3) -> str:
@@ -38,5 +39,6 @@ def run_summary(result: RunResult) -> str:
         f"joint stops: {100 * m['limit_share']:.1f} % of ticks with a joint at the end of its range",
         f"observer RMS |d - d^|: {_fmt(m['observer_rms'], ' rad/s')}",
     ]
+    lines += [note for note in (force_window_note(s),) if note]
     lines += [f"warning: {w}" for w in result.warnings]
     return "\n".join(lines)
