@@ -20,10 +20,13 @@ class MetricsAccumulator:
     def __init__(self, layout: Layout, settings: Settings) -> None:
         self._layout = layout
         m = settings["metrics"]
-        self._transient = m["transient"]
+        # Tick times are sums of float steps (tick 2000 is at 1.9999999999996 s): compare them
+        # with the windows' starts to within half a control period.
+        self._slack = 0.5 * settings["control_period"]
+        self._transient = m["transient"] - self._slack
         self._band = m["settle_band"]
         self._hold = m["settle_hold"]
-        self._grace = m["contact_grace"]
+        self._grace = m["contact_grace"] - self._slack
         self._period = settings["control_period"]
         self._limit = np.array(settings["torque_limit"])
         self._has_observer = "d_hat" in layout.slices
