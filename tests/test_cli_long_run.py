@@ -44,7 +44,7 @@ def decode(buf: bytes) -> dict[int, np.ndarray]:
             i += 8
         elif wire == 2:
             size, i = _varint(buf, i)
-            out[number] = np.frombuffer(buf[i:i + size], "<f8")
+            out[number] = np.frombuffer(buf[i : i + size], "<f8")
             i += size
         else:
             raise ValueError(f"unexpected wire type {wire}")
@@ -72,8 +72,19 @@ BAND = 2.5
 @pytest.fixture(scope="module")
 def long_run(tmp_path_factory):
     path = tmp_path_factory.mktemp("long") / "pd.mcap"
-    command = ["run", "--controller", "pd", "--duration", "2.5", "--set", "d_scale=0",
-               "--set", f"metrics.settle_band={BAND}", "--out", str(path)]
+    command = [
+        "run",
+        "--controller",
+        "pd",
+        "--duration",
+        "2.5",
+        "--set",
+        "d_scale=0",
+        "--set",
+        f"metrics.settle_band={BAND}",
+        "--out",
+        str(path),
+    ]
     proc = subprocess.run([sys.executable, "-m", "puma_contact", *command], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return proc.stdout, read_signals(path)
@@ -118,8 +129,23 @@ def test_settling_matches_the_definition(long_run):
 
 
 def test_a_run_no_longer_than_the_transient_prints_a_note(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "puma_contact", "run", "--controller", "pd", "--duration", "0.3",
-                           "--out", str(tmp_path / "short.mcap")], capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "puma_contact",
+            "run",
+            "--controller",
+            "pd",
+            "--duration",
+            "0.3",
+            "--out",
+            str(tmp_path / "short.mcap"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
-    assert "note: the force RMS and max need a run longer than metrics.transient = 2 s (this one is 0.3 s)" \
-        in proc.stdout
+    assert (
+        "note: the force RMS and max need a run longer than metrics.transient = 2 s (this one is 0.3 s)" in proc.stdout
+    )

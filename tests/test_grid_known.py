@@ -14,16 +14,23 @@ import pytest
 
 # Diagnostics column header -> results.csv key (as this test expects the table).
 DIAGNOSTIC_COLUMNS = {
-    "I_RSE": "i_rse", "I_RSE joint part [rad]": "i_rse_joint", "I_RSE force part [N]": "i_rse_force",
-    "RMS e1 [rad]": "rms_e1", "RMS e2 [rad]": "rms_e2", "RMS e3 [rad]": "rms_e3",
-    "saturated ticks": "saturation_share", "ticks at a joint stop": "limit_share",
-    "RMS d-d^ [rad/s]": "observer_rms", "time lost [s]": "contact_lost_time",
+    "I_RSE": "i_rse",
+    "I_RSE joint part [rad]": "i_rse_joint",
+    "I_RSE force part [N]": "i_rse_force",
+    "RMS e1 [rad]": "rms_e1",
+    "RMS e2 [rad]": "rms_e2",
+    "RMS e3 [rad]": "rms_e3",
+    "saturated ticks": "saturation_share",
+    "ticks at a joint stop": "limit_share",
+    "RMS d-d^ [rad/s]": "observer_rms",
+    "time lost [s]": "contact_lost_time",
 }
 
 
 def compare(folder: Path, *args: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", "puma_contact", "compare", "--out", str(folder), *args],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "puma_contact", "compare", "--out", str(folder), *args], capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -42,7 +49,7 @@ def markdown_tables(text: str) -> list[list[dict[str, str]]]:
             header = [c.strip() for c in lines[i].strip("|").split("|")]
             rows, i = [], i + 2
             while i < len(lines) and lines[i].startswith("|"):
-                rows.append(dict(zip(header, (c.strip() for c in lines[i].strip("|").split("|")))))
+                rows.append(dict(zip(header, (c.strip() for c in lines[i].strip("|").split("|")), strict=True)))
                 i += 1
             tables.append(rows)
         else:
@@ -79,8 +86,9 @@ def test_resume_reruns_a_deleted_and_a_cut_recording_only(tmp_path):
 @pytest.fixture(scope="module")
 def repeated(tmp_path_factory):
     folder = tmp_path_factory.mktemp("repeat") / "grid"
-    compare(folder, "--controllers", "pd,smc", "--scenarios", "1,2", "--duration", "0.3", "--repeat", "3",
-            "--jobs", "2")
+    compare(
+        folder, "--controllers", "pd,smc", "--scenarios", "1,2", "--duration", "0.3", "--repeat", "3", "--jobs", "2"
+    )
     return folder, results(folder)
 
 
@@ -98,8 +106,9 @@ def test_i_rse_table_is_mean_and_sample_stdev_of_results_csv(repeated):
     assert [r["controller"] for r in i_rse_table] == ["pd", "smc"]
     for line in i_rse_table:
         for scenario in ("1", "2"):
-            values = [float(r["i_rse"]) for r in rows if r["controller"] == line["controller"]
-                      and r["scenario"] == scenario]
+            values = [
+                float(r["i_rse"]) for r in rows if r["controller"] == line["controller"] and r["scenario"] == scenario
+            ]
             assert line[f"scenario {scenario}"] == mean_spread(values)
             # the population deviation would differ at 2 digits
             assert f"{statistics.pstdev(values):.2g}" != f"{statistics.stdev(values):.2g}"

@@ -44,7 +44,7 @@ def metric_settings(**metrics: float) -> dict:
 def make_rows(table: list[tuple]) -> np.ndarray:
     rows = np.zeros((len(table), LAYOUT.width))
     q_d = np.array([0.1, -0.2, 0.3])  # a nonzero desired pose: the error is q - q_d
-    for row, (t, e, force, tau_cmd, at_limit, obs_err) in zip(rows, table):
+    for row, (t, e, force, tau_cmd, at_limit, obs_err) in zip(rows, table, strict=True):
         row[LAYOUT["t"]] = t
         row[LAYOUT["q_d"]] = q_d
         row[LAYOUT["q"]] = q_d + np.array(e)
@@ -60,11 +60,12 @@ def make_rows(table: list[tuple]) -> np.ndarray:
 
 def force_rows(forces: list[float]) -> np.ndarray:
     """Rows 0.5 s apart with only a force (desired 20 N)."""
-    return make_rows([(PERIOD * k, (0.0, 0.0, 0.0), f, (0.0, 0.0, 0.0), 0, (0.0, 0.0, 0.0))
-                      for k, f in enumerate(forces)])
+    return make_rows(
+        [(PERIOD * k, (0.0, 0.0, 0.0), f, (0.0, 0.0, 0.0), 0, (0.0, 0.0, 0.0)) for k, f in enumerate(forces)]
+    )
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # per test, not per module: mutmut picks each mutant's tests by which ones call the code
 def metrics() -> dict:
     return compute_metrics(make_rows(TABLE), LAYOUT, metric_settings())
 
@@ -106,6 +107,36 @@ def test_contact_loss_counts_after_the_grace_time(metrics):
     assert metrics["contact_lost_time"] == pytest.approx(0.5)
 
 
+def test_a_small_positive_force_is_contact():
+    # After the 1 s grace: 0 N at 1.0 s and 2.0 s is lost contact, 0.5 N at 1.5 s is not.
+    m = compute_metrics(force_rows([20.0, 20.0, 0.0, 0.5, 0.0]), LAYOUT, metric_settings())
+    assert m["contact_lost"] is True and m["contact_lost_time"] == pytest.approx(1.0)
+    assert compute_metrics(force_rows([0.0, 0.0, 0.5, 20.0]), LAYOUT, metric_settings())["contact_lost"] is False
+
+
+def test_one_row_after_the_transient():
+    # A single tick at t = 2 s: every mean is that tick's value.
+    rows = make_rows([(2.0, (0.0, 0.3, 0.4), 21.2, (60.0, 0.0, 0.0), 1, (0.0, 0.6, 0.0))])
+    m = compute_metrics(rows, LAYOUT, metric_settings())
+    assert m["i_rse"] == pytest.approx(1.3, rel=1e-12)
+    assert m["force_rms"] == pytest.approx(1.2, rel=1e-12) and m["force_max"] == pytest.approx(1.2, rel=1e-12)
+    assert m["rms_e2"] == pytest.approx(0.3, rel=1e-12) and m["saturation_share"] == 1.0
+    assert m["limit_share"] == 1.0 and m["observer_rms"] == pytest.approx(0.6 / math.sqrt(3), rel=1e-12)
+
+
+def test_force_max_below_one_newton():
+    # Every error after the transient is under 1 N: the max is the largest of them, 0.5 N.
+    m = compute_metrics(force_rows([0.0, 20.0, 20.0, 20.0, 20.3, 19.5, 20.2]), LAYOUT, metric_settings())
+    assert m["force_max"] == pytest.approx(0.5, rel=1e-12)
+    assert m["force_rms"] == pytest.approx(math.sqrt((0.3**2 + 0.5**2 + 0.2**2) / 3), rel=1e-9)
+
+
+def test_without_an_observer_its_rms_is_nan():
+    layout = Layout(BASE_GROUPS)
+    rows = make_rows(TABLE)[:, : layout.width]
+    assert math.isnan(compute_metrics(rows, layout, metric_settings())["observer_rms"])
+
+
 def test_observer_rms(metrics):
     assert metrics["observer_rms"] == pytest.approx(math.sqrt((3**2 + 4**2) / (3 * 8)), rel=1e-12)
 
@@ -118,7 +149,7 @@ def test_settled_from_the_first_tick_of_the_final_stretch_in_band(metrics):
 def test_blocks_give_the_same_metrics_as_the_whole_run(metrics):
     acc = MetricsAccumulator(LAYOUT, metric_settings())
     rows = make_rows(TABLE)
-    for block in (rows[:3], rows[3:4], rows[4:4], rows[4:]):
+    for block in (rows[:3], rows[3:5], rows[5:5], rows[5:]):  # the late rows span two blocks
         acc.update(block)
     assert acc.result() == metrics
 
@@ -132,6 +163,8 @@ def test_blocks_give_the_same_metrics_as_the_whole_run(metrics):
         ([20.0, 25.0, 20.0, 20.0, 20.0], [5], 1.0),
         # the same with the crossing at a block boundary
         ([20.0, 25.0, 20.0, 20.0, 20.0], [2, 3], 1.0),
+        # a stretch of 1 s in the band that spans two blocks (0.5 s in each)
+        ([25.0, 20.0, 20.0], [2, 1], 0.5),
         # back in the band exactly settle_hold = 1 s before the end (two ticks of 0.5 s)
         ([25.0, 25.0, 20.0, 20.0], [4], 1.0),
         # the band is entered only in the final 0.5 s: not settled
@@ -147,7 +180,7 @@ def test_settling_time_cases(forces, blocks, expected):
     acc = MetricsAccumulator(LAYOUT, metric_settings())
     start = 0
     for size in blocks:
-        acc.update(rows[start:start + size])
+        acc.update(rows[start : start + size])
         start += size
     got = acc.result()["settling_time"]
     assert (math.isnan(got) and math.isnan(expected)) or got == pytest.approx(expected), got

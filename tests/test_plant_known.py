@@ -16,15 +16,24 @@ COMMON_PERIOD = 4 * np.pi  # 2.5, 3.5 and 4.5 rad/s repeat together every 2 pi /
 
 def d_formula(t: np.ndarray) -> np.ndarray:
     """(65): [cos 2.5t - 2 cos 3.5t, 2 cos 3.5t - sin 2.5t, sin 2.5t + 2 cos 3.5t], rad/s."""
-    return np.column_stack([np.cos(2.5 * t) - 2 * np.cos(3.5 * t), 2 * np.cos(3.5 * t) - np.sin(2.5 * t),
-                            np.sin(2.5 * t) + 2 * np.cos(3.5 * t)])
+    return np.column_stack(
+        [
+            np.cos(2.5 * t) - 2 * np.cos(3.5 * t),
+            2 * np.cos(3.5 * t) - np.sin(2.5 * t),
+            np.sin(2.5 * t) + 2 * np.cos(3.5 * t),
+        ]
+    )
 
 
 def d_integral(t: np.ndarray) -> np.ndarray:
     """An antiderivative of (65), worked out by hand."""
-    return np.column_stack([np.sin(2.5 * t) / 2.5 - 2 * np.sin(3.5 * t) / 3.5,
-                            2 * np.sin(3.5 * t) / 3.5 + np.cos(2.5 * t) / 2.5,
-                            -np.cos(2.5 * t) / 2.5 + 2 * np.sin(3.5 * t) / 3.5])
+    return np.column_stack(
+        [
+            np.sin(2.5 * t) / 2.5 - 2 * np.sin(3.5 * t) / 3.5,
+            2 * np.sin(3.5 * t) / 3.5 + np.cos(2.5 * t) / 2.5,
+            -np.cos(2.5 * t) / 2.5 + 2 * np.sin(3.5 * t) / 3.5,
+        ]
+    )
 
 
 def tau_d_formula(t: np.ndarray, amplitude: float) -> np.ndarray:
@@ -40,8 +49,9 @@ def seeded_shifts(seed: int) -> tuple[float, float]:
 
 @pytest.fixture(scope="module")
 def seeded_run():
-    settings = resolve(2, {"controller": "pd", "duration": 0.3, "disturbance_seed": 3, "d_scale": 0.5,
-                           "tau_d_scale": 2.0})
+    settings = resolve(
+        2, {"controller": "pd", "duration": 0.3, "disturbance_seed": 3, "d_scale": 0.5, "tau_d_scale": 2.0}
+    )
     result = Experiment(settings).simulate()
     assert result.status == "completed"
     return settings, result.arrays()
@@ -81,8 +91,7 @@ def test_torque_limits_above_the_mjcf_set_the_ctrlrange_and_the_applied_force():
     plant = Plant(resolve(overrides={"torque_limit": LIMIT}))
     np.testing.assert_array_equal(plant.model.actuator_ctrlrange[:3], [[-80, 80], [-90, 90], [-40, 40]])
     plant.reset(np.zeros(3))
-    for torque, applied in (([70.0, -85.0, 35.0], [70.0, -85.0, 35.0]),
-                            ([200.0, -200.0, 200.0], [80.0, -90.0, 40.0])):
+    for torque, applied in (([70.0, -85.0, 35.0], [70.0, -85.0, 35.0]), ([200.0, -200.0, 200.0], [80.0, -90.0, 40.0])):
         plant.actuate(np.array(torque))
         plant.step()
         np.testing.assert_array_equal(plant.data.actuator_force[:3], applied)

@@ -38,7 +38,7 @@ def _joint_rows(path):
     """t (ns) -> (q, deflection), decoded from /joint_states and /force by the readback."""
     rec = read_recording(path)
     a = rec.arrays()
-    return {int(round(t * 1e9)): (q, dfl) for t, q, dfl in zip(a["t"], a["q"], a["deflection"])}, rec
+    return {round(float(t) * 1e9): (q, dfl) for t, q, dfl in zip(a["t"], a["q"], a["deflection"], strict=True)}, rec
 
 
 def test_every_tf_frame_is_forward_kinematics_of_q_and_deflection(recording):
@@ -89,7 +89,7 @@ def test_a_file_cut_inside_its_summary_reads_incomplete(recording, tmp_path):
     assert full.complete
     # The summary section starts after the last data record, which holds /run/status.
     footer_offset = len(data) - 8 - 29  # magic (8) and the footer record (1 + 8 + 20)
-    summary_offset = int.from_bytes(data[footer_offset + 9:footer_offset + 17], "little")
+    summary_offset = int.from_bytes(data[footer_offset + 9 : footer_offset + 17], "little")
     assert 0 < summary_offset < footer_offset
     for cut_at in (summary_offset + 5, (summary_offset + footer_offset) // 2, len(data) - 3):
         cut = tmp_path / f"cut{cut_at}.mcap"

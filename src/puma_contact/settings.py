@@ -37,7 +37,8 @@ POSITIVE = (
 NON_NEGATIVE = (
     "d_scale", "tau_d_scale", "tau_d_amplitude", "lambda_d", "disturbance_seed", "wall.friction", "wall.damping_ratio",
     "friction.*",
-    "force_pi.*", "metrics.transient", "metrics.settle_hold", "metrics.contact_grace", "faults.*", "arhfpc.k0", "arhfpc.ka",
+    "force_pi.*", "metrics.transient", "metrics.settle_hold", "metrics.contact_grace", "faults.*",
+    "arhfpc.k0", "arhfpc.ka",
     "arhfpc.adaptation_gain", "arhfpc.leakage", "arhfpc.kp0", "arhfpc.ki0", "arhfpc.dkp_step",
     "arhfpc.dki_step",
 )
