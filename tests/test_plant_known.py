@@ -47,7 +47,7 @@ def seeded_shifts(seed: int) -> tuple[float, float]:
     return float(shift_d), float(shift_tau)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # per test: mutmut runs a mutant only under the tests that called its code
 def seeded_run():
     settings = resolve(
         2, {"controller": "pd", "duration": 0.3, "disturbance_seed": 3, "d_scale": 0.5, "tau_d_scale": 2.0}

@@ -7,9 +7,12 @@ changed default or a removed bound fails here.
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 
-from puma_contact.settings import SettingsError, flatten, resolve
+from puma_contact.resources import experiments_dir
+from puma_contact.settings import SettingsError, _matches, flatten, merge, parse_override, resolve
 
 # EXPERIMENT.md section 9 and issue 11: force metrics after the first 2 s, settling to +-1 N,
 # held for 1 s. contact_grace (1 s) is the project's choice, documented in defaults.toml.
@@ -191,3 +194,88 @@ def test_other_rules(override, words):
     with pytest.raises(SettingsError, match=words) as info:
         resolve(overrides=override)
     assert "\n" not in str(info.value)
+
+
+# Values at the edges of the rules, which must be accepted.
+ACCEPTED = (
+    {"dt": 1e-6},
+    {"dt": 0.001},
+    {"recording.view_rate": 60.0},
+    {"recording.view_rate": 1000.0},
+    {"duration": 0.001},
+    {"arhfpc.rbf_range": [1.0, 1.0001]},
+)
+
+
+@pytest.mark.parametrize("override", ACCEPTED, ids=[str(o) for o in ACCEPTED])
+def test_values_at_the_edges_are_accepted(override):
+    flat = flatten(resolve(overrides=override))
+    assert {k: flat[k] for k in override} == override
+
+
+# Whole one-line messages, written out here.
+MESSAGES = (
+    ({"scenario": 4}, "setting scenario=4: allowed values are 1, 2, 3"),
+    ({"controller": "lqr"}, "setting controller='lqr': allowed values are arhfpc, pd, smc, backstepping"),
+    ({"duration": True}, "setting duration=True: expected a number"),
+    ({"arhfpc.rbf_nodes": 1.5}, "setting arhfpc.rbf_nodes=1.5: expected an integer"),
+    ({"arhfpc.observer": 1}, "setting arhfpc.observer=1: expected a string"),
+    ({"torque_limit": [True, 50.0, 30.0]}, "setting torque_limit=[True, 50.0, 30.0]: expected a list of 3 numbers"),
+    ({"duration": 10**400}, "setting duration=100000000000...: too large for a number"),
+    ({"torque_limit": [10**400, 1, 1]}, "setting torque_limit=100000000000...: too large for a number"),
+    ({"wall.k_e": float("inf")}, "setting wall.k_e=inf: must be finite"),
+    ({"pd.kp": 0.0}, "setting pd.kp=0.0: must be > 0"),
+    ({"d_scale": -1.0}, "setting d_scale=-1.0: must be >= 0"),
+    ({"arhfpc.rbf_range": [2.0, 1.0]}, "setting arhfpc.rbf_range=[2.0, 1.0]: needs low < high"),
+    ({"arhfpc.observer": "kalman"}, "setting arhfpc.observer='kalman': allowed values are mdo, standard"),
+    ({"dt": 0.002}, "setting dt=0.002: the physics step must be between 1e-06 and 0.001 s"),
+    ({"dt": 0.0003}, "setting dt=0.0003: must divide control_period=0.001 into whole steps"),
+    ({"recording.view_rate": 30.0}, "setting recording.view_rate=30.0: allowed 60 to 1000 Hz"),
+    ({"duration": 0.0005}, "setting duration=0.0005: must be >= control_period"),
+    ({"preset": "nope"}, "setting preset='nope': allowed values are contact, paper"),
+    ({"wall.ke": 1.0}, "unknown setting 'wall.ke' (did you mean wall.k_e?)"),
+    ({"zzzzzz": 1.0}, "unknown setting 'zzzzzz'"),
+)
+
+
+@pytest.mark.parametrize(("override", "message"), MESSAGES, ids=[m for _, m in MESSAGES])
+def test_error_messages(override, message):
+    with pytest.raises(SettingsError) as info:
+        resolve(overrides=override)
+    assert str(info.value) == message
+
+
+def test_a_dotted_override_changes_the_nested_value_and_not_the_base():
+    base = resolve()
+    again = merge(base, {"wall.k_e": 250}, flatten(base))
+    assert again["wall"]["k_e"] == 250.0 and "wall.k_e" not in again
+    assert base["wall"]["k_e"] == 100.0  # merge copies
+    assert resolve(overrides={"wall.k_e": 250})["wall"]["k_e"] == 250.0
+
+
+def test_parse_override():
+    assert parse_override("wall.k_e=200") == ("wall.k_e", 200)
+    assert parse_override(" controller = pd ") == ("controller", "pd")
+    assert parse_override("torque_limit=[1, 2, 3]") == ("torque_limit", [1, 2, 3])
+    with pytest.raises(SettingsError, match=r"^--set 'k_e': expected key=value$"):
+        parse_override("k_e")
+
+
+def test_a_table_pattern_covers_only_its_own_table():
+    assert _matches("smc.ks1", ("smc.*",)) and _matches("d_scale", ("d_scale",))
+    assert not _matches("smcx", ("smc.*",)) and not _matches("scenario", ("smc.*",))
+    assert not _matches("d_scale_x", ("d_scale",))
+
+
+def test_a_preset_in_another_folder_is_found_and_must_set_every_key(tmp_path):
+    folder = tmp_path / "experiments"
+    shutil.copytree(experiments_dir(), folder)
+    paper = (folder / "presets" / "paper.toml").read_text()
+    (folder / "presets" / "mine.toml").write_text(paper.replace("omega = 0.01", "omega = 0.02"))
+    assert resolve(folder=folder, overrides={"preset": "mine"})["arhfpc"]["omega"] == 0.02
+    (folder / "presets" / "short.toml").write_text(
+        "\n".join(line for line in paper.splitlines() if not line.startswith(("k0 ", "ka ")))
+    )
+    with pytest.raises(SettingsError) as info:
+        resolve(folder=folder, overrides={"preset": "short"})
+    assert str(info.value) == "preset 'short' does not set arhfpc.k0, arhfpc.ka"
