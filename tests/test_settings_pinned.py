@@ -12,7 +12,7 @@ import shutil
 import pytest
 
 from puma_contact.resources import experiments_dir
-from puma_contact.settings import SettingsError, _matches, flatten, merge, parse_override, resolve
+from puma_contact.settings import SettingsError, _matches, flatten, merge, parse_override, resolve, unflatten
 
 # EXPERIMENT.md section 9 and issue 11: force metrics after the first 2 s, settling to +-1 N,
 # held for 1 s. contact_grace (1 s) is the project's choice, documented in defaults.toml.
@@ -279,3 +279,18 @@ def test_a_preset_in_another_folder_is_found_and_must_set_every_key(tmp_path):
     with pytest.raises(SettingsError) as info:
         resolve(folder=folder, overrides={"preset": "short"})
     assert str(info.value) == "preset 'short' does not set arhfpc.k0, arhfpc.ka"
+
+
+def test_a_value_must_have_its_defaults_type():
+    # Through merge with a schema of our own: a boolean, and a default of a type settings never uses.
+    with pytest.raises(SettingsError, match=r"^setting flag=1: expected a boolean$"):
+        merge({"flag": True}, {"flag": 1}, {"flag": True})
+    with pytest.raises(SettingsError, match=r"^setting pair=1: expected tuple$"):
+        merge({"pair": (1, 2)}, {"pair": 1}, {"pair": (1, 2)})
+    assert merge({"flag": True}, {"flag": False}, {"flag": True}) == {"flag": False}
+
+
+def test_unflatten_inverts_flatten():
+    settings = resolve(3)
+    assert unflatten(flatten(settings)) == settings
+    assert unflatten({"a.b.c": 1, "a.d": 2, "e": 3}) == {"a": {"b": {"c": 1}, "d": 2}, "e": 3}
