@@ -25,6 +25,15 @@ def test_a_sweep_whose_far_end_is_out_of_reach_is_refused():
         make_task(resolve(overrides={"plate_sweep.reach_amplitude": 0.44}))
 
 
+def test_a_sweep_whose_near_end_is_too_close_to_the_shoulder_is_refused():
+    # With the plate at 0.47 m the path runs at shoulder height (0.67 m): 0.2 - 0.15 m is closer to
+    # the shoulder than |a2 - elbow-to-TCP| = 0.11 m, while 0.2 m and 0.2 + 0.15 m are reachable.
+    overrides = {"wall.x_e": 0.47, "plate_sweep.reach_center": 0.2}
+    make_task(resolve(overrides=dict(overrides, **{"plate_sweep.reach_amplitude": 0.05})))
+    with pytest.raises(SettingsError, match=r"cannot reach x=0\.0500 m, z=0\.6700 m"):
+        make_task(resolve(overrides=dict(overrides, **{"plate_sweep.reach_amplitude": 0.15})))
+
+
 @pytest.mark.parametrize("reach", [0.3521, 0.45, 0.5521])
 def test_static_holding_torque_is_mujocos_gravity_plus_the_push(reach):
     task = make_task(resolve())
