@@ -37,7 +37,7 @@ from puma_contact.settings import SettingsError
 from puma_contact.targets import RerunTargets
 
 METRIC_KEYS = (
-    "i_rse", "rms_e1", "rms_e2", "rms_e3", "force_rms", "force_max", "settling_time",
+    "i_rse", "i_rse_joint", "i_rse_force", "rms_e1", "rms_e2", "rms_e3", "force_rms", "force_max", "settling_time",
     "max_tau1", "max_tau2", "max_tau3", "saturation_share", "limit_share", "observer_rms", "contact_lost",
     "contact_lost_time",
 )
