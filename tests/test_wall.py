@@ -7,6 +7,8 @@ blur the statics.
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 import pytest
@@ -217,6 +219,42 @@ def test_measured_force_sums_contact_normal_forces(arm, nominal):
         total += f6[0]
     assert plant.wall_force() == pytest.approx(total, rel=1e-12)
     assert plant.wall_force() > 5.0
+
+
+def contact_force_of(plant: Plant, data: mujoco.MjData) -> float:
+    """The probe-plate normal force MuJoCo computes for the state in `data` (a copy)."""
+    mujoco.mj_forward(plant.model, data)
+    f6, total = np.zeros(6), 0.0
+    for i in range(data.ncon):
+        mujoco.mj_contactForce(plant.model, data, i, f6)
+        total += f6[0]
+    return max(total, 0.0)
+
+
+def test_measured_force_is_one_physics_step_late_on_a_moving_probe(arm, nominal):
+    """D13: pushing the plate up at 0.1 m/s, the force a tick sees is the contact force of
+    the state one step earlier (where the step's own contact solve ran), not of the state
+    it measures; the difference is about k_e v dt = 0.01 N per step."""
+    # no friction either: the copies below then see the applied force the step will see
+    frictionless = {"friction.phi1": 0.0, "friction.phi2": 0.0, "friction.phi3": 0.0}
+    plant = Plant(resolve(overrides={**QUIET, **frictionless, "wall.damping_ratio": 0.0}))
+    start = plant.x_e + 0.03
+    plant.reset(pose(arm, start))
+    hold(plant, nominal, pose(arm, start), 300)
+    late, current = [], []
+    for k in range(300):
+        meas = plant.measure()
+        target = pose(arm, start + 0.1 * 1e-3 * k)
+        plant.actuate(hold_torque(nominal, meas, target))
+        before = contact_force_of(plant, copy.copy(plant.data))
+        plant.step()
+        late.append((plant.wall_force(), before))
+        current.append(contact_force_of(plant, copy.copy(plant.data)))
+    measured, before = np.array(late).T
+    assert measured[-1] > measured[0] + 1.0  # the probe did move into the plate
+    np.testing.assert_allclose(measured, before, rtol=1e-9, atol=1e-9)
+    lag = np.array(current) - measured
+    assert np.median(lag[100:]) > 0.003  # the current state would read more
 
 
 # --------------------------------------------------------------------------- friction

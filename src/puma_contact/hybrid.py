@@ -33,6 +33,7 @@ def position_error(
 
 
 @njit(cache=True)
-def force_torque(jac: np.ndarray, force_z: float) -> np.ndarray:
-    """tau_lambda = J^T S2 F (45) for a Cartesian force F = (0, 0, F_z)."""
-    return force_z * jac[2]
+def force_torque(jac: np.ndarray, force_in: float, into: float) -> np.ndarray:
+    """tau_lambda = J^T S2 F (45) for a force F_in pushed into the wall: F = (0, 0, into F_in),
+    into = +1 for a wall above (pressed upward), -1 for a table below."""
+    return into * force_in * jac[2]

@@ -83,10 +83,10 @@ def arhfpc_advance(
     st.theta[:] = auxiliary_saturation_system(st.theta, st.x2_err, delta_tau, par.k0, par.omega, par.period)
     st.weights[:, :] += par.period * adaptive_law(st.weights, st.features, st.x2_err, par.adaptation_gain, par.leakage)
     # Observer model term (D8): Gamma = -M0^-1 (C0 q' + G0) - x_d'', Psi tau with the
-    # applied torque plus the measured wall force's joint torque J^T (0, 0, -lambda).
+    # applied torque plus the measured wall reaction's joint torque J^T (0, 0, -into lambda).
     if par.observer == MDO:
         gamma = -solve3(nom.M, nominal_coriolis_qd(fns, nom) + nom.G) - st.qdd_d
-        psi_tau = solve3(nom.M, applied - st.force[MEASURED] * nom.jac[2])
+        psi_tau = solve3(nom.M, applied - par.into * st.force[MEASURED] * nom.jac[2])
         rate = mdo_rate(par.observer_gain, gamma, psi_tau, st.d_hat)
     else:
         rate = standard_rate(par.observer_gain, st.qd, st.d_hat)

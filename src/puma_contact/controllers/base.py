@@ -24,7 +24,7 @@ from puma_contact.hybrid import HYBRID_MODES, force_torque, position_error
 from puma_contact.model import N_JOINTS, NominalModel
 from puma_contact.plant import Measurement
 from puma_contact.settings import Settings
-from puma_contact.tasks import Reference
+from puma_contact.tasks import Reference, wall_direction
 
 def nominal_model(settings: Settings) -> NominalModel:
     """The controller's own model of the robot, with scenario 3's uncertainty (7)."""
@@ -57,6 +57,7 @@ class HybridController:
         self.period = settings["control_period"]
         self.literal = HYBRID_MODES[settings["hybrid"]]
         self.cartesian = settings["task"] == "plate_sweep"
+        self.into = wall_direction(settings)
         f = settings["force_pi"]
         self.kp0, self.ki0 = f["kp0"], f["ki0"]
         self.anti_windup, self.integral_limit = ANTI_WINDUP[f["anti_windup"]], f["integral_limit"]
@@ -92,7 +93,7 @@ class HybridController:
         self._force_error = meas.force - ref.force
         self._force = meas.force
         self.force_cmd = pi_force(self._force_error, self.force_integral, self.kp0, self.ki0)
-        self.force_torque = force_torque(nom.jac, self.force_cmd)
+        self.force_torque = force_torque(nom.jac, self.force_cmd, self.into)
         self._commanded = self.position_law(meas, ref) + self.force_torque  # (46)
         return self._commanded
 

@@ -66,7 +66,7 @@ def controller_compute(
     st.q_prev[:] = q
     st.force[MEASURED] = force
     st.force[FORCE_CMD] = force_command(par, st, force, force_d)
-    st.force_torque[:] = force_torque(nom.jac, st.force[FORCE_CMD])
+    st.force_torque[:] = force_torque(nom.jac, st.force[FORCE_CMD], par.into)
     if par.kind == ARHFPC_KIND:
         tau = arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
     elif par.kind == PD_KIND:

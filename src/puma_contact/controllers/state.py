@@ -17,6 +17,7 @@ from puma_contact.model import N_JOINTS
 from puma_contact.observers import OBSERVERS
 from puma_contact.rbf import diagonal_centres
 from puma_contact.settings import Settings
+from puma_contact.tasks import wall_direction
 
 # Controller kinds of the compiled path.
 ARHFPC_KIND, PD_KIND, SMC_KIND, BACKSTEPPING_KIND = 0, 1, 2, 3
@@ -34,6 +35,7 @@ class ControllerParams(NamedTuple):
     period: float             # control period T, s
     literal: bool             # hybrid mode: literal (paper) or projected (D1)
     cartesian: bool           # the task is defined in Cartesian space (plate_sweep)
+    into: float               # the constrained direction into the wall: +1 up (wall above), -1 down (table)
     fuzzy: bool               # fuzzy-scheduled force gains (42)-(45), else fixed PI (41)
     anti_windup: int          # force.NO_ANTI_WINDUP, CLAMP or CONDITIONAL (D21)
     integral_limit: float     # N s, for CLAMP
@@ -131,7 +133,7 @@ def controller_params(settings: Settings, kind: int) -> ControllerParams:
 
     return ControllerParams(
         kind=kind, period=period, literal=HYBRID_MODES[settings["hybrid"]],
-        cartesian=settings["task"] == "plate_sweep", fuzzy=fuzzy,
+        cartesian=settings["task"] == "plate_sweep", into=wall_direction(settings), fuzzy=fuzzy,
         anti_windup=ANTI_WINDUP[settings["force_pi"]["anti_windup"]],
         integral_limit=float(settings["force_pi"]["integral_limit"]),
         kp0=float(force["kp0"]), ki0=float(force["ki0"]),
