@@ -3,8 +3,8 @@
   spring-mounted plate (shared/design/EXPERIMENT.md section 2). MuJoCo's soft-contact
   stiffness is an acceleration per metre, not N/m, so the compliance is the plate's slide
   spring (k_e, N/m) and the probe-plate contact itself is stiff.
-  The plant overrides x_e (body pos), k_e (joint stiffness), the plate damping (critical for
-  that k_e by default, so a freed plate never drops below x_e) and the contact friction.
+  The plant overrides x_e (body pos; the plate lies below x_e for a table), k_e (joint
+  stiffness), the plate damping (wall.damping_ratio, none by default) and the contact friction.
 -->
 <mujoco model="puma560_wall">
   <include file="puma560.xml"/>
@@ -16,7 +16,7 @@
     <geom name="floor" type="plane" size="2 2 0.01" contype="0" conaffinity="0" rgba="0.3 0.3 0.3 1"/>
     <!-- Lower face at the body origin, resting at z = x_e; pushed up it deflects (slide >= 0). -->
     <body name="plate" pos="0 0 1" gravcomp="1">
-      <joint name="plate_z" type="slide" axis="0 0 1" stiffness="100" springref="0" damping="2"
+      <joint name="plate_z" type="slide" axis="0 0 1" stiffness="100" springref="0" damping="0"
              range="0 0.5" limited="true" solreflimit="0.004 1"/>
       <inertial pos="0 0 0.005" mass="0.2" diaginertia="0.15 0.15 0.3"/>
       <geom name="plate" type="box" pos="0 0 0.005" size="1.5 1.5 0.005" contype="0" conaffinity="0"

@@ -48,6 +48,8 @@ import mujoco
 
 from puma_contact import recording
 from puma_contact.compare import GridOptions, run_compare
+from puma_contact.controllers.base import HybridController
+from puma_contact.controllers.pd import pd_law
 from puma_contact.loop import Experiment
 from puma_contact.model import load_scene_model
 from puma_contact.runner import run_recorded
@@ -62,7 +64,10 @@ PYLOOP = "python loop + noop callback"
 NOREC_SETUP = "arhfpc no recording (incl. setup)"
 MCAP = "arhfpc MCAP"
 MCAP_RRD = "arhfpc MCAP + rrd"
+PYTHON_PD = "pd, Python callback path"
 BUDGETS = {MCAP: 1.3, MCAP_RRD: 1.6}  # the issue's budgets, wall time against no recording
+# Targets of the compiled loop (issue 12), wall time per simulated second over the floor's.
+TARGETS = {**{f"{c} no recording": 2.5 for c in CONTROLLERS}, MCAP: 3.0, MCAP_RRD: 4.0}
 
 
 def norec(controller: str) -> str:
@@ -141,6 +146,16 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
 
         return run
 
+    def python_path(_: int) -> Sample:
+        """The PD law as a Python controller (a user's own): the callback path of the loop."""
+        experiment = Experiment(resolve(overrides=dict(overrides, controller="pd")))
+        experiment.controller = PythonPD(experiment.settings)
+        gc.collect()
+        t0 = time.perf_counter()
+        result = experiment.simulate(keep_rows=False)
+        wall = time.perf_counter() - t0
+        return Sample(wall, result.sim_time, note=note(result))
+
     arhfpc = resolve(overrides=dict(overrides, controller="arhfpc"))
 
     def norec_with_setup(_: int) -> Sample:
@@ -178,9 +193,19 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
 
     variants = [Variant(FLOOR, floor), Variant(PYLOOP, python_loop)]
     variants += [Variant(norec(c), closed_loop(c)) for c in CONTROLLERS]
+    variants += [Variant(PYTHON_PD, python_path)]
     variants += [Variant(NOREC_SETUP, norec_with_setup), Variant(MCAP, recorded(False)),
                  Variant(MCAP_RRD, recorded(True))]
     return variants
+
+
+class PythonPD(HybridController):
+    """PD (61) written in Python, as a user's controller would be."""
+
+    name = "pd"
+
+    def position_law(self, meas, ref):  # type: ignore[no-untyped-def]
+        return pd_law(self.x1_err, self.x1_err_rate, 200.0, 150.0)
 
 
 def note(result) -> str:
@@ -254,6 +279,10 @@ def loop_table(stats: dict, duration: float, rounds: int) -> str:
         if e["note"]:
             sim = e["sim_s"][0]
             out.append(f"  note: {name}: {e['note']} -- its rates are over the {sim:g} simulated s it reached")
+    out += ["", "targets (issue 12): x floor, median"]
+    for name, target in TARGETS.items():
+        xf = stats[name]["x_floor"]["median"]
+        out.append(f"  {name:<34} {xf:6.2f}x  target {target}x: {'met' if xf <= target else 'NOT MET'}")
     out += ["", "recording overhead: wall time of the whole call / 'arhfpc no recording (incl. setup)', paired per round"]
     for name in BUDGETS:
         e = stats[name]

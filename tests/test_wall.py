@@ -143,17 +143,29 @@ def test_plate_never_below_rest_on_slow_release(arm, nominal):
     assert defl.min() >= -1e-4
 
 
-def test_plate_never_below_rest_on_quick_release(arm, nominal):
-    """Press 0.15 m, then pull the probe away as fast as the joint PD can."""
+def test_a_freed_plate_dips_at_most_2_mm_and_comes_to_rest(arm, nominal):
+    """Press 0.15 m, then pull the probe away as fast as the joint PD can. The default plate
+    is undamped (D17): it swings onto its rest stop, which stops it."""
     plant = Plant(resolve(overrides=QUIET))
+    assert plant.model.dof_damping[plant.model.joint("plate_z").dofadr[0]] == 0.0
     high, low = pose(arm, plant.x_e + 0.15), pose(arm, plant.x_e - 0.2)
     plant.reset(high)
     log = []
-    hold(plant, nominal, lambda t: high if t < 0.3 else low, 1000,
+    hold(plant, nominal, lambda t: high if t < 0.3 else low, 1300,
          record=lambda p: log.append((p.plate_deflection(), p.wall_force())))
     defl = np.array([d for d, _ in log])
     assert defl[:300].max() > 0.14 and log[-1][1] == 0.0
-    assert defl.min() >= -1e-4
+    assert -2.5e-3 < defl.min() < -1e-3  # below x_e, by millimetres
+    assert np.abs(defl[-300:]).max() < 1e-6  # at rest on x_e within a second
+
+
+def test_critical_damping_keeps_a_freed_plate_above_its_rest(arm, nominal):
+    plant = Plant(resolve(overrides={**QUIET, "wall.damping_ratio": 1.0}))
+    high, low = pose(arm, plant.x_e + 0.15), pose(arm, plant.x_e - 0.2)
+    plant.reset(high)
+    log = []
+    hold(plant, nominal, lambda t: high if t < 0.3 else low, 1000, record=lambda p: log.append(p.plate_deflection()))
+    assert min(log) >= -1e-4
 
 
 def test_plate_lower_limit_holds_against_a_pull(arm, nominal):
