@@ -606,7 +606,7 @@ def test_fuzzy_pi_loop_schedules_gains_from_error_and_rate():
     dkp, dki = hand_fuzzy(-8.0, 0.0)
     assert (st.force[KP], st.force[KI]) == pytest.approx((10.0 + dkp, 5.0 + dki))
     assert f1 == pytest.approx(-(10.0 + dkp) * -8.0)   # pushes into the wall (D4)
-    force_advance(par, st)
+    force_advance(par, st, False)
     f2 = force_command(par, st, 12.1, LAMBDA_D)        # e = -7.9 N, rate +100 N/s
     dkp, dki = hand_fuzzy(-7.9, 100.0)
     assert (st.force[KP], st.force[KI]) == pytest.approx((10.0 + dkp, 5.0 + dki))
@@ -852,7 +852,11 @@ def test_arhfpc_ticks_by_hand(hybrid, kinematics):
 
     # the states after tick 0
     dtau0 = applied0 - total0
-    theta1 = PERIOD * dtau0 / (1.0 + PERIOD * 2.0)                        # D3 from theta = 0
+    # D3 from theta = 0, D19: inside the omega ball if T dtau / (1 + T K0) is, else on its
+    # sphere (from 0 the outside law has no solution: |b|^2 < 4 (1 + T K0) T E)
+    theta1 = PERIOD * dtau0 / (1.0 + PERIOD * 2.0)
+    if np.linalg.norm(theta1) >= 0.01:
+        theta1 = 0.01 * dtau0 / np.linalg.norm(dtau0)
     w1 = -PERIOD * p_gain * np.outer(x2e0, s0)
     m_inv = np.linalg.inv(m_0)
     gamma0 = -m_inv @ (cqd_0 + g_0) - r0.qdd

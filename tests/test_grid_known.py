@@ -68,7 +68,8 @@ def test_resume_reruns_a_deleted_and_a_cut_recording_only(tmp_path):
     folder = tmp_path / "grid"
     args = ("--controllers", "pd,smc,backstepping", "--scenarios", "1", "--duration", "0.2", "--jobs", "1")
     compare(folder, *args)
-    assert [r["controller"] for r in results(folder)] == ["pd", "smc", "backstepping"]
+    first = results(folder)
+    assert [r["controller"] for r in first] == ["pd", "smc", "backstepping"]
     (folder / "s1_pd.mcap").unlink()
     cut = folder / "s1_smc.mcap"
     data = cut.read_bytes()
@@ -76,11 +77,11 @@ def test_resume_reruns_a_deleted_and_a_cut_recording_only(tmp_path):
     kept = (folder / "s1_backstepping.mcap").stat().st_mtime_ns
     compare(folder, *args, "--resume")
     again = results(folder)
-    assert [r["controller"] for r in again] == ["pd", "smc", "backstepping", "pd", "smc"]  # appended reruns
+    assert [r["controller"] for r in again] == ["backstepping", "pd", "smc"]  # the trusted row, then the reruns
     assert (folder / "s1_pd.mcap").exists()
     assert cut.read_bytes()[-8:] == b"\x89MCAP0\r\n" and len(cut.read_bytes()) == len(data)
     assert (folder / "s1_backstepping.mcap").stat().st_mtime_ns == kept
-    assert again[3]["i_rse"] == again[0]["i_rse"] and again[4]["i_rse"] == again[1]["i_rse"]
+    assert again[1]["i_rse"] == first[0]["i_rse"] and again[2]["i_rse"] == first[1]["i_rse"]  # the same runs again
 
 
 @pytest.fixture(scope="module")

@@ -438,8 +438,8 @@ def test_runtime_fault_ends_the_run_cleanly(fault_runs, name):
 
 
 def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
-    # At d_scale 0.5 smc loses contact for 50 ms right after the grace time; pd holds it for 1.5 s.
-    proc = cli("compare", "--duration", "1.5", "--set", "d_scale=0.5", "--set", "faults.max_contact_loss=0.05",
+    # At d_scale 0.3 smc loses contact for 50 ms right after the grace time; pd holds it for 1.5 s.
+    proc = cli("compare", "--duration", "1.5", "--set", "d_scale=0.3", "--set", "faults.max_contact_loss=0.05",
                "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "2", "--out", "grid", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == EXIT_FAULT, (proc.stdout, proc.stderr)
@@ -492,16 +492,17 @@ def test_grid_with_an_unreachable_cell_starts_no_run(tmp_path):
 
 
 def _wait_until_recording(path: Path, timeout: float = 60.0) -> None:
-    """Until the header is on disk and then at least one block of ticks after it."""
-    wait_for(lambda: path.exists() and path.stat().st_size > 0, timeout, f"{path} to be created")
-    header = path.stat().st_size
-    wait_for(lambda: path.stat().st_size > header, timeout, f"{path} to grow")
+    """Until at least one block of ticks is readable on disk."""
+    # The header, metadata and attachments take about 30 kB, a block of 1000 ticks a chunk of
+    # about 0.5 MB written at once.
+    wait_for(lambda: path.exists() and path.stat().st_size > 100_000, timeout, f"{path} to hold a block of ticks")
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_signal_stops_a_run_with_a_complete_recording(tmp_path, sig, code):
     path = tmp_path / "long.mcap"
-    proc = start_cli("run", "--duration", "60", "--out", "long.mcap", cwd=tmp_path)
+    proc = start_cli("run", "--controller", "pd", "--set", "d_scale=0", "--duration", "600", "--out", "long.mcap",
+                     cwd=tmp_path)
     try:
         _wait_until_recording(path)
         proc.send_signal(sig)
@@ -520,7 +521,7 @@ def test_signal_stops_a_run_with_a_complete_recording(tmp_path, sig, code):
     assert rec.status["status"] == "interrupted"
     assert re.fullmatch(rf"{name} at t=\d+\.\d{{3}} s", rec.status["reason"])
     assert rec.status["ticks"] == len(rec.rows) >= 1000  # at least the block seen on disk
-    assert len(rec.rows) < 60_000
+    assert len(rec.rows) < 600_000
 
 
 def _processes_naming(text: str) -> list[int]:

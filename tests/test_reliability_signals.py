@@ -15,7 +15,8 @@ import pytest
 from puma_contact.readback import read_recording
 from test_reliability_files import EXIT_FAULT, cli, finish, one_error_line, rejected, start, wait_for
 
-GRID = ("compare", "--duration", "30", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1")
+GRID = ("compare", "--duration", "600", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1", "--set", "d_scale=0")
+# (long, steady runs that outlast the test)
 
 
 def wait_recording(path: Path, timeout: float = 60.0) -> None:
@@ -64,7 +65,7 @@ def test_a_killed_client_takes_its_workers_along_and_the_folder_stays_locked_mea
     for name in ("s1_pd.mcap", "s1_smc.mcap"):
         rec = read_recording(out / name)
         assert rec.complete and rec.status["status"] == "interrupted", (name, rec.status)
-        assert len(rec.rows) < 30_000
+        assert len(rec.rows) < 600_000
     from puma_contact.outputs import FolderLock
 
     FolderLock(out)  # with every worker gone the lock is free

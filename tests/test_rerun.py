@@ -398,8 +398,8 @@ def test_killed_run_is_recovered_in_whole_blocks(work):
 
 
 def test_truncated_recording_reads_only_whole_ticks(background, work):
-    """Cut a complete 2-block recording at the end of each chunk of its second block: every cut
-    reads as truncated and gives a whole number of blocks of finite rows."""
+    """Cut a complete 2-block recording inside and at the end of the chunk of its second block:
+    every cut reads as truncated and gives a whole number of blocks of finite rows."""
     path = two_blocks_mcap(background, work)
     data = path.read_bytes()
     with path.open("rb") as f:
@@ -410,12 +410,14 @@ def test_truncated_recording_reads_only_whole_ticks(background, work):
         end = ci.chunk_start_offset + ci.chunk_length + ci.message_index_length
         if ci.message_end_time < 1_000_000_000 or ci.message_end_time >= 2_000_000_000:
             continue  # cuts inside block 1 are covered below; the last chunk has the status
-        cut.write_bytes(data[:end])
-        r = read_recording(cut)
-        assert r.complete is False and r.status is None
-        assert len(r.rows) % 1000 == 0 and np.isfinite(r.rows).all()
-        seen.append(len(r.rows))
-    assert seen and seen == sorted(seen) and 1000 in seen
+        middle = (ci.chunk_start_offset + end) // 2  # a block is one chunk: cut inside it too
+        for at in (middle, end):
+            cut.write_bytes(data[:at])
+            r = read_recording(cut)
+            assert r.complete is False and r.status is None
+            assert len(r.rows) % 1000 == 0 and np.isfinite(r.rows).all()
+            seen.append(len(r.rows))
+    assert seen == [1000, 2000]
 
 
 def test_recording_cut_inside_a_message_index_is_still_read(background, work):

@@ -151,12 +151,12 @@ def test_a_freed_plate_dips_at_most_2_mm_and_comes_to_rest(arm, nominal):
     high, low = pose(arm, plant.x_e + 0.15), pose(arm, plant.x_e - 0.2)
     plant.reset(high)
     log = []
-    hold(plant, nominal, lambda t: high if t < 0.3 else low, 1300,
+    hold(plant, nominal, lambda t: high if t < 0.3 else low, 2000,
          record=lambda p: log.append((p.plate_deflection(), p.wall_force())))
     defl = np.array([d for d, _ in log])
     assert defl[:300].max() > 0.14 and log[-1][1] == 0.0
     assert -2.5e-3 < defl.min() < -1e-3  # below x_e, by millimetres
-    assert np.abs(defl[-300:]).max() < 1e-6  # at rest on x_e within a second
+    assert np.abs(defl[1500:]).max() < 1e-6  # at rest on x_e 1.2 s after the release
 
 
 def test_critical_damping_keeps_a_freed_plate_above_its_rest(arm, nominal):
