@@ -67,7 +67,7 @@ def fault_checks(settings: Settings, plant: Plant) -> FaultChecks:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def check_faults(fc: FaultChecks, t: float, force: float) -> tuple[int, int, float]:
     """(code, index, value) of the first fault found at this tick, or (NO_FAULT, 0, 0)."""
     for i in range(fc.warning_index.size):

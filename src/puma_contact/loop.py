@@ -132,7 +132,7 @@ class Columns(NamedTuple):
         return cls(**starts, truth=layout["d"].start, internals=layout.width - internals_size)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joints_at_limit(fc: FaultChecks) -> int:
     """How many of joints 1-3 are at or beyond an end of their range (0 without stops)."""
     if not fc.joint_limits:

@@ -54,7 +54,7 @@ class NominalArrays(NamedTuple):
     jac: np.ndarray         # translational TCP Jacobian J(q)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.ndarray) -> None:
     """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
     nom.qpos[:] = q
@@ -75,7 +75,7 @@ def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.n
     nom.jac[:] = nom.jacp
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nominal_bias_at(fns: MjFunctions, nom: NominalArrays, x: np.ndarray) -> np.ndarray:
     """MuJoCo's bias force (C(q, x) x + G) at velocity x, unscaled."""
     nom.qvel[:] = x
@@ -84,7 +84,7 @@ def nominal_bias_at(fns: MjFunctions, nom: NominalArrays, x: np.ndarray) -> np.n
     return nom.bias.copy()
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray) -> np.ndarray:
     """C0(q, q') v in Christoffel form: [h(q' + v) - h(q' - v)] / 4.
 
@@ -95,7 +95,7 @@ def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray) -> np.
     return nom.scales[1] * 0.25 * (plus - minus)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays) -> np.ndarray:
     """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
     return nom.scales[1] * (nominal_bias_at(fns, nom, nom.qd) - nom.gravity)

@@ -81,7 +81,7 @@ class PlantArrays(NamedTuple):
     truth: np.ndarray           # d, tau_d, F_f of the step under way (plant only)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_disturbances(pl: PlantArrays) -> None:
     """Before the step: the matched disturbance and friction as -(tau_d + F_f), (1)-(2)."""
     t0 = pl.scalars[TIME]
@@ -94,20 +94,20 @@ def apply_disturbances(pl: PlantArrays) -> None:
     pl.truth[6:] = friction
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def penetration(pl: PlantArrays) -> float:
     """How far the TCP is inside the wall along its normal, m (negative on the free side)."""
     return pl.into * (pl.site_xpos[pl.tcp_site, 2] - pl.x_e)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def spring_force(pl: PlantArrays) -> float:
     """lambda = k_e (x_z - x_e) along the wall normal, the paper's environment; >= 0 if one-sided."""
     force = pl.k_e * penetration(pl)
     return max(force, 0.0) if pl.one_sided else force
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_wall(pl: PlantArrays) -> None:
     """After the kinematics: the spring environment pushes the TCP out of the wall.
 
@@ -126,7 +126,7 @@ def apply_wall(pl: PlantArrays) -> None:
     pl.xfrc_applied[pl.probe_body, 4] = -arm[0] * fz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def after_step(pl: PlantArrays) -> None:
     """After the step: the slip of (4) over the step, then the force sensor's reading."""
     t0 = pl.scalars[TIME]
@@ -149,13 +149,13 @@ def after_step(pl: PlantArrays) -> None:
         pl.scalars[FORCE] = max(total, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wall_deflection(pl: PlantArrays) -> float:
     """How far the wall is pushed in, m: the plate's travel, or the spring's penetration."""
     return penetration(pl) if pl.spring else pl.into * pl.qpos[pl.plate_qpos]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def model_force(pl: PlantArrays) -> float:
     """The environment model's force k_e * deflection, N (clamped as the spring is)."""
     return spring_force(pl) if pl.spring else pl.k_e * wall_deflection(pl)

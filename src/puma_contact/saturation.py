@@ -70,7 +70,10 @@ def auxiliary_saturation_system(
             if r - r_next <= 1e-15 * r:
                 return b / (a + te / (r_next * r_next))
             r = r_next
-    # On the sphere: |b / (a + T g)| = omega for g in [0, E / omega^2], decreasing in g.
+    # On the sphere: |b / (a + T g)| = omega for g in [0, E / omega^2], decreasing in g;
+    # with one K0 for all joints theta stays parallel to b.
+    if np.all(a == a[0]):
+        return omega * b / norm_b
     low, high = 0.0, te / (omega * omega)
     for _ in range(100):
         mid = 0.5 * (low + high)

@@ -43,7 +43,7 @@ def position_law(
     return coriolis_v + gravity + inertia_vdot - x1_err - k2 * x2_err + network
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arhfpc_position_law(
     fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
     qd: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray,
@@ -72,7 +72,7 @@ def arhfpc_position_law(
     return tau_s + par.ka * st.theta                              # (27)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arhfpc_advance(
     fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, applied: np.ndarray,
 ) -> None:

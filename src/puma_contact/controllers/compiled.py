@@ -26,7 +26,7 @@ from puma_contact.mjc import MjFunctions
 from puma_contact.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def force_command(par: ControllerParams, st: ControllerState, force: float, force_d: float) -> float:
     """F_z of the PI force loop (41), with fuzzy-scheduled gains (42)-(43) for ARHFPC."""
     error = force - force_d
@@ -38,7 +38,7 @@ def force_command(par: ControllerParams, st: ControllerState, force: float, forc
     return pi_force(error, st.force[INTEGRAL], st.force[KP], st.force[KI])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -> None:
     """Step the force loop: the integral of (41) (with its anti-windup), the error kept for
     its rate."""
@@ -49,7 +49,7 @@ def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -
                                          par.integral_limit, hold)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_compute(
     fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
     qd: np.ndarray, force: float, q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray, tcp_d: np.ndarray,
@@ -82,7 +82,7 @@ def controller_compute(
     return tau + st.force_torque  # (46)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_advance(
     fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, applied: np.ndarray,
 ) -> None:
@@ -96,7 +96,7 @@ def controller_advance(
     force_advance(par, st, saturated)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
     """Write this tick's internals into `out`, in the order of the kind's internal groups."""
     if par.kind == ARHFPC_KIND:
@@ -106,7 +106,10 @@ def controller_internals(par: ControllerParams, st: ControllerState, out: np.nda
         out[9:12] = st.d_hat
         out[12:15] = st.theta
         for i in range(3):
-            out[15 + i] = np.sqrt(np.sum(st.weights[i] ** 2))
+            total = 0.0
+            for w in st.weights[i]:
+                total += w * w
+            out[15 + i] = np.sqrt(total)
         out[18] = st.force[KP]
         out[19] = st.force[KI]
         out[20] = st.force[FORCE_CMD]
