@@ -25,18 +25,33 @@ EXIT_FAULT = 3
 EXIT_INTERRUPTED = 130
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Shows an option's default in --help where it has one worth showing."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, [], argparse.SUPPRESS) or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # one line, no usage dump
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", help="1, 2 or 3 (default 1)")
-    p.add_argument("--controller", help="arhfpc | pd | smc | backstepping")
-    p.add_argument("--task", help="plate_sweep | paper_joint")
-    p.add_argument("--hybrid", help="projected | literal")
-    p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time")
-    p.add_argument("--dt", type=float, metavar="SECONDS", help="physics step (<= 0.001)")
+    d = settings_mod.resolve()  # the packaged defaults, shown in --help
+    p.add_argument("--scenario", help=f"1, 2 or 3 (default: {d['scenario']})")
+    p.add_argument("--controller", help=f"arhfpc | pd | smc | backstepping | a plugin (default: {d['controller']})")
+    p.add_argument("--task", help=f"plate_sweep | paper_joint (default: {d['task']})")
+    p.add_argument("--hybrid", help=f"projected | literal (default: {d['hybrid']})")
+    p.add_argument("--duration", type=float, metavar="SECONDS", help=f"simulated time (default: {d['duration']:g})")
+    p.add_argument("--dt", type=float, metavar="SECONDS", help=f"physics step, <= 0.001 (default: {d['dt']:g})")
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override any setting of experiments/defaults.toml (dotted keys for tables)",
@@ -54,10 +69,20 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
-def _progress(total: int, unit: str = "tick"):
-    """A progress bar on a terminal; nothing in logs. Returns (update(n_done), close)."""
+def _progress(total: int, unit: str = "tick", scale: float = 1.0, scale_unit: str = ""):
+    """A progress bar on a terminal; off a terminal (CI logs, pipes) a line every ~10 %.
+    Returns (update(n_done), close)."""
     if not sys.stderr.isatty():
-        return None, lambda: None
+        state = {"tenth": 0}
+
+        def line(n: int) -> None:
+            tenth = int(10 * n / max(total, 1))
+            if tenth > state["tenth"]:
+                state["tenth"] = tenth
+                done = f"{n * scale:g} of {total * scale:g} {scale_unit}" if scale_unit else f"{n} of {total} {unit}s"
+                print(f"progress: {100 * n // max(total, 1)} % ({done})", file=sys.stderr, flush=True)
+
+        return line, lambda: None
     from tqdm import tqdm
 
     bar = tqdm(total=total, unit=unit, unit_scale=unit == "tick", leave=False)
@@ -91,20 +116,23 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from puma_contact.runner import check_disk_space, check_output, default_recording_path, run_recorded
-    from puma_contact.summary import run_summary
+    from puma_contact.summary import provenance, run_summary
 
-    s = settings_mod.resolve(overrides=_overrides(args))
+    overrides = _overrides(args)
+    s = settings_mod.resolve(overrides=overrides)
     path = Path(args.out) if args.out else default_recording_path(s)
     check_output(path, args.force)
     check_disk_space(path.parent, s["duration"])
     targets = _rerun_targets(args)
-    update, close = _progress(round(s["duration"] / s["control_period"]))
+    print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
+    update, close = _progress(round(s["duration"] / s["control_period"]), scale=s["control_period"],
+                              scale_unit="s simulated")
     install_stop_handlers()
     try:
         result = run_recorded(s, path, progress=update, rerun=targets)
     finally:
         close()
-    print(run_summary(result))
+    print(run_summary(result, overrides))
     print(f"recording: {path}" + (" (partial)" if result.status != "completed" else ""))
     if targets.save:
         print(f"rerun recording: {targets.save}")
@@ -262,8 +290,18 @@ def _grid_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
-def _run_grid_command(kind: str, folder: Path, total: int, run) -> int:
-    """Run a grid with a progress bar and stop handlers; map its outcome to an exit code."""
+def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool) -> int:
+    """Run a grid with a progress bar and stop handlers; map its outcome to an exit code.
+
+    A fault is a result (it stands in the table): exit 0 unless a run crashed or was lost,
+    or `strict` is set and a run faulted."""
+    from puma_contact.compare import resumable
+
+    total = len(cells)
+    skipped = resumable(cells, folder)
+    if skipped:
+        print(f"resume: {skipped} of {total} runs already done in {folder}, skipping them", flush=True)
+    print(f"starting: {kind} of {total} runs -> {folder}", flush=True)
     update, close = _progress(total, unit="run")
     install_stop_handlers()
     try:
@@ -274,7 +312,13 @@ def _run_grid_command(kind: str, folder: Path, total: int, run) -> int:
         return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
     finally:
         close()
-    return EXIT_FAULT if any(r["status"] in ("fault", "lost") for r in rows) else 0
+    faults = sum(r["status"] == "fault" for r in rows)
+    failed = sum(r["status"] not in ("completed", "fault") for r in rows)
+    if faults:
+        print(f"{faults} of {len(rows)} runs ended in a fault", file=sys.stderr)
+    if failed:
+        print(f"{failed} of {len(rows)} runs crashed or were lost", file=sys.stderr)
+    return EXIT_FAULT if failed or (strict and faults) else 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -295,7 +339,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"wrote {folder}/table.md, table.csv, {len(figures)} figures and {len(rows)} recordings")
         return rows
 
-    return _run_grid_command("compare", folder, len(cells), run)
+    return _run_grid_command("compare", folder, cells, run, args.strict)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -319,7 +363,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"wrote {folder}: sweep CSV, {len(figures)} figures and {len(rows)} recordings")
         return rows
 
-    return _run_grid_command("sweep", folder, len(cells), run)
+    return _run_grid_command("sweep", folder, cells, run, args.strict)
 
 
 def _add_grid_options(p: argparse.ArgumentParser) -> None:
@@ -337,10 +381,14 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rerun-save", action="store_true", help="also save every run's Rerun stream (.rrd)")
     p.add_argument("--repeat", type=int, default=1, metavar="N",
                    help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)")
+    p.add_argument("--strict", action="store_true", help="exit 3 when a run ended in a fault")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from puma_contact import __version__
+
     parser = _Parser(prog="puma-contact", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"puma-contact {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one experiment and record it")
     _add_run_options(run)

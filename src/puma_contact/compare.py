@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from puma_contact.figures import scenario_figures, sweep_figures
-from puma_contact.grid import Cell, fmt, rows_to_csv, run_grid, write_atomic
+from puma_contact.grid import Cell, ResultsLog, fmt, rows_to_csv, run_grid, write_atomic
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
@@ -47,6 +47,14 @@ def _repeated(label: dict[str, Any], overrides: dict[str, Any], stem: str, folde
              options.rrd)
         for r in range(options.repeat)
     ]
+
+
+def resumable(cells: list[Cell], folder: Path) -> int:
+    """How many of the cells --resume would skip: their row and recording are already in the folder."""
+    log = ResultsLog(folder / RESULTS_CSV)
+    if not log.rows:
+        return 0
+    return sum(log.done(cell, cell.settings_hash()) for cell in cells)
 
 
 def compare_cells(controllers: list[str], scenarios: list[int], overrides: dict[str, Any], folder: Path,

@@ -36,6 +36,7 @@ class MetricsAccumulator:
         self._last_t = 0.0
         self._taumax = np.zeros(3)
         self._n_sat = 0
+        self._n_sat_joint = np.zeros(3, dtype=np.int64)
         self._obs2 = 0.0
         self._n_lost = 0
         self._n_limit = 0
@@ -62,7 +63,9 @@ class MetricsAccumulator:
         self._last_t = float(t[-1])
         tau_cmd = rows[:, L["tau_cmd"]]
         self._taumax = np.maximum(self._taumax, np.abs(tau_cmd).max(axis=0))
-        self._n_sat += int(np.any(np.abs(tau_cmd) > self._limit, axis=1).sum())
+        over = np.abs(tau_cmd) > self._limit
+        self._n_sat += int(np.any(over, axis=1).sum())
+        self._n_sat_joint += over.sum(axis=0)
         if self._has_observer:
             err = rows[:, L["d"]] - rows[:, L["d_hat"]]
             self._obs2 += float(np.sum(err * err))
@@ -91,6 +94,8 @@ class MetricsAccumulator:
             "max_tau2": float(self._taumax[1]),
             "max_tau3": float(self._taumax[2]),
             "saturation_share": self._n_sat / n,
+            # Per joint: which joint runs out of torque (the summary's verdict names it).
+            **{f"saturation_share{i + 1}": int(self._n_sat_joint[i]) / n for i in range(3)},
             "observer_rms": math.sqrt(self._obs2 / (3 * n)) if self._has_observer else math.nan,
             "limit_share": self._n_limit / n,
             "contact_lost": self._n_lost > 0,
