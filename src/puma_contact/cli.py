@@ -18,7 +18,7 @@ from puma_contact import settings as settings_mod
 from puma_contact.grid import GridInterrupted
 from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
 from puma_contact.settings import SettingsError
-from puma_contact.targets import RerunTargets
+from puma_contact.targets import RerunTargets, require_display, require_reachable
 
 EXIT_USAGE = 2
 EXIT_FAULT = 3
@@ -108,10 +108,18 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     connect = getattr(args, "rerun_connect", None)
     if connect is not None and not connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
         raise SettingsError(f"--rerun-connect {connect}: expected rerun+http://HOST:PORT/proxy")
+    if connect is not None:
+        require_reachable("--rerun-connect", connect)
     port = getattr(args, "rerun_serve", None)
+    wait = getattr(args, "rerun_serve_wait", False)
+    if wait and port is None:
+        port = 9876
     if port is not None and not 0 < port < 65536:
         raise SettingsError(f"--rerun-serve {port}: a port is 1 to 65535")
-    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=getattr(args, "rerun_spawn", False))
+    spawn = getattr(args, "rerun_spawn", False)
+    if spawn:
+        require_display("--rerun-spawn")
+    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -125,6 +133,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_disk_space(path.parent, s["duration"])
     targets = _rerun_targets(args)
     print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
+    if targets.serve_url:
+        print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)
     update, close = _progress(round(s["duration"] / s["control_period"]), scale=s["control_period"],
                               scale_unit="s simulated")
     install_stop_handlers()
@@ -136,6 +146,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"recording: {path}" + (" (partial)" if result.status != "completed" else ""))
     if targets.save:
         print(f"rerun recording: {targets.save}")
+    if targets.serve_wait and result.status != "interrupted":
+        from puma_contact.rerun_log import serve_until_stopped
+
+        print(f"still serving at {targets.serve_url}; Ctrl-C to stop", flush=True)
+        serve_until_stopped()
+        return 0
     if result.status == "interrupted":
         return EXIT_CODES.get(StopRequest.signal_name or "SIGINT", EXIT_INTERRUPTED)
     return EXIT_FAULT if result.status == "fault" else 0
@@ -175,11 +191,19 @@ def cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.is_file():
         raise SettingsError(f"replay {path}: no such file")
+    if path.suffix not in (".rrd", ".mcap"):
+        raise SettingsError(f"replay {path}: expected a .mcap or .rrd file")
+    if args.save and path.suffix == ".rrd":
+        raise SettingsError(f"--save {args.save}: goes with a .mcap input; {path} is already a Rerun recording")
+    if args.save and not args.save.endswith(".rrd"):
+        raise SettingsError(f"--save {args.save}: the file must end in .rrd")
+    if args.connect:
+        require_reachable("--connect", args.connect)
+    if args.spawn or (path.suffix == ".rrd" and not args.connect):
+        require_display("replay --spawn" if args.spawn else f"replay {path}")
     if path.suffix == ".rrd":
         print(replay_rrd(path, args.connect))
         return 0
-    if path.suffix != ".mcap":
-        raise SettingsError(f"replay {path}: expected a .mcap or .rrd file")
     if args.save and Path(args.save).exists() and not args.force:
         raise SettingsError(f"--save {args.save}: the file exists (use --force to overwrite)")
     if args.save and not Path(args.save).parent.is_dir():
@@ -187,6 +211,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if not (args.save or args.connect or args.spawn):
         raise SettingsError("replay: say where to: --spawn, --save OUT.rrd or --connect URL")
     print(replay_mcap(path, RerunTargets(save=args.save, connect=args.connect, spawn=args.spawn)))
+    if args.save:
+        print(f"wrote {args.save}")
     return 0
 
 
@@ -398,6 +424,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rerun-connect", metavar="URL", help="stream live to a running viewer (rerun+http://HOST:PORT/proxy)")
     run.add_argument("--rerun-serve", type=int, nargs="?", const=9876, metavar="PORT",
                      help="serve the stream over gRPC on 127.0.0.1:PORT (default 9876) for a viewer to join")
+    run.add_argument("--rerun-serve-wait", action="store_true",
+                     help="with --rerun-serve: keep serving after the run until Ctrl-C")
     run.add_argument("--rerun-save", metavar="PATH.rrd", help="save the Rerun stream to an .rrd file")
     run.set_defaults(func=cmd_run)
     compare = sub.add_parser("compare", help="run controllers x scenarios, write table and figures")

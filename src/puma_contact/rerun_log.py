@@ -14,6 +14,8 @@ times are whole nanoseconds, as in the MCAP file.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
@@ -36,6 +38,19 @@ FORCE_SERIES = (
     ("measured", "measured", [30, 110, 220]), ("model", "k_e deflection", [150, 150, 150]),
     ("desired", "desired", [230, 230, 230]),
 )
+
+
+_SERVING: list[rr.RecordingStream] = []  # streams kept open after their run (--rerun-serve-wait)
+
+
+def serve_until_stopped() -> None:
+    """Keep the served streams open until SIGINT or SIGTERM, then close them."""
+    from puma_contact.loop import StopRequest
+
+    while not StopRequest.signal_name:
+        time.sleep(0.2)
+    while _SERVING:
+        _SERVING.pop().disconnect()
 
 
 def _ns(t: np.ndarray) -> np.ndarray:
@@ -90,6 +105,7 @@ class RerunSink:
                  recording_id: str | None = None) -> None:
         self.settings, self.layout = settings, layout
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
+        self._serve_wait = targets.serve_wait and targets.serve_port is not None
         self._has_observer = "d_hat" in layout.slices
         bp = blueprint(self._has_observer)
         sinks = []
@@ -187,7 +203,10 @@ class RerunSink:
                                                          colors=[[220, 40, 40]]))
 
     def close(self, status: str, reason: str, sim_time: float) -> str | None:
-        """Log the final status and close the stream; returns a warning if it could not be delivered."""
+        """Log the final status and close the stream; returns a warning if it could not be delivered.
+
+        With serve_wait the stream stays open (the server keeps its buffer for viewers that
+        join late) until `serve_until_stopped` returns."""
         self.rec.set_time(TIMELINE, duration=_ns(sim_time))
         level = rr.TextLogLevel.INFO if status == "completed" else rr.TextLogLevel.ERROR
         self.rec.log("signals/status", rr.TextLog(f"run {status}" + (f": {reason}" if reason else ""), level=level))
@@ -197,4 +216,7 @@ class RerunSink:
         except RuntimeError as exc:  # an unreachable viewer; file sinks are complete regardless
             return f"the Rerun stream could not be delivered: {str(exc).splitlines()[0]}"
         finally:
-            self.rec.disconnect()
+            if self._serve_wait:
+                _SERVING.append(self.rec)
+            else:
+                self.rec.disconnect()

@@ -1,9 +1,17 @@
 """Where a run's Rerun stream goes (kept apart from rerun_log so that runs without Rerun
-never import the Rerun SDK, which takes about a second)."""
+never import the Rerun SDK, which takes about a second), and the up-front checks that a
+viewer can be reached: a failure is one line before the run, never a silent hang after it."""
 
 from __future__ import annotations
 
+import os
+import socket
 from dataclasses import dataclass
+from urllib.parse import urlsplit
+
+from puma_contact.settings import SettingsError
+
+CONNECT_TIMEOUT = 3.0  # s: a viewer on a reachable host accepts within milliseconds
 
 
 @dataclass(frozen=True)
@@ -14,7 +22,39 @@ class RerunTargets:
     connect: str | None = None
     serve_port: int | None = None
     spawn: bool = False
+    serve_wait: bool = False  # keep serving after the run until Ctrl-C
 
     @property
     def any(self) -> bool:
         return bool(self.save or self.connect or self.serve_port is not None or self.spawn)
+
+    @property
+    def serve_url(self) -> str | None:
+        """The URL a viewer joins to see a served stream."""
+        return None if self.serve_port is None else f"rerun+http://127.0.0.1:{self.serve_port}/proxy"
+
+
+def require_display(option: str) -> None:
+    """A viewer window needs a display; without one the viewer dies and the stream hangs."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise SettingsError(f"{option}: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are unset); "
+                            "save an .rrd instead, or serve the stream and join from a machine with a display")
+
+
+def require_reachable(option: str, url: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """A TCP connection to the viewer's host:port within `timeout` seconds, or a one-line error."""
+    parts = urlsplit(url)
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host, port = None, None
+    if not host:
+        raise SettingsError(f"{option} {url}: expected rerun+http://HOST:PORT/proxy")
+    if port is None:
+        port = 443 if parts.scheme == "rerun+https" else 9876
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise SettingsError(f"{option} {url}: no viewer at {host}:{port} ({reason} within {timeout:g} s)") from None
