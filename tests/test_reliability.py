@@ -442,7 +442,9 @@ def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
     proc = cli("compare", "--duration", "1.5", "--set", "d_scale=0.5", "--set", "faults.max_contact_loss=0.05",
                "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "2", "--out", "grid", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
-    assert proc.returncode == EXIT_FAULT, (proc.stdout, proc.stderr)
+    # A fault is a result: the grid exits 0 and counts it on stderr (issue 14, finding 3).
+    assert proc.returncode == 0, (proc.stdout, proc.stderr)
+    assert "1 of 2 runs ended in a fault" in proc.stderr
     grid = tmp_path / "grid"
     with (grid / "table.csv").open() as f:
         rows = {r["controller"]: r for r in csv.DictReader(f)}

@@ -52,7 +52,8 @@ def verdict(result: RunResult) -> list[str]:
         limit = s["torque_limit"][worst]
         text = (f"joint {worst + 1} was saturated on {100 * shares[worst]:.0f} % of the ticks "
                 f"(commanded up to {m[f'max_tau{worst + 1}']:.0f} N m against its {limit:g} N m limit)")
-        if shares[worst] >= SATURATION_DOMINANT:
+        failed = m["contact_lost"] or result.status == "fault"
+        if shares[worst] >= SATURATION_DOMINANT and failed:
             text += ("; the controller asks for more torque than the limits allow, so the limits decide the run: "
                      "see whether the task fits within them with `puma-contact feasibility`")
         causes.append(text)

@@ -1,0 +1,199 @@
+"""Issue 14, the researcher's experience, through the real CLI: a verdict and provenance in the
+summary, grid exit codes, viewer failures reported up front, CLI polish."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from puma_contact import __version__
+
+
+def cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def no_display_env() -> dict:
+    return {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# ------------------------------------------------------------------ 1, 5: verdict and provenance
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("default")
+    return cli("run", "--duration", "1.5", "--out", "d.mcap", cwd=folder)
+
+
+def test_default_run_verdict_names_the_saturated_joint_and_feasibility(default_run):
+    out = default_run.stdout
+    assert default_run.returncode == 0, default_run.stderr
+    verdict = [line for line in out.splitlines() if line.startswith("verdict: ")]
+    assert len(verdict) == 1, out
+    # Joint 3 is the joint saturated most often (100 % of the ticks when rounded).
+    assert re.match(r"verdict: joint 3 was saturated on 100 % of the ticks \(commanded up to \d+ N m against its "
+                    r"30 N m limit\)", verdict[0]), verdict[0]
+    assert "`puma-contact feasibility`" in verdict[0]
+    assert "also: contact was lost for 0.5 s" in out
+    assert "also: the disturbance observer is off by" in out
+    assert "puma-contact run --set d_scale=0 --set preset=contact" in out
+    # The verdict ends the summary, before the recording line.
+    assert out.index("verdict: ") > out.index("observer RMS")
+
+
+def test_working_run_verdict_says_contact_held(tmp_path):
+    proc = cli("run", "--duration", "3", "--set", "d_scale=0", "--set", "preset=contact", "--out", "w.mcap",
+               cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert re.search(r"^verdict: contact held; force RMS error \d\.\d\d N after the transient$", proc.stdout, re.M)
+    assert "feasibility" not in proc.stdout
+
+
+def test_summary_header_and_start_line_carry_the_provenance(tmp_path):
+    proc = cli("run", "--controller", "pd", "--duration", "0.2", "--set", "wall.k_e=300", "--out", "p.mcap",
+               cwd=tmp_path)
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("starting: scenario 1, controller pd, preset paper, ")
+    assert lines[0].endswith("overrides wall.k_e=300 duration=0.2; 0.2 s simulated -> p.mcap")
+    header = next(line for line in lines if line.startswith("run: "))
+    assert header == ("run: scenario 1, controller pd, preset paper, task plate_sweep (projected), d_scale 1, "
+                      "tau_d_scale 1, overrides wall.k_e=300 duration=0.2")
+
+
+# ------------------------------------------------------------------ 3: grid exit codes
+
+@pytest.fixture(scope="module")
+def faulting_sweep(tmp_path_factory):
+    # At d_scale 0.5 smc loses contact for 50 ms right after the grace time: with
+    # max_contact_loss = 0.05 that is a fault, with 0 (off) the run completes.
+    folder = tmp_path_factory.mktemp("sweep")
+    args = ("sweep", "--param", "faults.max_contact_loss", "--values", "0,0.05", "--controllers", "smc",
+            "--set", "d_scale=0.5", "--duration", "1.5", "--jobs", "2", "--out", "g")
+    first = cli(*args, cwd=folder)
+    strict = cli(*args, "--resume", "--strict", cwd=folder)
+    return first, strict
+
+
+def test_a_fault_is_a_result_exit_0_and_counted_on_stderr(faulting_sweep):
+    first, _ = faulting_sweep
+    assert first.returncode == 0, first.stderr
+    assert "1 of 2 runs ended in a fault" in first.stderr
+    assert "| smc | 0.05 |" in first.stdout and "fault (contact lost" in first.stdout
+
+
+def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep):
+    _, strict = faulting_sweep
+    assert strict.returncode == 3, strict.stderr
+    assert "1 of 2 runs ended in a fault" in strict.stderr
+    assert re.search(r"^resume: 1 of 2 runs already done in g, skipping them$", strict.stdout, re.M), strict.stdout
+
+
+# ------------------------------------------------------------------ 2: viewer failures
+
+def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
+    t0 = time.monotonic()
+    proc = cli("run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path, env=no_display_env())
+    assert time.monotonic() - t0 < 15
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        "puma-contact: error: --rerun-spawn: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are "
+        "unset); save an .rrd instead, or serve the stream and join from a machine with a display"]
+    assert not (tmp_path / "s.mcap").exists()
+
+
+def test_connect_to_a_dead_address_fails_within_seconds(tmp_path):
+    url = f"rerun+http://127.0.0.1:{free_port()}/proxy"
+    t0 = time.monotonic()
+    proc = cli("run", "--duration", "0.2", "--rerun-connect", url, "--out", "c.mcap", cwd=tmp_path)
+    assert time.monotonic() - t0 < 15
+    assert proc.returncode == 2
+    assert len(proc.stderr.splitlines()) == 1 and f"--rerun-connect {url}: no viewer at 127.0.0.1:" in proc.stderr
+    assert not (tmp_path / "c.mcap").exists()
+
+
+@pytest.fixture(scope="module")
+def small_recording(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("replay")
+    proc = cli("run", "--controller", "pd", "--duration", "0.3", "--out", "r.mcap", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder
+
+
+def test_replay_without_a_display_and_to_a_dead_viewer_fail_at_once(small_recording):
+    folder, env = small_recording, no_display_env()
+    spawn = cli("replay", "r.mcap", "--spawn", cwd=folder, env=env)
+    assert spawn.returncode == 2 and spawn.stderr.startswith("puma-contact: error: replay --spawn: no display")
+    saved = cli("replay", "r.mcap", "--save", "r.rrd", cwd=folder)
+    assert saved.returncode == 0 and saved.stdout.splitlines()[-1] == "wrote r.rrd"
+    opened = cli("replay", "r.rrd", cwd=folder, env=env)
+    assert opened.returncode == 2 and "opened in a viewer" not in opened.stdout
+    assert opened.stderr.startswith("puma-contact: error: replay r.rrd: no display")
+    url = f"rerun+http://127.0.0.1:{free_port()}/proxy"
+    dead = cli("replay", "r.rrd", "--connect", url, cwd=folder)
+    assert dead.returncode == 2 and f"--connect {url}: no viewer at" in dead.stderr
+
+
+def test_replay_save_needs_rrd_and_a_mcap_input(small_recording):
+    folder = small_recording
+    wrong = cli("replay", "r.mcap", "--save", "r.txt", cwd=folder)
+    assert wrong.returncode == 2 and "--save r.txt: the file must end in .rrd" in wrong.stderr
+    assert not (folder / "r.txt").exists()
+    cli("replay", "r.mcap", "--save", "s.rrd", cwd=folder)
+    ignored = cli("replay", "s.rrd", "--save", "t.rrd", cwd=folder)
+    assert ignored.returncode == 2 and "goes with a .mcap input" in ignored.stderr
+
+
+def test_serve_prints_the_url_and_serve_wait_keeps_serving_until_ctrl_c(tmp_path):
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "puma_contact", "run", "--controller", "pd", "--duration", "0.3",
+                             "--rerun-serve", str(port), "--rerun-serve-wait", "--out", "v.mcap"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        while not lines or not lines[-1].startswith("still serving"):
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+            lines.append(line.strip())
+        assert f"serving the Rerun stream; join with: rerun rerun+http://127.0.0.1:{port}/proxy" in lines
+        time.sleep(1.0)
+        assert proc.poll() is None  # the run is over, the server stays
+        with socket.create_connection(("127.0.0.1", port), timeout=3):
+            pass
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=15) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+# ------------------------------------------------------------------ 9: CLI polish
+
+def test_version_and_defaults_in_help(tmp_path):
+    version = cli("--version", cwd=tmp_path)
+    assert version.stdout.strip() == f"puma-contact {__version__}"
+    text = " ".join(cli("run", "--help", cwd=tmp_path).stdout.split())
+    assert "--duration SECONDS simulated time (default: 30)" in text
+    assert "(default: arhfpc)" in text
+    grid = " ".join(cli("compare", "--help", cwd=tmp_path).stdout.split())
+    assert "(default: arhfpc,pd,smc,backstepping)" in grid and "(default: 1,2,3)" in grid
+
+
+def test_progress_lines_off_a_tty(tmp_path):
+    proc = cli("run", "--controller", "pd", "--duration", "10", "--out", "t.mcap", cwd=tmp_path)
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("progress: ")]
+    assert lines == [f"progress: {10 * k} % ({k:g} of 10 s simulated)" for k in range(1, 11)]
