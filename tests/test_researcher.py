@@ -83,21 +83,21 @@ def faulting_sweep(tmp_path_factory):
     # max_contact_loss = 0.05 that is a fault, with 0 (off) the run completes.
     folder = tmp_path_factory.mktemp("sweep")
     args = ("sweep", "--param", "faults.max_contact_loss", "--values", "0,0.05", "--controllers", "smc",
-            "--set", "d_scale=0.5", "--duration", "1.5", "--jobs", "2", "--out", "g")
+            "--set", "d_scale=0.5", "--duration", "1.5", "--jobs", "2", "--figure-format", "svg", "--out", "g")
     first = cli(*args, cwd=folder)
     strict = cli(*args, "--resume", "--strict", cwd=folder)
-    return first, strict
+    return first, strict, folder / "g"
 
 
 def test_a_fault_is_a_result_exit_0_and_counted_on_stderr(faulting_sweep):
-    first, _ = faulting_sweep
+    first, _, _ = faulting_sweep
     assert first.returncode == 0, first.stderr
     assert "1 of 2 runs ended in a fault" in first.stderr
     assert "| smc | 0.05 |" in first.stdout and "fault (contact lost" in first.stdout
 
 
 def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep):
-    _, strict = faulting_sweep
+    _, strict, _ = faulting_sweep
     assert strict.returncode == 3, strict.stderr
     assert "1 of 2 runs ended in a fault" in strict.stderr
     assert re.search(r"^resume: 1 of 2 runs already done in g, skipping them$", strict.stdout, re.M), strict.stdout
@@ -197,3 +197,66 @@ def test_progress_lines_off_a_tty(tmp_path):
     proc = cli("run", "--controller", "pd", "--duration", "10", "--out", "t.mcap", cwd=tmp_path)
     lines = [line for line in proc.stderr.splitlines() if line.startswith("progress: ")]
     assert lines == [f"progress: {10 * k} % ({k:g} of 10 s simulated)" for k in range(1, 11)]
+
+
+# ------------------------------------------------------------------ 5, 6: figures
+
+@pytest.fixture(scope="module")
+def svg_compare(tmp_path_factory):
+    # backstepping drives the plate into its upper stop at t = 1.94 s: a fault inside the run.
+    folder = tmp_path_factory.mktemp("figs")
+    proc = cli("compare", "--controllers", "pd,backstepping", "--scenarios", "1", "--duration", "2.2",
+               "--set", "preset=contact", "--figure-format", "svg", "--jobs", "2", "--out", "c", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder / "c"
+
+
+def test_compare_figures_in_svg_carry_provenance_and_paper_numbers(svg_compare):
+    force = (svg_compare / "force_s1.svg").read_text()
+    assert not list(svg_compare.glob("*.png"))
+    assert "scenario 1, preset contact, d_scale 1, tau_d_scale 1, task plate_sweep, 2.2 s" in force
+    assert "puma-contact compare --controllers pd,backstepping" in force
+    assert "the paper&#39;s Fig. 6" in force or "the paper's Fig. 6" in force
+    assert "force lambda [N]" in force and "time [s]" in force
+
+
+def test_one_colour_per_controller_in_compare_and_sweep(svg_compare, faulting_sweep):
+    from puma_contact.figures import COLORS
+
+    force = (svg_compare / "force_s1.svg").read_text()
+    assert f"stroke: {COLORS['pd']}" in force and f"stroke: {COLORS['backstepping']}" in force
+    sweep = (faulting_sweep[2] / "i_rse_vs_faults_max_contact_loss.svg").read_text()
+    assert f"stroke: {COLORS['smc']}" in sweep
+    # Only smc ran: no line in another controller's (or matplotlib's default first) colour.
+    assert COLORS["arhfpc"] not in sweep and COLORS["pd"] not in sweep
+    assert COLORS["smc"] not in force
+
+
+def test_faulted_runs_are_marked_on_sweep_figures(faulting_sweep):
+    sweep = (faulting_sweep[2] / "i_rse_vs_faults_max_contact_loss.svg").read_text()
+    assert "ended in a fault (metrics of the part run)" in sweep
+    assert "I_RSE (68)" in sweep and "(swept: faults.max_contact_loss)" in sweep
+
+
+def test_torque_panels_draw_the_limits_and_force_panels_the_fault(svg_compare):
+    from puma_contact import figures
+
+    runs = {c: figures._load(svg_compare / f"s1_{c}.mcap") for c in ("pd", "backstepping")}
+    limits = [50.0, 50.0, 30.0]
+    fig = figures._joint_grid(runs, "control_effort", 1, "torque", "torque [N m]", lambda a: a["tau"], limits=limits)
+    for j, row in enumerate(fig.axes[i * 2:(i + 1) * 2] for i in range(3)):
+        for ax in row:
+            levels = {line.get_ydata()[0] for line in ax.lines if len(set(line.get_ydata())) == 1}
+            assert {limits[j], -limits[j]} <= levels
+    fault = runs["backstepping"]["fault"]
+    assert fault is not None and 1.9 < fault < 2.0 and runs["pd"]["fault"] is None
+    fig = figures._panels(runs, "force", 1, "force", "force [N]", lambda a: a["force"])
+    pd_ax, bs_ax = fig.axes
+    vertical = [line.get_xdata()[0] for line in bs_ax.lines if len(set(line.get_xdata())) == 1]
+    assert vertical == [fault]
+    assert not [line for line in pd_ax.lines if len(set(line.get_xdata())) == 1]
+
+
+def test_bad_figure_format_exits_2(tmp_path):
+    proc = cli("compare", "--figure-format", "jpg", "--out", "x", cwd=tmp_path)
+    assert proc.returncode == 2 and "--figure-format jpg: allowed values are png, svg, pdf" in proc.stderr

@@ -278,6 +278,7 @@ def _grid_folder(args: argparse.Namespace, kind: str) -> Path:
 
 def _grid_options(args: argparse.Namespace):
     from puma_contact.compare import GridOptions
+    from puma_contact.figures import FORMATS
     from puma_contact.grid import BACKENDS
 
     if args.backend not in BACKENDS:
@@ -292,8 +293,10 @@ def _grid_options(args: argparse.Namespace):
         raise SettingsError(f"--jobs {args.jobs}: must be >= 1")
     if args.repeat < 1:
         raise SettingsError(f"--repeat {args.repeat}: must be >= 1")
+    if args.figure_format not in FORMATS:
+        raise SettingsError(f"--figure-format {args.figure_format}: allowed values are {', '.join(FORMATS)}")
     return GridOptions(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, resume=args.resume,
-                       repeat=args.repeat, rrd=args.rerun_save)
+                       repeat=args.repeat, rrd=args.rerun_save, figure_format=args.figure_format)
 
 
 def _check_grid(cells: list, folder: Path) -> None:
@@ -383,8 +386,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     cells = sweep_cells(args.param, values, controllers, overrides, folder, options)
     _check_grid(cells, folder)
 
+    command = "puma-contact sweep " + " ".join(sys.argv[2:])
+
     def run(update):
-        rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update)
+        rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update, command)
         print(sweep_table(rows, args.param))
         print(f"wrote {folder}: sweep CSV, {len(figures)} figures and {len(rows)} recordings")
         return rows
@@ -408,6 +413,7 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeat", type=int, default=1, metavar="N",
                    help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)")
     p.add_argument("--strict", action="store_true", help="exit 3 when a run ended in a fault")
+    p.add_argument("--figure-format", default="png", metavar="png|svg|pdf", help="file format of the figures")
 
 
 def build_parser() -> argparse.ArgumentParser:

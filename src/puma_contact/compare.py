@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from puma_contact import settings as settings_mod
 from puma_contact.figures import scenario_figures, sweep_figures
 from puma_contact.grid import Cell, ResultsLog, fmt, rows_to_csv, run_grid, write_atomic
 
@@ -35,6 +36,7 @@ class GridOptions:
     resume: bool = False
     repeat: int = 1
     rrd: bool = False
+    figure_format: str = "png"
 
 
 def _repeated(label: dict[str, Any], overrides: dict[str, Any], stem: str, folder: Path,
@@ -105,7 +107,7 @@ def compare_table(rows: list[dict[str, Any]], command: str) -> str:
     repeats = max(len(g) for g in groups.values())
     note = f" Mean ± standard deviation over {repeats} repeats with seeded disturbance phases." if repeats > 1 else ""
     lines = [
-        f"Command: `{command}`, {time.strftime('%Y-%m-%d')}. Metrics: EXPERIMENT.md section 9; "
+        f"Command: `{command}`, {time.strftime('%Y-%m-%d')}. Metrics: docs/experiment.md, section Metrics; "
         f"force metrics after the transient, contact loss after the grace time.{note}",
         "",
         "## I_RSE (68) per controller and scenario (the paper's Table 4)",
@@ -140,7 +142,7 @@ def run_compare(controllers: list[str], scenarios: list[int], overrides: dict[st
         for r in rows:
             if r["scenario"] == scenario and r["status"] != "lost":
                 recs.setdefault(r["controller"], folder / r["recording"])
-        figures += scenario_figures(recs, scenario, folder)
+        figures += scenario_figures(recs, scenario, folder, command, options.figure_format)
     return rows, table, figures
 
 
@@ -157,7 +159,7 @@ def sweep_cells(param: str, values: list[Any], controllers: list[str], overrides
 
 
 def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: dict[str, Any], folder: Path,
-              options: GridOptions, progress=None) -> tuple[list[dict[str, Any]], list[Path]]:
+              options: GridOptions, progress=None, command: str | None = None) -> tuple[list[dict[str, Any]], list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
     cells = sweep_cells(param, values, controllers, overrides, folder, options)
     rows = run_grid(cells, options.jobs, progress, backend=options.backend, scheduler=options.scheduler,
@@ -165,7 +167,10 @@ def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: 
     name = param.replace(".", "_")
     write_atomic(folder / f"sweep_{name}.csv", rows_to_csv(rows))
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
-    figures = sweep_figures(rows, param, SWEEP_METRICS, folder) if numeric else []
+    base = settings_mod.resolve(overrides=overrides)
+    note = f"{command or 'sweep'} (swept: {param})"
+    figures = (sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format)
+               if numeric else [])
     return rows, figures
 
 
