@@ -1,3 +1,19 @@
-"""puma_contact: ARHFPC on a MuJoCo PUMA 560 pressing a compliant Z-plane."""
+"""puma_contact: ARHFPC on a MuJoCo PUMA 560 pressing a compliant Z-plane.
+
+The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run_compare`,
+`run_sweep`, `GridOptions`, `register_controller`; imported on first use, so that the
+command line starts fast.
+"""
 
 __version__ = "0.1.0"
+
+_API = ("run", "resolved_settings", "read_recording", "Recording", "RunResult", "GridOptions", "run_compare", "run_sweep",
+        "register_controller", "RerunTargets")
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from puma_contact import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'puma_contact' has no attribute {name!r}")

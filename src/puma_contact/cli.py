@@ -17,6 +17,7 @@ import numpy as np
 from puma_contact import settings as settings_mod
 from puma_contact.grid import GridInterrupted
 from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.plugins import controller_names
 from puma_contact.settings import SettingsError
 from puma_contact.targets import RerunTargets, require_display, require_reachable
 
@@ -353,7 +354,7 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool) -
 def cmd_compare(args: argparse.Namespace) -> int:
     from puma_contact.compare import compare_cells, run_compare
 
-    controllers = _list(args.controllers, "--controllers", settings_mod.CHOICES["controller"])
+    controllers = _list(args.controllers, "--controllers", controller_names())
     scenarios = _list(args.scenarios, "--scenarios", settings_mod.CHOICES["scenario"])
     overrides = _grid_overrides(args)
     options = _grid_options(args)
@@ -374,7 +375,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from puma_contact.compare import run_sweep, sweep_cells, sweep_table
 
-    controllers = _list(args.controllers, "--controllers", settings_mod.CHOICES["controller"])
+    controllers = _list(args.controllers, "--controllers", controller_names())
     values = [settings_mod.parse_override(f"v={item}")[1] for item in args.values.split(",") if item.strip()]
     if not values:
         raise SettingsError("--values: give at least one value")

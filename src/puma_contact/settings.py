@@ -175,6 +175,10 @@ def validate(settings: Settings) -> Settings:
     """Check choices, signs and the timing rules; return the settings unchanged."""
     flat = flatten(settings)
     for key, allowed in CHOICES.items():
+        if key == "controller" and isinstance(flat[key], str) and flat[key] not in allowed:
+            from puma_contact.plugins import controller_names  # plugins are looked up only when named
+
+            allowed = controller_names()
         if not _is_one_of(flat[key], allowed):
             options = ", ".join(str(a) for a in allowed)
             raise SettingsError(f"setting {key}={flat[key]!r}: allowed values are {options}")

@@ -18,4 +18,9 @@ CONTROLLERS: dict[str, type[HybridController]] = {
 
 
 def make_controller(settings: Settings) -> HybridController:
-    return CONTROLLERS[settings["controller"]](settings)
+    name = settings["controller"]
+    if name not in CONTROLLERS:  # a plugin: entry point or a class given to the Python API
+        from puma_contact.plugins import find_controller
+
+        return find_controller(name)(settings)
+    return CONTROLLERS[name](settings)
