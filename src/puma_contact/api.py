@@ -2,7 +2,7 @@
 
     import puma_contact
     result = puma_contact.run(scenario=2, d_scale=0.0, duration=5.0)
-    a = result.arrays()            # {"t": (n, 1) s, "force": (n, 1) N, "q": (n, 3) rad, ...}
+    a = result.arrays()            # {"t": (n,) s, "force": (n,) N, "q": (n, 3) rad, ...}
 
 Units everywhere: SI (s, rad, rad/s, N, N m, m); settings as in experiments/defaults.toml.
 See docs/api.md.

@@ -29,12 +29,17 @@ class Recording:
 
     @property
     def settings(self) -> dict:
+        """The run's resolved settings, flat with dotted keys ({'wall.k_e': 100.0, ...})."""
         return {k: json.loads(v) for k, v in self.metadata["settings"].items()}
 
     def attachments_text(self) -> dict[str, str]:
+        """The attached files as text: the exact MJCF of the run ({'scene.xml': ..., 'puma560.xml': ...})."""
         return {name: data.decode() for name, data in self.attachments.items()}
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """{group: array} with one row per control tick: (n,) for one-value groups such as
+        't' [s] and 'force' [N], (n, 3) for per-joint ones such as 'q' [rad] and 'tau' [N m];
+        the groups are the record layout (docs/api.md), the controller's internals included."""
         return self.layout.split(self.rows)
 
 
