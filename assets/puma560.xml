@@ -3,7 +3,7 @@
 
   Sources: standard-DH kinematics and dynamic parameters from Corke and Armstrong-Helouvry,
   "A search for consensus among model parameters reported for the PUMA 560" (ICRA 1994),
-  as tabulated in shared/design/EXPERIMENT.md section 1 (SI units, COM in the DH link
+  as tabulated in docs/experiment.md, Model (SI units, COM in the DH link
   frame, inertia about the COM). Derivation: the body of link i carries DH frame i-1 turned
   by joint i about its z axis; link i's inertial is placed at (a_i, 0, d_i) + Rx(alpha_i) r_i
   with orientation Rx(alpha_i); the next body sits at (a_i, 0, d_i) turned by Rx(alpha_i).

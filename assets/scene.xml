@@ -1,6 +1,6 @@
 <!--
   The experiment scene: the PUMA 560 and a compliant Z-plane at z = x_e, realised as a
-  spring-mounted plate (shared/design/EXPERIMENT.md section 2). MuJoCo's soft-contact
+  spring-mounted plate (docs/experiment.md, Wall). MuJoCo's soft-contact
   stiffness is an acceleration per metre, not N/m, so the compliance is the plate's slide
   spring (k_e, N/m) and the probe-plate contact itself is stiff.
   The plant overrides x_e (body pos), k_e (joint stiffness), the plate damping (critical for

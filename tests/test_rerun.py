@@ -308,7 +308,7 @@ def test_rerun_sim_time_is_the_tick_time_of_the_mcap(background, work):
 def test_replay_mcap_gives_the_same_rerun_recording_as_the_live_run(work, live, x_rrd):
     proc = cli("replay", str(live[0]), "--save", "R.rrd", cwd=work)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert re.fullmatch(r"replayed 1000 ticks \([\d.]+ s\), run completed\n", proc.stdout), proc.stdout
+    assert re.fullmatch(r"replayed 1000 ticks \([\d.]+ s\), run completed\nwrote R\.rrd\n", proc.stdout), proc.stdout
     replayed = Rrd(work / "R.rrd")
     assert replayed.recordings[0].application_id == "puma_contact"
     assert replayed.recordings[0].recording_id == "X"
@@ -541,12 +541,12 @@ def test_rerun_save_into_a_missing_folder(bad_results):
 # --------------------------------------------------------------------------- unreachable viewer
 
 
-def test_unreachable_rerun_connect_still_reports_the_run(background, work):
+def test_unreachable_rerun_connect_is_refused_before_the_run(background, work):
+    # Issue 14: a dead viewer address is one line and exit 2 up front, not a warning after a run.
     proc = background("dead_connect")
-    r = read_recording(work / "dead.mcap")
-    assert r.complete and r.status["status"] == "completed"  # holds today
-    assert "Traceback" not in proc.stderr
-    assert "status: completed" in proc.stdout
+    assert proc.returncode == 2
+    assert len(proc.stderr.splitlines()) == 1 and "no viewer at 127.0.0.1:" in proc.stderr
+    assert not (work / "dead.mcap").exists()
 
 
 # --------------------------------------------------------------------------- 7. replay of an .rrd

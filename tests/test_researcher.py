@@ -260,3 +260,25 @@ def test_torque_panels_draw_the_limits_and_force_panels_the_fault(svg_compare):
 def test_bad_figure_format_exits_2(tmp_path):
     proc = cli("compare", "--figure-format", "jpg", "--out", "x", cwd=tmp_path)
     assert proc.returncode == 2 and "--figure-format jpg: allowed values are png, svg, pdf" in proc.stderr
+
+
+# ------------------------------------------------------------------ 10: size
+
+def test_mcap_chunks_are_zstd_and_the_rrd_has_few_large_chunks(tmp_path):
+    import warnings
+
+    from mcap.reader import make_reader
+    from rerun.chunk import RrdReader
+
+    proc = cli("run", "--controller", "pd", "--duration", "3", "--out", "z.mcap", "--rerun-save", "z.rrd",
+               cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with (tmp_path / "z.mcap").open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chunks = RrdReader(str(tmp_path / "z.rrd")).stream().to_chunks()
+    series = [c for c in chunks if c.entity_path == "/signals/joint1/error" and not c.is_static]
+    # Three blocks of 1000 ticks, saved in one batch: one chunk, all 3000 rows.
+    assert [c.num_rows for c in series] == [3000]

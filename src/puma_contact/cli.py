@@ -120,7 +120,11 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     spawn = getattr(args, "rerun_spawn", False)
     if spawn:
         require_display("--rerun-spawn")
-    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait)
+    foxglove_port = getattr(args, "foxglove_serve", None)
+    if foxglove_port is not None and not 0 < foxglove_port < 65536:
+        raise SettingsError(f"--foxglove-serve {foxglove_port}: a port is 1 to 65535")
+    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait,
+                        foxglove_port=foxglove_port)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -136,6 +140,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
     if targets.serve_url:
         print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)
+    if targets.foxglove_port is not None:
+        print(f"serving live to Foxglove at ws://127.0.0.1:{targets.foxglove_port} "
+              "(Foxglove app: Open connection > Foxglove WebSocket)", flush=True)
     update, close = _progress(round(s["duration"] / s["control_period"]), scale=s["control_period"],
                               scale_unit="s simulated")
     install_stop_handlers()
@@ -434,6 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rerun-serve-wait", action="store_true",
                      help="with --rerun-serve: keep serving after the run until Ctrl-C")
     run.add_argument("--rerun-save", metavar="PATH.rrd", help="save the Rerun stream to an .rrd file")
+    run.add_argument("--foxglove-serve", type=int, metavar="PORT",
+                     help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT (same topics as the MCAP)")
     run.set_defaults(func=cmd_run)
     compare = sub.add_parser("compare", help="run controllers x scenarios, write table and figures")
     _add_grid_options(compare)

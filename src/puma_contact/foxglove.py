@@ -88,4 +88,93 @@ def frame_transforms(bodies: list[str], pos: np.ndarray, quat_wxyz: np.ndarray, 
     return msg.SerializeToString()
 
 
-__all__ = ["FrameTransforms", "SceneUpdate", "schema_data", "scene_update", "frame_transforms"]
+class FoxgloveServer:
+    """A live Foxglove WebSocket server for one run: the same topics, schemas and messages as
+    the run's MCAP file (`recording.McapRecorder`), sent block by block as the run goes.
+
+    The app joins at ws://127.0.0.1:PORT ("Open connection" > "Foxglove WebSocket"). A client
+    that joins late sees the run from then on; `/scene` is sent again with every block so
+    that its 3D panel has the geometry whenever it joins.
+    """
+
+    FINAL_GRACE = 0.5  # s the server stays up after the final status, so clients receive it
+
+    def __init__(self, port: int, settings: dict, layout, controller_groups: tuple[tuple[str, int], ...],
+                 mjcf: dict[str, str]) -> None:
+        import json
+
+        import foxglove
+
+        from puma_contact.geometry import BodyPoses, scene_from_files, shapes
+        from puma_contact.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
+        from puma_contact.recording import SCENE_TOPIC, STATUS_SCHEMA, STATUS_TOPIC, TF_TOPIC, topic_groups
+
+        # A block (1 s of simulated time) arrives in one burst of ticks x topics messages; the
+        # server drops what does not fit in a client's queue, so it holds a few blocks.
+        topics = topic_groups(layout, settings["controller"], controller_groups)
+        backlog = 4 * settings["recording"]["block_ticks"] * (len(topics) + 1)
+        try:
+            self.server = foxglove.start_server(name="puma_contact", host="127.0.0.1", port=port,
+                                                message_backlog_size=backlog)
+        except Exception as exc:  # the port is taken, or not ours to bind
+            from puma_contact.settings import SettingsError
+
+            raise SettingsError(f"--foxglove-serve {port}: cannot serve on 127.0.0.1:{port} ({exc})") from None
+        self.url = f"ws://127.0.0.1:{self.server.port}"
+        self._layout = layout
+        self._channels = []
+        for topic, fields in topics.items():
+            name = message_name(topic)
+            schema = foxglove.Schema(name=f"puma_contact.{name}", encoding="protobuf",
+                                     data=file_descriptor_set(name, fields))
+            self._channels.append((foxglove.Channel(topic, schema=schema, message_encoding="protobuf"),
+                                   FixedEncoder(fields)))
+        self._status = foxglove.Channel(STATUS_TOPIC, message_encoding="json", schema=foxglove.Schema(
+            name="puma_contact.RunStatus", encoding="jsonschema", data=json.dumps(STATUS_SCHEMA).encode()))
+
+        def channel(topic: str, message_class) -> foxglove.Channel:
+            schema = foxglove.Schema(name=message_class.DESCRIPTOR.full_name, encoding="protobuf",
+                                     data=schema_data(message_class))
+            return foxglove.Channel(topic, schema=schema, message_encoding="protobuf")
+
+        self._tf = channel(TF_TOPIC, FrameTransforms)
+        self._scene = channel(SCENE_TOPIC, SceneUpdate)
+        model = scene_from_files(mjcf)
+        self._scene_data = scene_update(shapes(model))
+        self._poses = BodyPoses(model, settings["wall"]["x_e"], with_tcp=True)
+        self._period = settings["control_period"]
+        self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * self._period)))
+        self._last = 0
+        self._scene.log(self._scene_data, log_time=0)
+
+    def __call__(self, rows: np.ndarray) -> None:
+        if len(rows) == 0:
+            return
+        values = self._layout.split(rows)
+        t = values["t"]
+        stamps = np.round(t * 1e9).astype(np.int64)
+        for channel, encoder in self._channels:
+            for stamp, data in zip(stamps.tolist(), encoder.encode(t, values)):
+                channel.log(data, log_time=stamp)
+        ticks = np.round(t / self._period).astype(np.int64)
+        view = np.flatnonzero(ticks % self._view_every == 0)
+        if len(view):
+            pos, quat = self._poses(values["q"][view], values["deflection"][view])
+            for i, k in enumerate(view):
+                stamp = int(stamps[k])
+                self._tf.log(frame_transforms(self._poses.frames, pos[i], quat[i], stamp), log_time=stamp)
+        self._last = int(stamps[-1])
+        self._scene.log(self._scene_data, log_time=self._last)
+
+    def close(self, status: str, reason: str, sim_time: float, ticks: int) -> None:
+        """Send the final status (as on /run/status in the MCAP file) and stop the server."""
+        import time
+
+        stamp = max(self._last, int(round(sim_time * 1e9)))
+        self._status.log({"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks},
+                         log_time=stamp)
+        time.sleep(self.FINAL_GRACE)
+        self.server.stop()
+
+
+__all__ = ["FrameTransforms", "SceneUpdate", "schema_data", "scene_update", "frame_transforms", "FoxgloveServer"]

@@ -1,4 +1,4 @@
-"""Run metrics (EXPERIMENT.md section 9), accumulated block by block from recorded rows.
+"""Run metrics (docs/experiment.md, Metrics), accumulated block by block from recorded rows.
 
 Streaming keeps memory flat on long runs; `compute_metrics` feeds whole arrays (e.g. read
 back from an MCAP file) through the same accumulator, so both give the same numbers.

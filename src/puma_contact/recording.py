@@ -38,6 +38,9 @@ STATUS_SCHEMA = {
     },
 }
 CHUNK_BYTES = 256 * 1024
+# zstd: 15 % smaller than lz4 (0.61 against 0.71 MB per simulated second) for 1.15x against
+# 1.13x the simulation's CPU time with the recording (measured, README "Disk use").
+COMPRESSION = CompressionType.ZSTD
 
 
 def library_versions() -> dict[str, str]:
@@ -67,7 +70,7 @@ class McapRecorder:
     ) -> None:
         self.path = Path(path)
         self._file = self.path.open("wb")
-        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.LZ4)
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=COMPRESSION)
         self._writer.start(profile="", library=f"puma_contact {__version__}")
         self._layout = layout
         self._channels: dict[str, tuple[int, FixedEncoder]] = {}

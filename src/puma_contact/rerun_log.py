@@ -30,6 +30,10 @@ APP_ID = "puma_contact"
 TIMELINE = "sim_time"
 FORCE_ARROW_SCALE = 0.005  # m per N: 20 N is a 10 cm arrow
 TRAIL_EVERY = 50           # ticks between trail points (20 Hz)
+# A stream that only goes to a file is sent in batches of this many ticks (30 s at 1 kHz):
+# fewer, larger chunks, which the viewer loads faster (`rerun rrd stats`). Live streams are
+# sent block by block so that the viewer follows the run.
+SAVE_BATCH_TICKS = 30_000
 TORQUE_SERIES = (
     ("commanded", "tau{i} commanded", [230, 120, 30]), ("applied", "tau{i} applied", [30, 110, 220]),
     ("limit_high", "+limit", [150, 150, 150]), ("limit_low", "-limit", [150, 150, 150]),
@@ -128,6 +132,10 @@ class RerunSink:
         self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * period)))
         self._limits = np.array(settings["torque_limit"])
         self._trail: list[np.ndarray] = []
+        live = targets.connect or targets.serve_port is not None or targets.spawn
+        self._batch_ticks = 1 if live else SAVE_BATCH_TICKS
+        self._trail_ticks = settings["recording"]["block_ticks"]
+        self._pending: list[np.ndarray] = []
         self._log_static(model)
 
     def _log_static(self, model) -> None:
@@ -156,6 +164,15 @@ class RerunSink:
     def __call__(self, rows: np.ndarray) -> None:
         if len(rows) == 0:
             return
+        self._pending.append(rows.copy())
+        if sum(len(r) for r in self._pending) >= self._batch_ticks:
+            self._send()
+
+    def _send(self) -> None:
+        if not self._pending:
+            return
+        rows = np.concatenate(self._pending)
+        self._pending = []
         rec, a = self.rec, self.layout.split(rows)
         index = [rr.TimeColumn(TIMELINE, duration=_ns(a["t"]))]
 
@@ -195,18 +212,22 @@ class RerunSink:
             vectors[:, 2] = -FORCE_ARROW_SCALE * a["force"][view]
             rec.send_columns("world/contact_force", indexes=index, columns=rr.Arrows3D.columns(
                 origins=a["tcp"][view], vectors=vectors).partition([1] * len(t)))
-        trail = ticks % TRAIL_EVERY == 0
-        if trail.any():
-            self._trail.extend(a["tcp"][trail])
-            rec.set_time(TIMELINE, duration=_ns(a["t"][-1]))
-            rec.log("world/tcp_trail", rr.LineStrips3D([np.array(self._trail)], radii=0.003,
-                                                         colors=[[220, 40, 40]]))
+        # The trail grows once per block of ticks, in a batch as in a live stream.
+        for start in range(0, len(ticks), self._trail_ticks):
+            part = slice(start, start + self._trail_ticks)
+            trail = ticks[part] % TRAIL_EVERY == 0
+            if trail.any():
+                self._trail.extend(a["tcp"][part][trail])
+                rec.set_time(TIMELINE, duration=_ns(a["t"][part][-1]))
+                rec.log("world/tcp_trail", rr.LineStrips3D([np.array(self._trail)], radii=0.003,
+                                                             colors=[[220, 40, 40]]))
 
     def close(self, status: str, reason: str, sim_time: float) -> str | None:
         """Log the final status and close the stream; returns a warning if it could not be delivered.
 
         With serve_wait the stream stays open (the server keeps its buffer for viewers that
         join late) until `serve_until_stopped` returns."""
+        self._send()
         self.rec.set_time(TIMELINE, duration=_ns(sim_time))
         level = rr.TextLogLevel.INFO if status == "completed" else rr.TextLogLevel.ERROR
         self.rec.log("signals/status", rr.TextLog(f"run {status}" + (f": {reason}" if reason else ""), level=level))

@@ -73,8 +73,13 @@ def run_recorded(
         from puma_contact.rerun_log import RerunSink
 
         viewer = RerunSink(rerun, settings, experiment.layout, mjcf)
+    live = None
+    if rerun is not None and rerun.foxglove_port is not None:
+        from puma_contact.foxglove import FoxgloveServer
+
+        live = FoxgloveServer(rerun.foxglove_port, settings, experiment.layout, ctrl.internal_groups, mjcf)
     recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, settings, mjcf)
-    sinks = [recorder.write_block] + ([viewer] if viewer is not None else [])
+    sinks = [recorder.write_block] + [s for s in (viewer, live) if s is not None]
     result = None
     try:
         result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress)
@@ -84,6 +89,8 @@ def run_recorded(
         else:
             status = (result.status, result.reason, result.sim_time, result.ticks)
         recorder.close(*status)
+        if live is not None:
+            live.close(*status)
         if viewer is not None:
             warning = viewer.close(*status[:3])
             if warning and result is not None:

@@ -16,13 +16,15 @@ CONNECT_TIMEOUT = 3.0  # s: a viewer on a reachable host accepts within millisec
 
 @dataclass(frozen=True)
 class RerunTargets:
-    """Where a run's Rerun stream goes; any combination, or none."""
+    """Where a run's live and saved streams go besides its MCAP file: Rerun (any combination,
+    or none) and a live Foxglove WebSocket server."""
 
     save: str | None = None
     connect: str | None = None
     serve_port: int | None = None
     spawn: bool = False
     serve_wait: bool = False  # keep serving after the run until Ctrl-C
+    foxglove_port: int | None = None
 
     @property
     def any(self) -> bool:
