@@ -75,7 +75,7 @@ def _decoder(channel: dict):
 def live(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fox")
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "puma_contact", "run", "--controller", "pd", "--duration", "6",
+    proc = subprocess.Popen([sys.executable, "-m", "puma_contact", "run", "--controller", "pd", "--duration", "3",
                              "--foxglove-serve", str(port), "--out", "f.mcap"], cwd=folder, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     channels, got = asyncio.run(_listen(f"ws://127.0.0.1:{port}", seconds=60))
@@ -101,7 +101,7 @@ def test_every_mcap_topic_is_served_with_its_schema(live):
         if schema.encoding == "protobuf":
             assert base64.b64decode(channels[topic]["schema"]) == schema.data
     assert set(got) == set(mcap_topics), sorted(set(mcap_topics) - set(got))
-    assert len(rec.rows) == 6000
+    assert len(rec.rows) == 3000
 
 
 def test_live_messages_equal_the_recorded_ones(live):

@@ -476,7 +476,7 @@ def test_compare_with_a_cell_that_faults_at_the_first_tick(tmp_path):
     proc = cli("compare", "--duration", "0.1", "--set", "faults.plate_stop_margin=0.5", "--controllers", "pd",
                "--scenarios", "1", "--jobs", "1", "--out", "grid", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
-    assert proc.returncode == EXIT_FAULT, (proc.stdout, proc.stderr)
+    assert proc.returncode == 0, (proc.stdout, proc.stderr)  # a fault is a result (issue 14)
     with (tmp_path / "grid" / "table.csv").open() as f:
         (row,) = list(csv.DictReader(f))
     assert row["status"] == "fault" and row["reason"].startswith("the wall was driven into its upper stop at t=0")

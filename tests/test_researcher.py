@@ -194,9 +194,11 @@ def test_version_and_defaults_in_help(tmp_path):
 
 
 def test_progress_lines_off_a_tty(tmp_path):
-    proc = cli("run", "--controller", "pd", "--duration", "10", "--out", "t.mcap", cwd=tmp_path)
+    # Progress is reported per recorded block: ten blocks of 0.1 s.
+    proc = cli("run", "--controller", "pd", "--duration", "1", "--set", "recording.block_ticks=100",
+               "--out", "t.mcap", cwd=tmp_path)
     lines = [line for line in proc.stderr.splitlines() if line.startswith("progress: ")]
-    assert lines == [f"progress: {10 * k} % ({k:g} of 10 s simulated)" for k in range(1, 11)]
+    assert lines == [f"progress: {10 * k} % ({k / 10:g} of 1 s simulated)" for k in range(1, 11)]
 
 
 # ------------------------------------------------------------------ 5, 6: figures

@@ -130,6 +130,7 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
 def cmd_run(args: argparse.Namespace) -> int:
     from puma_contact.runner import check_disk_space, check_output, default_recording_path, run_recorded
     from puma_contact.summary import provenance, run_summary
+    from puma_contact.tasks import make_task
 
     overrides = _overrides(args)
     s = settings_mod.resolve(overrides=overrides)
@@ -137,6 +138,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_output(path, args.force)
     check_disk_space(path.parent, s["duration"])
     targets = _rerun_targets(args)
+    make_task(s)  # an unreachable wall or path is a SettingsError: before the start line
     print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
     if targets.serve_url:
         print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)
@@ -427,7 +429,9 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from puma_contact import __version__
 
-    parser = _Parser(prog="puma-contact", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="puma-contact", description=__doc__.splitlines()[0],
+                     epilog="What is simulated and how runs are scored: docs/experiment.md; "
+                            "the Python API: docs/api.md.")
     parser.add_argument("--version", action="version", version=f"puma-contact {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one experiment and record it")
