@@ -31,7 +31,7 @@ def provenance(settings: Settings, overrides: dict[str, Any] | None = None) -> s
              f"task {s['task']} ({s['hybrid']})", f"d_scale {s['d_scale']:g}", f"tau_d_scale {s['tau_d_scale']:g}"]
     if s.get("config"):
         parts.append(f"config {s['config']}")
-    shown = {k: v for k, v in (overrides or {}).items() if k not in ("scenario", "controller")}
+    shown = {k: v for k, v in (overrides or {}).items() if k not in ("scenario", "controller", "config")}
     if shown:
         parts.append("overrides " + " ".join(f"{k}={_value(v)}" for k, v in shown.items()))
     return ", ".join(parts)
