@@ -266,7 +266,7 @@ def test_bad_figure_format_exits_2(tmp_path):
 
 # ------------------------------------------------------------------ 10: size
 
-def test_mcap_chunks_are_zstd_and_the_rrd_has_few_large_chunks(tmp_path):
+def test_mcap_chunks_are_lz4_and_the_rrd_has_few_large_chunks(tmp_path):
     import warnings
 
     from mcap.reader import make_reader
@@ -277,7 +277,7 @@ def test_mcap_chunks_are_zstd_and_the_rrd_has_few_large_chunks(tmp_path):
     assert proc.returncode == 0, proc.stderr
     with (tmp_path / "z.mcap").open("rb") as f:
         summary = make_reader(f).get_summary()
-    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"lz4"}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         chunks = RrdReader(str(tmp_path / "z.rrd")).stream().to_chunks()

@@ -28,7 +28,9 @@ CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its interna
 STATUS_TOPIC = "/run/status"
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/scene"
-COMPRESSION = "zstd"  # README "Disk use": smaller than lz4 within the recording budget (measured)
+# lz4: zstd is 10 % smaller (0.60 against 0.67 MB per simulated second) but costs 1.43x against
+# 1.18x the unrecorded run with the compiled loop, over the 1.3x budget (README "Disk use").
+COMPRESSION = "lz4"
 STATUS_SCHEMA = {
     "type": "object",
     "properties": {
