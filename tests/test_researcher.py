@@ -284,3 +284,9 @@ def test_mcap_chunks_are_lz4_and_the_rrd_has_few_large_chunks(tmp_path):
     series = [c for c in chunks if c.entity_path == "/signals/joint1/error" and not c.is_static]
     # Three blocks of 1000 ticks, saved in one batch: one chunk, all 3000 rows.
     assert [c.num_rows for c in series] == [3000]
+
+
+def test_the_config_file_is_named_in_the_header_and_not_as_an_override(tmp_path):
+    proc = cli("run", "--config", "paper_sim", "--duration", "0.2", "--out", "c.mcap", cwd=tmp_path)
+    header = next(line for line in proc.stdout.splitlines() if line.startswith("run: "))
+    assert header.endswith(", config paper_sim, overrides duration=0.2"), header
