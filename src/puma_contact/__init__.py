@@ -5,6 +5,8 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
+from puma_contact._compile_cache import drop_stale_cache
+
 __version__ = "0.1.0"
 
 _API = ("run", "resolved_settings", "read_recording", "Recording", "RunResult", "GridOptions", "run_compare", "run_sweep",
@@ -17,3 +19,6 @@ def __getattr__(name: str):
 
         return getattr(api, name)
     raise AttributeError(f"module 'puma_contact' has no attribute {name!r}")
+
+
+drop_stale_cache()

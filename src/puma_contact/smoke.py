@@ -20,7 +20,7 @@ from puma_contact.runner import run_recorded
 from puma_contact.settings import CHOICES, resolve
 
 
-def smoke_cells(duration: float, folder: Path, config: str = "") -> list[Cell]:
+def smoke_cells(duration: float, folder: Path, config: str = "", force: bool = False) -> list[Cell]:
     """Every task x scenario x controller; a config applies to all, beneath the cell's choices."""
     cells = []
     for task in CHOICES["task"]:
@@ -29,7 +29,7 @@ def smoke_cells(duration: float, folder: Path, config: str = "") -> list[Cell]:
                 label = {"controller": controller, "scenario": scenario, "task": task}
                 overrides = {"controller": controller, "scenario": scenario, "task": task, "duration": duration,
                              "config": config}
-                cells.append(Cell(label, overrides, folder / f"{task}_s{scenario}_{controller}.mcap"))
+                cells.append(Cell(label, overrides, folder / f"{task}_s{scenario}_{controller}.mcap", force=force))
     return cells
 
 
@@ -37,7 +37,7 @@ def smoke_check(cell: Cell) -> dict[str, Any]:
     """Worker: run one cell, read its recording back and check the invariants."""
     start = time.perf_counter()
     s = resolve(overrides=cell.overrides)
-    result = run_recorded(s, cell.path)
+    result = run_recorded(s, cell.path, force=cell.force)
     problems = []
     if result.status != "completed":
         problems.append(f"run ended {result.status}: {result.reason}")
@@ -68,5 +68,9 @@ def junit_xml(rows: list[dict[str, Any]]) -> str:
     return ET.tostring(suite, encoding="unicode", xml_declaration=True)
 
 
-def run_smoke(duration: float, folder: Path, jobs: int, config: str = "") -> list[dict[str, Any]]:
-    return run_grid(smoke_cells(duration, folder, config), jobs, worker=smoke_check)
+def run_smoke(duration: float, folder: Path, jobs: int, config: str = "", force: bool = False) -> list[dict[str, Any]]:
+    rows = run_grid(smoke_cells(duration, folder, config, force), jobs, worker=smoke_check)
+    for row in rows:
+        if row.get("status") == "lost":  # its worker crashed: a failed check
+            row.update(ok=False, problems=f"run lost: {row['reason']}", seconds=float("nan"))
+    return rows
