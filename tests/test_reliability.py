@@ -62,9 +62,10 @@ def start_cli(*args: str, cwd: Path) -> subprocess.Popen:
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
-    """The single stderr line of a rejected command (and no traceback)."""
+    """The single stderr line of a rejected command (and no traceback); progress lines
+    (off a terminal, every 10 %) are not errors."""
     assert "Traceback" not in proc.stderr, proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith("progress: ")]
     assert len(lines) == 1, proc.stderr
     return lines[0]
 
