@@ -52,8 +52,9 @@ def all_at_once(commands: list[tuple[str, ...]], cwd: Path) -> list[subprocess.C
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
+    """The single stderr line of a stopped or rejected command; progress lines are not errors."""
     assert "Traceback" not in proc.stderr, proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith("progress: ")]
     assert len(lines) == 1, proc.stderr
     return lines[0]
 
