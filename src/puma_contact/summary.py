@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 from puma_contact.loop import RunResult
+from puma_contact.metrics import force_window_note
 from puma_contact.settings import Settings
 
 # Thresholds of the verdict: what counts as worth naming.
@@ -100,6 +101,7 @@ def run_summary(result: RunResult, overrides: dict[str, Any] | None = None) -> s
         f"joint stops: {100 * m['limit_share']:.1f} % of ticks with a joint at the end of its range",
         f"observer RMS |d - d^|: {_fmt(m['observer_rms'], ' rad/s')}",
     ]
+    lines += [note for note in (force_window_note(s),) if note]
     lines += [f"warning: {w}" for w in result.warnings]
     lines += verdict(result)
     return "\n".join(lines)
