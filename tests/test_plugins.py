@@ -75,7 +75,12 @@ def test_a_class_given_to_the_python_api(tmp_path):
         from my_controller import GravityPD
     finally:
         sys.path.pop(0)
-    mine = puma_contact.run(controller=GravityPD, duration=0.5, d_scale=0.0)
+    from puma_contact import plugins
+
+    try:
+        mine = puma_contact.run(controller=GravityPD, duration=0.5, d_scale=0.0)
+    finally:  # the registry is process-wide: later tests must not see the plugin
+        plugins._registered.pop("gravity_pd", None)
     pd = puma_contact.run(controller="pd", duration=0.5, d_scale=0.0)
     assert mine.settings["controller"] == "gravity_pd" and mine.status == "completed"
     a, b = mine.arrays(), pd.arrays()
