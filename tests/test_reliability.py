@@ -62,9 +62,10 @@ def start_cli(*args: str, cwd: Path) -> subprocess.Popen:
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
-    """The single stderr line of a rejected command (and no traceback)."""
+    """The single stderr line of a rejected command (and no traceback); progress lines
+    (off a terminal, every 10 %) are not errors."""
     assert "Traceback" not in proc.stderr, proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith("progress: ")]
     assert len(lines) == 1, proc.stderr
     return lines[0]
 
@@ -442,7 +443,9 @@ def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
     proc = cli("compare", "--duration", "1.5", "--set", "d_scale=0.3", "--set", "faults.max_contact_loss=0.05",
                "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "2", "--out", "grid", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
-    assert proc.returncode == EXIT_FAULT, (proc.stdout, proc.stderr)
+    # A fault is a result: the grid exits 0 and counts it on stderr (issue 14, finding 3).
+    assert proc.returncode == 0, (proc.stdout, proc.stderr)
+    assert "1 of 2 runs ended in a fault" in proc.stderr
     grid = tmp_path / "grid"
     with (grid / "table.csv").open() as f:
         rows = {r["controller"]: r for r in csv.DictReader(f)}
@@ -474,7 +477,7 @@ def test_compare_with_a_cell_that_faults_at_the_first_tick(tmp_path):
     proc = cli("compare", "--duration", "0.1", "--set", "faults.plate_stop_margin=0.5", "--controllers", "pd",
                "--scenarios", "1", "--jobs", "1", "--out", "grid", cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr
-    assert proc.returncode == EXIT_FAULT, (proc.stdout, proc.stderr)
+    assert proc.returncode == 0, (proc.stdout, proc.stderr)  # a fault is a result (issue 14)
     with (tmp_path / "grid" / "table.csv").open() as f:
         (row,) = list(csv.DictReader(f))
     assert row["status"] == "fault" and row["reason"].startswith("the wall was driven into its upper stop at t=0")

@@ -27,10 +27,11 @@ import numpy as np  # noqa: E402
 from puma_contact import settings as settings_mod  # noqa: E402
 from puma_contact.grid import GridInterrupted  # noqa: E402
 from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers  # noqa: E402
+from puma_contact.plugins import controller_names  # noqa: E402
 from puma_contact.outputs import FolderLock, LOCK_NAME, check_new_file, check_path, make_folder  # noqa: E402
 from puma_contact.resources import experiments_dir  # noqa: E402
 from puma_contact.settings import SettingsError  # noqa: E402
-from puma_contact.targets import RerunTargets  # noqa: E402
+from puma_contact.targets import RerunTargets, require_display, require_reachable  # noqa: E402
 
 for _sig, _handler in _PREVIOUS_HANDLERS.items():  # importers other than main() keep their own
     signal.signal(_sig, _handler)
@@ -40,18 +41,33 @@ EXIT_FAULT = 3
 EXIT_INTERRUPTED = 130
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Shows an option's default in --help where it has one worth showing."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, [], argparse.SUPPRESS) or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # one line, no usage dump
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", help="1, 2 or 3 (default 1)")
-    p.add_argument("--controller", help="arhfpc | pd | smc | backstepping")
-    p.add_argument("--task", help="plate_sweep | paper_joint")
-    p.add_argument("--hybrid", help="projected | literal")
-    p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time")
-    p.add_argument("--dt", type=float, metavar="SECONDS", help="physics step (<= 0.001)")
+    d = settings_mod.resolve()  # the packaged defaults, shown in --help
+    p.add_argument("--scenario", help=f"1, 2 or 3 (default: {d['scenario']})")
+    p.add_argument("--controller", help=f"arhfpc | pd | smc | backstepping | a plugin (default: {d['controller']})")
+    p.add_argument("--task", help=f"plate_sweep | paper_joint (default: {d['task']})")
+    p.add_argument("--hybrid", help=f"projected | literal (default: {d['hybrid']})")
+    p.add_argument("--duration", type=float, metavar="SECONDS", help=f"simulated time (default: {d['duration']:g})")
+    p.add_argument("--dt", type=float, metavar="SECONDS", help=f"physics step, <= 0.001 (default: {d['dt']:g})")
     _add_config_option(p)
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
@@ -76,10 +92,20 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
-def _progress(total: int, unit: str = "tick"):
-    """A progress bar on a terminal; nothing in logs. Returns (update(n_done), close)."""
+def _progress(total: int, unit: str = "tick", scale: float = 1.0, scale_unit: str = ""):
+    """A progress bar on a terminal; off a terminal (CI logs, pipes) a line every ~10 %.
+    Returns (update(n_done), close)."""
     if not sys.stderr.isatty():
-        return None, lambda: None
+        state = {"tenth": 0}
+
+        def line(n: int) -> None:
+            tenth = int(10 * n / max(total, 1))
+            if tenth > state["tenth"]:
+                state["tenth"] = tenth
+                done = f"{n * scale:g} of {total * scale:g} {scale_unit}" if scale_unit else f"{n} of {total} {unit}s"
+                print(f"progress: {100 * n // max(total, 1)} % ({done})", file=sys.stderr, flush=True)
+
+        return line, lambda: None
     from tqdm import tqdm
 
     bar = tqdm(total=total, unit=unit, unit_scale=unit == "tick", leave=False)
@@ -104,10 +130,22 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     connect = getattr(args, "rerun_connect", None)
     if connect is not None and not connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
         raise SettingsError(f"--rerun-connect {connect}: expected rerun+http://HOST:PORT/proxy")
+    if connect is not None:
+        require_reachable("--rerun-connect", connect)
     port = getattr(args, "rerun_serve", None)
+    wait = getattr(args, "rerun_serve_wait", False)
+    if wait and port is None:
+        port = 9876
     if port is not None and not 0 < port < 65536:
         raise SettingsError(f"--rerun-serve {port}: a port is 1 to 65535")
-    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=getattr(args, "rerun_spawn", False))
+    spawn = getattr(args, "rerun_spawn", False)
+    if spawn:
+        require_display("--rerun-spawn")
+    foxglove_port = getattr(args, "foxglove_serve", None)
+    if foxglove_port is not None and not 0 < foxglove_port < 65536:
+        raise SettingsError(f"--foxglove-serve {foxglove_port}: a port is 1 to 65535")
+    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait,
+                        foxglove_port=foxglove_port)
 
 
 def _stopped_before_start() -> int:
@@ -118,9 +156,11 @@ def _stopped_before_start() -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from puma_contact.runner import (check_output, check_space, check_sizes, default_recording_path,
                                      recording_bytes, run_recorded)
-    from puma_contact.summary import run_summary
+    from puma_contact.summary import provenance, run_summary
+    from puma_contact.tasks import make_task
 
-    s = settings_mod.resolve(overrides=_overrides(args))
+    overrides = _overrides(args)
+    s = settings_mod.resolve(overrides=overrides)
     check_sizes(s)
     if args.out == "":
         raise SettingsError("--out '': give a file name")
@@ -133,16 +173,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_space(needs)
     if StopRequest.signal_name:
         return _stopped_before_start()
+    make_task(s)  # an unreachable wall or path is a SettingsError: before the start line
     make_folder("--out", path.parent)  # only now: bad input leaves no folder behind
-    update, close = _progress(round(s["duration"] / s["control_period"]))
+    print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
+    if targets.serve_url:
+        print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)
+    if targets.foxglove_port is not None:
+        print(f"serving live to Foxglove at ws://127.0.0.1:{targets.foxglove_port} "
+              "(Foxglove app: Open connection > Foxglove WebSocket)", flush=True)
+    update, close = _progress(round(s["duration"] / s["control_period"]), scale=s["control_period"],
+                              scale_unit="s simulated")
     try:
         result = run_recorded(s, path, progress=update, rerun=targets, force=args.force)
     finally:
         close()
-    print(run_summary(result))
+    print(run_summary(result, overrides))
     print(f"recording: {path}" + (" (partial)" if result.status != "completed" else ""))
     if targets.save:
         print(f"rerun recording: {targets.save}")
+    if targets.serve_wait and result.status != "interrupted":
+        from puma_contact.rerun_log import serve_until_stopped
+
+        print(f"still serving at {targets.serve_url}; Ctrl-C to stop", flush=True)
+        serve_until_stopped()
+        return 0
     if result.status == "interrupted":
         return EXIT_CODES.get(StopRequest.signal_name or "SIGINT", EXIT_INTERRUPTED)
     return EXIT_FAULT if result.status == "fault" else 0
@@ -196,11 +250,19 @@ def cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.is_file():
         raise SettingsError(f"replay {path}: no such file")
+    if path.suffix not in (".rrd", ".mcap"):
+        raise SettingsError(f"replay {path}: expected a .mcap or .rrd file")
+    if args.save and path.suffix == ".rrd":
+        raise SettingsError(f"--save {args.save}: goes with a .mcap input; {path} is already a Rerun recording")
+    if args.save and not args.save.endswith(".rrd"):
+        raise SettingsError(f"--save {args.save}: the file must end in .rrd")
+    if args.connect:
+        require_reachable("--connect", args.connect)
+    if args.spawn or (path.suffix == ".rrd" and not args.connect):
+        require_display("replay --spawn" if args.spawn else f"replay {path}")
     if path.suffix == ".rrd":
         print(replay_rrd(path, args.connect))
         return 0
-    if path.suffix != ".mcap":
-        raise SettingsError(f"replay {path}: expected a .mcap or .rrd file")
     if args.save is not None:
         check_new_file("--save", Path(args.save), args.force)
         if not Path(args.save).parent.is_dir():
@@ -208,6 +270,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if not (args.save or args.connect or args.spawn):
         raise SettingsError("replay: say where to: --spawn, --save OUT.rrd or --connect URL")
     print(replay_mcap(path, RerunTargets(save=args.save, connect=args.connect, spawn=args.spawn), args.force))
+    if args.save:
+        print(f"wrote {args.save}")
     return 0
 
 
@@ -283,6 +347,7 @@ def _open_grid_folder(folder: Path) -> FolderLock:
 
 def _grid_options(args: argparse.Namespace):
     from puma_contact.compare import GridOptions
+    from puma_contact.figures import FORMATS
     from puma_contact.grid import BACKENDS
 
     if args.backend not in BACKENDS:
@@ -297,8 +362,11 @@ def _grid_options(args: argparse.Namespace):
         raise SettingsError(f"--jobs {args.jobs}: must be >= 1")
     if args.repeat < 1:
         raise SettingsError(f"--repeat {args.repeat}: must be >= 1")
+    if args.figure_format not in FORMATS:
+        raise SettingsError(f"--figure-format {args.figure_format}: allowed values are {', '.join(FORMATS)}")
     return GridOptions(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, resume=args.resume,
-                       repeat=args.repeat, rrd=args.rerun_save, force=args.force)
+                       repeat=args.repeat, rrd=args.rerun_save, force=args.force,
+                       figure_format=args.figure_format)
 
 
 def _check_grid(cells: list, folder: Path, option: str) -> None:
@@ -332,11 +400,21 @@ def _grid_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
-def _run_grid_command(kind: str, folder: Path, total: int, run) -> int:
-    """Run a grid with a progress bar and stop handlers; map its outcome to an exit code."""
+def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, resume: bool) -> int:
+    """Run a grid with a progress bar and stop handlers; map its outcome to an exit code.
+
+    A fault is a result (it stands in the table): exit 0 unless a run crashed or was lost,
+    or `strict` is set and a run faulted."""
+    from puma_contact.compare import resumable
+
+    total = len(cells)
+    skipped = resumable(cells, folder) if resume else 0
+    if skipped:
+        print(f"resume: {skipped} of {total} runs already done in {folder}, skipping them", flush=True)
     if StopRequest.signal_name:
         return _stopped_before_start()
     lock = _open_grid_folder(folder)  # noqa: F841 - held until the command ends
+    print(f"starting: {kind} of {total} runs -> {folder}", flush=True)
     update, close = _progress(total, unit="run")
     try:
         rows = run(update)
@@ -346,13 +424,19 @@ def _run_grid_command(kind: str, folder: Path, total: int, run) -> int:
         return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
     finally:
         close()
-    return EXIT_FAULT if any(r["status"] in ("fault", "lost") for r in rows) else 0
+    faults = sum(r["status"] == "fault" for r in rows)
+    failed = sum(r["status"] not in ("completed", "fault") for r in rows)
+    if faults:
+        print(f"{faults} of {len(rows)} runs ended in a fault", file=sys.stderr)
+    if failed:
+        print(f"{failed} of {len(rows)} runs crashed or were lost", file=sys.stderr)
+    return EXIT_FAULT if failed or (strict and faults) else 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from puma_contact.compare import compare_cells, run_compare
 
-    controllers = _list(args.controllers, "--controllers", settings_mod.CHOICES["controller"])
+    controllers = _list(args.controllers, "--controllers", controller_names())
     scenarios = _list(args.scenarios, "--scenarios", settings_mod.CHOICES["scenario"])
     overrides = _grid_overrides(args)
     options = _grid_options(args)
@@ -367,13 +451,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"wrote {folder}/table.md, table.csv, {len(figures)} figures and {len(rows)} recordings")
         return rows
 
-    return _run_grid_command("compare", folder, len(cells), run)
+    return _run_grid_command("compare", folder, cells, run, args.strict, args.resume)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from puma_contact.compare import run_sweep, sweep_cells, sweep_table
 
-    controllers = _list(args.controllers, "--controllers", settings_mod.CHOICES["controller"])
+    controllers = _list(args.controllers, "--controllers", controller_names())
     values = [settings_mod.parse_override(f"v={item}")[1] for item in args.values.split(",") if item.strip()]
     if not values:
         raise SettingsError("--values: give at least one value")
@@ -386,13 +470,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     cells = sweep_cells(args.param, values, controllers, overrides, folder, options)
     _check_grid(cells, folder, "--values")
 
+    command = "puma-contact sweep " + " ".join(sys.argv[2:])
+
     def run(update):
-        rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update)
+        rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update, command)
         print(sweep_table(rows, args.param))
         print(f"wrote {folder}: sweep CSV, {len(figures)} figures and {len(rows)} recordings")
         return rows
 
-    return _run_grid_command("sweep", folder, len(cells), run)
+    return _run_grid_command("sweep", folder, cells, run, args.strict, args.resume)
 
 
 def _check_sweep_param(param: str, overrides: dict[str, Any], options) -> None:
@@ -422,6 +508,8 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rerun-save", action="store_true", help="also save every run's Rerun stream (.rrd)")
     p.add_argument("--repeat", type=int, default=1, metavar="N",
                    help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)")
+    p.add_argument("--strict", action="store_true", help="exit 3 when a run ended in a fault")
+    p.add_argument("--figure-format", default="png", metavar="png|svg|pdf", help="file format of the figures")
 
 
 def cmd_settings(args: argparse.Namespace) -> int:
@@ -458,7 +546,12 @@ def cmd_feasibility(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="puma-contact", description=__doc__.splitlines()[0])
+    from puma_contact import __version__
+
+    parser = _Parser(prog="puma-contact", description=__doc__.splitlines()[0],
+                     epilog="What is simulated and how runs are scored: docs/experiment.md; "
+                            "the Python API: docs/api.md.")
+    parser.add_argument("--version", action="version", version=f"puma-contact {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one experiment and record it")
     _add_run_options(run)
@@ -468,7 +561,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rerun-connect", metavar="URL", help="stream live to a running viewer (rerun+http://HOST:PORT/proxy)")
     run.add_argument("--rerun-serve", type=int, nargs="?", const=9876, metavar="PORT",
                      help="serve the stream over gRPC on 127.0.0.1:PORT (default 9876) for a viewer to join")
+    run.add_argument("--rerun-serve-wait", action="store_true",
+                     help="with --rerun-serve: keep serving after the run until Ctrl-C")
     run.add_argument("--rerun-save", metavar="PATH.rrd", help="save the Rerun stream to an .rrd file")
+    run.add_argument("--foxglove-serve", type=int, metavar="PORT",
+                     help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT (same topics as the MCAP)")
     run.set_defaults(func=cmd_run)
     compare = sub.add_parser("compare", help="run controllers x scenarios, write table and figures")
     _add_grid_options(compare)

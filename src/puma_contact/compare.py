@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from puma_contact import settings as settings_mod
 from puma_contact.figures import scenario_figures, sweep_figures
-from puma_contact.grid import Cell, check_stop, fmt, rows_to_csv, run_grid, write_atomic
+from puma_contact.grid import Cell, ResultsLog, check_stop, fmt, rows_to_csv, run_grid, write_atomic
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
@@ -36,6 +37,7 @@ class GridOptions:
     resume: bool = False
     repeat: int = 1
     rrd: bool = False
+    figure_format: str = "png"
     force: bool = False  # replace the recordings already in the folder
 
 
@@ -49,6 +51,14 @@ def _repeated(label: dict[str, Any], overrides: dict[str, Any], stem: str, folde
              options.rrd, options.force)
         for r in range(options.repeat)
     ]
+
+
+def resumable(cells: list[Cell], folder: Path) -> int:
+    """How many of the cells --resume would skip: their row and recording are already in the folder."""
+    log = ResultsLog(folder / RESULTS_CSV)
+    if not log.rows:
+        return 0
+    return sum(log.trusted(cell, cell.settings_hash()) for cell in cells)
 
 
 def compare_cells(controllers: list[str], scenarios: list[int], overrides: dict[str, Any], folder: Path,
@@ -99,7 +109,7 @@ def compare_table(rows: list[dict[str, Any]], command: str) -> str:
     repeats = max(len(g) for g in groups.values())
     note = f" Mean ± standard deviation over {repeats} repeats with seeded disturbance phases." if repeats > 1 else ""
     lines = [
-        f"Command: `{command}`, {time.strftime('%Y-%m-%d')}. Metrics: EXPERIMENT.md section 9; "
+        f"Command: `{command}`, {time.strftime('%Y-%m-%d')}. Metrics: docs/experiment.md, section Metrics; "
         f"force metrics after the transient, contact loss after the grace time.{note}",
         "",
         "## I_RSE (68) per controller and scenario (the paper's Table 4)",
@@ -133,7 +143,7 @@ def run_compare(controllers: list[str], scenarios: list[int], overrides: dict[st
             if r["scenario"] == scenario and r["status"] != "lost":
                 recs.setdefault(r["controller"], folder / r["recording"])
         if recs:  # every run of the scenario lost: no figure
-            figures += scenario_figures(recs, scenario, folder)
+            figures += scenario_figures(recs, scenario, folder, command, options.figure_format)
     check_stop()
     table = compare_table(rows, command)
     write_atomic(folder / "table.csv", rows_to_csv(rows))
@@ -154,7 +164,7 @@ def sweep_cells(param: str, values: list[Any], controllers: list[str], overrides
 
 
 def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: dict[str, Any], folder: Path,
-              options: GridOptions, progress=None) -> tuple[list[dict[str, Any]], list[Path]]:
+              options: GridOptions, progress=None, command: str | None = None) -> tuple[list[dict[str, Any]], list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
     cells = sweep_cells(param, values, controllers, overrides, folder, options)
     rows = run_grid(cells, options.jobs, progress, backend=options.backend, scheduler=options.scheduler,
@@ -162,7 +172,10 @@ def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: 
     name = param.replace(".", "_")
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
     check_stop()  # a signal in this phase stops the command too; the table comes last
-    figures = sweep_figures(rows, param, SWEEP_METRICS, folder) if numeric else []
+    base = settings_mod.resolve(overrides=overrides)
+    note = f"{command or 'sweep'} (swept: {param})"
+    figures = (sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format)
+               if numeric else [])
     check_stop()
     write_atomic(folder / f"sweep_{name}.csv", rows_to_csv(rows))
     return rows, figures

@@ -33,6 +33,9 @@ CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its interna
 STATUS_TOPIC = "/run/status"
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/scene"
+# lz4: zstd is 10 % smaller (0.60 against 0.67 MB per simulated second) but costs 1.43x against
+# 1.18x the unrecorded run with the compiled loop, over the 1.3x budget (README "Disk use").
+COMPRESSION = "lz4"
 STATUS_SCHEMA = {
     "type": "object",
     "properties": {
@@ -86,7 +89,7 @@ class McapRecorder:
 
     def _start(self, layout: Layout, controller_groups: tuple[tuple[str, int], ...], settings: Settings,
                mjcf: dict[str, str]) -> None:
-        self._writer = McapWriter(self._file, compression="lz4")
+        self._writer = McapWriter(self._file, compression=COMPRESSION)
         self._writer.start(profile="", library=f"puma_contact {__version__}")
         self._layout = layout
         self._channels: dict[str, tuple[int, FixedEncoder]] = {}

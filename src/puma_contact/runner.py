@@ -122,7 +122,21 @@ def run_recorded(
         if claimed:
             Path(rerun.save).unlink(missing_ok=True)
         raise
-    sinks = [recorder.write_block] + ([viewer] if viewer is not None else [])
+    live = None
+    if rerun is not None and rerun.foxglove_port is not None:
+        from puma_contact.foxglove import FoxgloveServer
+
+        try:
+            live = FoxgloveServer(rerun.foxglove_port, settings, experiment.layout, ctrl.internal_groups, mjcf)
+        except BaseException:  # the port cannot be served: no recording is left behind
+            recorder.close("error", "Foxglove could not start", 0.0, 0)
+            path.unlink(missing_ok=True)
+            if viewer is not None:
+                viewer.close("error", "Foxglove could not start", 0.0)
+            if claimed:
+                Path(rerun.save).unlink(missing_ok=True)
+            raise
+    sinks = [recorder.write_block] + [s for s in (viewer, live) if s is not None]
     result = None
     try:
         result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress)
@@ -144,6 +158,8 @@ def run_recorded(
             if warning and result is not None:
                 result.warnings.append(warning)
         recorder.close(*status)
+        if live is not None:
+            live.close(*status)
         if recorder.write_error and status[0] != "fault":  # the summary did not fit
             status[:2] = ["fault", recorder.write_error]
         if result is not None:
