@@ -174,3 +174,20 @@ def test_a_cartesian_path_outside_the_wall_is_flagged():
     # lambda_d = 0 puts the desired TCP on the undeflected face: nothing is pressed.
     touching = analyse(resolve(overrides=dict(duration=1.0, lambda_d=0.0)))
     assert touching["path_off_the_wall"] == pytest.approx(1.001)
+
+
+def test_d_scale_sweep_figures_draw_d_max(tmp_path):
+    """The sweep's figures mark d_max of the sweep's own settings (here the table, d_max ~1)."""
+    out = tmp_path / "sweep"
+    done = subprocess.run(
+        [sys.executable, "-m", "puma_contact", "sweep", "--param", "d_scale", "--values", "0,1", "--controllers", "pd",
+         "--duration", "0.3", "--config", "table", "--figure-format", "svg", "--jobs", "1", "--out", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    from puma_contact.feasibility import d_max_for
+    from puma_contact.settings import resolve
+
+    d_max = d_max_for(resolve(overrides={"config": "table", "duration": 0.3}))
+    figure = (out / "i_rse_vs_d_scale.svg").read_text()
+    assert f"d_max = {d_max:.3g}" in figure

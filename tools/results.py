@@ -91,15 +91,18 @@ def claim_observer(folder: Path) -> str:
     return f"{verdict}: RMS d-d^ {err:.3g} of RMS d {size:.3g} rad/s ({100 * err / size:.0f} %)"
 
 
-def claim_continuous(folder: Path) -> str:
+def largest_step(folder: Path, controller: str) -> float:
+    """The largest 1 ms change of the applied torque, as a share of the joint's limit."""
     limit = np.array([50.0, 50.0, 30.0])
-    out = {}
-    for controller in ("arhfpc", "smc"):
-        a = read_recording(folder / f"s1_{controller}.mcap").arrays()
-        out[controller] = float((np.abs(np.diff(a["tau"], axis=0)) / limit).max())
-    verdict = "holds" if out["arhfpc"] <= 0.1 else "refuted"
-    return (f"{verdict}: largest 1 ms step of the applied torque {100 * out['arhfpc']:.0f} % of its limit "
-            f"(SMC {100 * out['smc']:.0f} %)")
+    a = read_recording(folder / f"s1_{controller}.mcap").arrays()
+    return float((np.abs(np.diff(a["tau"], axis=0)) / limit).max())
+
+
+def claim_continuous(d1: Path, d0: Path) -> str:
+    at1, at0 = largest_step(d1, "arhfpc"), largest_step(d0, "arhfpc")
+    verdict = "holds" if at1 <= 0.1 else "refuted"
+    return (f"{verdict}: largest 1 ms step of the applied torque {100 * at1:.0f} % of its limit "
+            f"(SMC {100 * largest_step(d1, 'smc'):.0f} %; at d_scale 0: {100 * at0:.0f} %)")
 
 
 def claim_network(on: dict, off: dict, folder: Path) -> str:
@@ -118,10 +121,11 @@ def claim_bounded(rows: list[dict]) -> str:
     return f"{verdict}: max \\|tau_cmd\\| {worst:.3g} N m" + (f"; {len(faults)} of 3 runs ended in a fault" if faults else "")
 
 
-def claim_force(row: dict) -> str:
+def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
     rms, lost = num(row, "force_rms"), num(row, "contact_lost_time")
-    verdict = "holds" if rms <= 2.0 and lost == 0 else "refuted"
-    return f"{verdict}: force RMS error {rms:.3g} N after 2 s, contact lost {lost:.3g} s"
+    ok = rms <= 2.0 and (two_sided or lost == 0)
+    text = f"force RMS error {rms:.3g} N after 2 s" + ("" if two_sided else f", contact lost {lost:.3g} s")
+    return f"{'holds' if ok else 'refuted'}: {text} (at d_scale 0: {num(row0, 'force_rms'):.3g} N)"
 
 
 CLAIMS = [
@@ -133,7 +137,7 @@ CLAIMS = [
     ("The network's compensation helps under large disturbances (V.B)",
      "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`)"),
     ("All signals stay bounded (IV)", "all three ARHFPC runs complete without a fault, max |tau_cmd| <= 500 N m"),
-    ("The force follows lambda_d", "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and no contact loss"),
+    ("The force follows lambda_d", "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss"),
 ]
 
 
@@ -166,6 +170,50 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
     return out
 
 
+VARIANTS = [  # name, title, extra settings: each against the same runs without it
+    ("contact", "ARHFPC's second preset (`contact`)", ["--set", "preset=contact"]),
+    ("scaled", "saturation = scaled", ["--set", "saturation=scaled"]),
+    ("conditional", "force_pi.anti_windup = conditional", ["--set", "force_pi.anti_windup=conditional"]),
+    ("normalised", "arhfpc.rbf_inputs = normalised", ["--set", "arhfpc.rbf_inputs=normalised"]),
+]
+
+
+def run_variants(work: Path, duration: float, jobs: int, log: list[str]) -> dict:
+    """The plate above, scenario 1, d_scale 1 and 0, with each variant."""
+    out = {}
+    for name, _, extra in VARIANTS:
+        for label, more in (("d1", []), ("d0", ["--set", "d_scale=0"])):
+            folder = work / "variants" / f"{name}_{label}"
+            sh(["compare", "--scenarios", "1", "--duration", f"{duration:g}", "--jobs", str(jobs), *extra, *more,
+                "--out", str(folder)], log)
+            out[(name, label)] = folder
+    return out
+
+
+def findings(results: dict) -> list[str]:
+    """Sentences computed from the default plate runs (scenario 1)."""
+    d1, d0 = results["plate"]["folders"]["d1"], results["plate"]["folders"]["d0"]
+    a1 = read_recording(d1 / "s1_arhfpc.mcap").arrays()
+    a0 = read_recording(d0 / "s1_arhfpc.mcap").arrays()
+    excess = np.abs(a1["tau_cmd"] - a1["tau"]).max(axis=1)
+    theta = np.linalg.norm(a1["theta"], axis=1)
+    pd = read_recording(d1 / "s1_pd.mcap").arrays()
+    lost = pd["force"] <= 0
+    return [
+        f"- ADS (26), D19: in the default run (scenario 1, d_scale 1) ARHFPC's commanded torque exceeds "
+        f"a limit on {100 * np.mean(excess > 0):.0f} % of the ticks, by a median {np.median(excess[excess > 0]):.3g} N m; "
+        f"|theta| never exceeds {theta.max():.3g} (omega = 0.01), so tau_a = Ka theta stays within "
+        f"{np.abs(a1['tau_a']).max():.3g} N m: the auxiliary system cannot take the excess away.",
+        f"- The network (10)-(12) with the printed inputs: its largest basis value has a median of "
+        f"{np.median(a1['basis_max']):.3g} at d_scale 1 and {np.median(a0['basis_max']):.3g} at d_scale 0; "
+        f"max |W^T S| is {np.abs(a1['network']).max():.3g} N m at d_scale 1 and the median |W^T S| of joint 2 "
+        f"{np.median(np.abs(a0['network'][:, 1])):.3g} N m at d_scale 0.",
+        f"- Force-integral windup (D21): PD (scenario 1, d_scale 1) is out of contact on {100 * lost.mean():.0f} % of "
+        f"the ticks; its force integral reaches {pd['force_integral'].min():.3g} N s and its commanded force has a "
+        f"median of {np.median(pd['force_cmd'][lost]):.3g} N while the contact is lost.",
+    ]
+
+
 def claims(results: dict) -> list[list[str]]:
     table = []
     for title, rule in CLAIMS:
@@ -179,14 +227,15 @@ def claims(results: dict) -> list[list[str]]:
             elif title.startswith("The MDO"):
                 cell = claim_observer(d1)
             elif title.startswith("ARHFPC's control input"):
-                cell = claim_continuous(d1)
+                cell = claim_continuous(d1, r["folders"]["d0"])
             elif title.startswith("The network"):
                 cell = claim_network(pick(rows, controller="arhfpc", scenario=2),
                                      pick(rows_of(r["folders"]["off"]), controller="arhfpc", scenario=2), d1)
             elif title.startswith("All signals"):
                 cell = claim_bounded(rows)
             else:
-                cell = claim_force(pick(rows, controller="arhfpc", scenario=1))
+                cell = claim_force(pick(rows, controller="arhfpc", scenario=1),
+                                   pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1), name == "paper_sim")
             row.append(cell)
         row.append(rule)
         table.append(row)
@@ -226,7 +275,11 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         markdown_table(["claim (paper)", *[SETTINGS[n][0] for n in SETTINGS], "rule"], claims(results)),
         "",
         "d_max (the largest d_scale with every joint's torque within its limit along the path, scenario 1): "
-        + ", ".join(f"{SETTINGS[n][0]}: {results[n]['feasibility']['d_max']:g}" for n in SETTINGS) + ".",
+        + ", ".join(f"{SETTINGS[n][0]}: {results[n]['feasibility']['d_max']:.3g}" for n in SETTINGS) + ".",
+        "",
+        "## What the runs show",
+        "",
+        *findings(results),
         "",
     ]
     for name, (title, _) in SETTINGS.items():
@@ -248,6 +301,11 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         parts += [markdown_table(keys, [[row.get(k, "") for k in keys] for row in data]), ""]
         for png in copy_figures(sweep, f"{name}_sweep"):
             parts += [f"![{png}](figures/results/{png})", ""]
+    parts += ["## Variants of the printed forms (the plate above, scenario 1)", "", "```sh", *logs["variants"], "```", ""]
+    for name, title, _ in VARIANTS:
+        for label, text in (("d1", "d_scale = 1"), ("d0", "d_scale = 0")):
+            table = (results["variants"][(name, label)] / "table.md").read_text()
+            parts += [f"### {title}, {text}", "", table.strip(), ""]
     return "\n".join(parts) + "\n"
 
 
@@ -265,6 +323,8 @@ def main() -> int:
     for name, (_, extra) in SETTINGS.items():
         logs[name] = []
         results[name] = run_setting(name, extra, args.work, args.duration, args.jobs, logs[name])
+    logs["variants"] = []
+    results["variants"] = run_variants(args.work, args.duration, args.jobs, logs["variants"])
     args.out.write_text(document(results, logs, args.duration, started))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

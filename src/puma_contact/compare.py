@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from puma_contact import settings as settings_mod
+from puma_contact.feasibility import d_max_for
 from puma_contact.figures import scenario_figures, sweep_figures
 from puma_contact.grid import Cell, ResultsLog, check_stop, fmt, rows_to_csv, run_grid, write_atomic
 
@@ -174,7 +175,9 @@ def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: 
     check_stop()  # a signal in this phase stops the command too; the table comes last
     base = settings_mod.resolve(overrides=overrides)
     note = f"{command or 'sweep'} (swept: {param})"
-    figures = (sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format)
+    # The feasibility envelope of the sweep's task (section 12): where exact tracking stops.
+    d_max = d_max_for(base) if param == "d_scale" else None
+    figures = (sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format, d_max=d_max)
                if numeric else [])
     check_stop()
     write_atomic(folder / f"sweep_{name}.csv", rows_to_csv(rows))

@@ -202,10 +202,12 @@ def scenario_figures(recordings: dict[str, Path], scenario: int, folder: Path, c
 
 
 def sweep_figures(rows: list[dict], param: str, metrics: tuple[str, ...], folder: Path,
-                  settings: dict[str, Any] | None = None, command: str | None = None, fmt: str = "png") -> list[Path]:
+                  settings: dict[str, Any] | None = None, command: str | None = None, fmt: str = "png",
+                  d_max: float | None = None) -> list[Path]:
     """One figure per metric against the swept parameter, a line per controller. Runs that
     ended in a fault are drawn as crosses at the metrics of the part they ran; lost runs are
-    counted in the footer."""
+    counted in the footer. For a d_scale sweep, d_max (the feasibility envelope) is a
+    vertical line: exact tracking is possible only to its left."""
     written = []
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     lost = sum(r["status"] == "lost" for r in rows)
@@ -235,6 +237,9 @@ def sweep_figures(rows: list[dict], param: str, metrics: tuple[str, ...], folder
                 ax.plot(fx, fy, "x", color=color, ms=9, mew=2)
         if faulted:
             ax.plot([], [], "x", color="black", ms=9, mew=2, label="ended in a fault (metrics of the part run)")
+        if d_max is not None:
+            ax.axvline(d_max, color="0.3", ls="--", lw=1.2,
+                       label=f"d_max = {d_max:.3g} (feasible: necessary, not sufficient)")
         ax.set_xlabel(PARAM_LABELS.get(param, param))
         ax.set_ylabel(SWEEP_LABELS.get(metric, metric))
         ax.grid(alpha=0.3)
