@@ -33,12 +33,20 @@ SETTINGS = {  # name: (title, extra command-line options)
 SWEEP = [0.0, 0.1, 0.25, 0.5, 1.0]
 
 
+REUSE = False  # --reuse: outputs already in the work folder are not made again
+
+
 def sh(args: list[str], log: list[str]) -> str:
-    """Run a puma-contact command, keep its command line for the document."""
+    """Run a puma-contact command from the repository root, keep its command line for the
+    document (paths relative to the root)."""
+    args = [a.removeprefix(f"{ROOT}/") for a in args]
     command = "puma-contact " + " ".join(args)
     log.append(command)
+    out = args[args.index("--out") + 1] if "--out" in args else None
+    if REUSE and out is not None and (ROOT / out).exists():
+        return ""
     print(f"$ {command}", file=sys.stderr, flush=True)
-    done = subprocess.run([sys.executable, "-m", "puma_contact", *args], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "puma_contact", *args], capture_output=True, text=True, cwd=ROOT)
     if done.returncode not in (0, 3):
         raise SystemExit(f"{command} failed ({done.returncode}): {done.stderr.strip()[-500:]}")
     return done.stdout
@@ -290,7 +298,7 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         parts += [f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
                   + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"])) + ".", ""]
         for label, text in (("d1", "d_scale = 1 (the paper's disturbance)"), ("d0", "d_scale = 0 (no mismatched disturbance)")):
-            table = (r["folders"][label] / "table.md").read_text()
+            table = (r["folders"][label] / "table.md").read_text().replace(f"{ROOT}/", "")
             parts += [f"### Compare at {text}", "", table.strip(), ""]
         sweep = r["folders"]["sweep"]
         csv_name = next(sweep.glob("sweep_*.csv")).name
@@ -304,7 +312,7 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
     parts += ["## Variants of the printed forms (the plate above, scenario 1)", "", "```sh", *logs["variants"], "```", ""]
     for name, title, _ in VARIANTS:
         for label, text in (("d1", "d_scale = 1"), ("d0", "d_scale = 0")):
-            table = (results["variants"][(name, label)] / "table.md").read_text()
+            table = (results["variants"][(name, label)] / "table.md").read_text().replace(f"{ROOT}/", "")
             parts += [f"### {title}, {text}", "", table.strip(), ""]
     return "\n".join(parts) + "\n"
 
@@ -315,8 +323,11 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--work", type=Path, default=ROOT / "recordings" / "results")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
+    parser.add_argument("--reuse", action="store_true", help="keep the outputs already in --work (only rewrite the document)")
     args = parser.parse_args()
-    if args.work.exists():
+    global REUSE
+    REUSE = args.reuse
+    if args.work.exists() and not args.reuse:
         shutil.rmtree(args.work)
     started = time.strftime("%Y-%m-%d")
     results, logs = {}, {}
