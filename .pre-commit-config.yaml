@@ -9,13 +9,13 @@ repos:
         entry: ruff check
         language: system
         types: [python]
-        files: ^(src|tests|benchmarks)/
+        files: ^(src|tests|benchmarks|tools|examples)/
       - id: ruff-format
         name: ruff format --check
         entry: ruff format --check
         language: system
         types: [python]
-        files: ^(src|tests|benchmarks)/
+        files: ^(src|tests|benchmarks|tools|examples)/
       - id: mypy
         name: mypy src
         entry: mypy src

@@ -165,8 +165,7 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
         t1 = time.perf_counter()
         result = experiment.simulate(keep_rows=False)
         wall = time.perf_counter() - t0
-        return Sample(wall, result.sim_time, parts={"setup": t1 - t0, "simulate": wall - (t1 - t0)},
-                      note=note(result))
+        return Sample(wall, result.sim_time, parts={"setup": t1 - t0, "simulate": wall - (t1 - t0)}, note=note(result))
 
     def recorded(rrd: bool) -> Callable[[int], Sample]:
         def run(i: int) -> Sample:
@@ -185,17 +184,24 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
                 extra["rrd_bytes"] = rrd_path.stat().st_size
             path.unlink(missing_ok=True)
             rrd_path.unlink(missing_ok=True)
-            return Sample(wall, result.sim_time, parts={"simulate (inner clock)": result.wall_time,
-                                                        "setup + close": wall - result.wall_time},
-                          extra=extra, note=note(result))
+            return Sample(
+                wall,
+                result.sim_time,
+                parts={"simulate (inner clock)": result.wall_time, "setup + close": wall - result.wall_time},
+                extra=extra,
+                note=note(result),
+            )
 
         return run
 
     variants = [Variant(FLOOR, floor), Variant(PYLOOP, python_loop)]
     variants += [Variant(norec(c), closed_loop(c)) for c in CONTROLLERS]
     variants += [Variant(PYTHON_PD, python_path)]
-    variants += [Variant(NOREC_SETUP, norec_with_setup), Variant(MCAP, recorded(False)),
-                 Variant(MCAP_RRD, recorded(True))]
+    variants += [
+        Variant(NOREC_SETUP, norec_with_setup),
+        Variant(MCAP, recorded(False)),
+        Variant(MCAP_RRD, recorded(True)),
+    ]
     return variants
 
 
@@ -224,7 +230,10 @@ def analyse(variants: list[Variant], dt: float) -> dict:
     """Every rate is per simulated second the call covered, so a run that faulted early still
     gives its true speed (flagged in `note`); ratios are paired per round."""
     by_name = {v.name: v for v in variants}
-    per_sim = lambda v: [s.wall / s.sim for s in v.samples]  # wall seconds per simulated second
+
+    def per_sim(v: Variant) -> list[float]:  # wall seconds per simulated second
+        return [s.wall / s.sim for s in v.samples]
+
     floor = per_sim(by_name[FLOOR])
     norec_setup = [s.wall for s in by_name[NOREC_SETUP].samples]
     out = {}
@@ -238,7 +247,7 @@ def analyse(variants: list[Variant], dt: float) -> dict:
             "wall": summary(walls),
             "sim_per_wall": summary([1.0 / w for w in wps]),
             "us_per_step": summary([w * dt * 1e6 for w in wps]),
-            "x_floor": summary([w / f for w, f in zip(wps, floor)]),
+            "x_floor": summary([w / f for w, f in zip(wps, floor, strict=False)]),
             "note": "; ".join(notes),
         }
         part_names = v.samples[0].parts.keys()
@@ -249,7 +258,7 @@ def analyse(variants: list[Variant], dt: float) -> dict:
             entry["extra"] = {p: summary([s.extra[p] for s in v.samples]) for p in extra_names}
         if v.name in BUDGETS:
             # same settings as the baseline, so the same simulated time: compare whole calls
-            ratios = [w / r for w, r in zip(walls, norec_setup)]
+            ratios = [w / r for w, r in zip(walls, norec_setup, strict=False)]
             entry["x_no_recording"] = summary(ratios)
             entry["x_no_recording"]["of_medians"] = statistics.median(walls) / statistics.median(norec_setup)
             entry["budget"] = BUDGETS[v.name]
@@ -266,14 +275,34 @@ def loop_table(stats: dict, duration: float, rounds: int) -> str:
     rows = []
     for name, e in stats.items():
         sp, us, xf = e["sim_per_wall"], e["us_per_step"], e["x_floor"]
-        rows.append((name, f"{sp['median']:.3f}", f"{sp['min']:.3f}", f"{sp['max']:.3f}",
-                     f"{us['median']:.1f}", f"{us['min']:.1f}", f"{us['max']:.1f}",
-                     f"{xf['median']:.2f}", f"{xf['min']:.2f}", f"{xf['max']:.2f}"))
+        rows.append(
+            (
+                name,
+                f"{sp['median']:.3f}",
+                f"{sp['min']:.3f}",
+                f"{sp['max']:.3f}",
+                f"{us['median']:.1f}",
+                f"{us['min']:.1f}",
+                f"{us['max']:.1f}",
+                f"{xf['median']:.2f}",
+                f"{xf['min']:.2f}",
+                f"{xf['max']:.2f}",
+            )
+        )
     widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header))]
-    line = lambda r: "  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
-    out = [f"closed loop, {duration:g} s simulated per run, 1 ms steps, median/min/max over {rounds} interleaved rounds",
-           "(x floor: wall time per simulated second / the floor's, paired per round)", "",
-           line(header), line(["-" * w for w in widths])]
+
+    def line(r) -> str:  # type: ignore[no-untyped-def]
+        return "  ".join(
+            str(c).ljust(w) if i == 0 else str(c).rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=False))
+        )
+
+    out = [
+        f"closed loop, {duration:g} s simulated per run, 1 ms steps, median/min/max over {rounds} interleaved rounds",
+        "(x floor: wall time per simulated second / the floor's, paired per round)",
+        "",
+        line(header),
+        line(["-" * w for w in widths]),
+    ]
     out += [line(r) for r in rows]
     for name, e in stats.items():
         if e["note"]:
@@ -283,13 +312,18 @@ def loop_table(stats: dict, duration: float, rounds: int) -> str:
     for name, target in TARGETS.items():
         xf = stats[name]["x_floor"]["median"]
         out.append(f"  {name:<34} {xf:6.2f}x  target {target}x: {'met' if xf <= target else 'NOT MET'}")
-    out += ["", "recording overhead: wall time of the whole call / 'arhfpc no recording (incl. setup)', paired per round"]
+    out += [
+        "",
+        "recording overhead: wall time of the whole call / 'arhfpc no recording (incl. setup)', paired per round",
+    ]
     for name in BUDGETS:
         e = stats[name]
         x = e["x_no_recording"]
         verdict = "within" if e["within_budget"] else "OVER"
-        out.append(f"  {name:<20} median {x['median']:.3f}x  (min {x['min']:.3f}, max {x['max']:.3f}; "
-                   f"ratio of medians {x['of_medians']:.3f})  budget {e['budget']}x: {verdict}")
+        out.append(
+            f"  {name:<20} median {x['median']:.3f}x  (min {x['min']:.3f}, max {x['max']:.3f}; "
+            f"ratio of medians {x['of_medians']:.3f})  budget {e['budget']}x: {verdict}"
+        )
     out += ["", "where the time goes (median seconds per run):"]
     for name, e in stats.items():
         if "parts_s" in e:
@@ -341,33 +375,53 @@ def bench_grid(grid_duration: float, jobs_values: list[int], tmp: Path, override
         command = f"bench_loop run_compare --duration {grid_duration:g} --jobs {jobs}"
         gc.collect()
         t0 = time.perf_counter()
-        rows, _table, figures = run_compare(list(CONTROLLERS), list(SCENARIOS), dict(overrides or {}, duration=grid_duration),
-                                            folder, GridOptions(jobs=jobs), command)
+        rows, _table, figures = run_compare(
+            list(CONTROLLERS),
+            list(SCENARIOS),
+            dict(overrides or {}, duration=grid_duration),
+            folder,
+            GridOptions(jobs=jobs),
+            command,
+        )
         wall = time.perf_counter() - t0
         statuses = sorted({r["status"] for r in rows})
         faults = [f"s{r['scenario']} {r['controller']}: {r['reason']}" for r in rows if r["status"] != "completed"]
         run_walls = [float(r["wall_time"]) for r in rows]
-        results.append({
-            "jobs": jobs, "runs": n_runs, "run_duration_s": grid_duration, "wall_s": wall,
-            "runs_per_minute": n_runs / wall * 60.0, "sum_run_loop_wall_s": sum(run_walls),
-            "figures": len(figures), "statuses": statuses, "not_completed": faults,
-        })
+        results.append(
+            {
+                "jobs": jobs,
+                "runs": n_runs,
+                "run_duration_s": grid_duration,
+                "wall_s": wall,
+                "runs_per_minute": n_runs / wall * 60.0,
+                "sum_run_loop_wall_s": sum(run_walls),
+                "figures": len(figures),
+                "statuses": statuses,
+                "not_completed": faults,
+            }
+        )
         shutil.rmtree(folder, ignore_errors=True)
     return results
 
 
 def grid_table(results: list[dict]) -> str:
-    out = [f"compare grid: {len(CONTROLLERS)} controllers x {len(SCENARIOS)} scenarios, "
-           f"{results[0]['run_duration_s']:g} s per run, run_compare (recording, tables and figures included)"]
+    out = [
+        f"compare grid: {len(CONTROLLERS)} controllers x {len(SCENARIOS)} scenarios, "
+        f"{results[0]['run_duration_s']:g} s per run, run_compare (recording, tables and figures included)"
+    ]
     for r in results:
-        out.append(f"  jobs {r['jobs']}: {r['wall_s']:.1f} s wall, {r['runs_per_minute']:.1f} runs/minute "
-                   f"(sum of the runs' simulate() clocks {r['sum_run_loop_wall_s']:.1f} s; "
-                   f"{r['figures']} figures; status {', '.join(r['statuses'])})")
+        out.append(
+            f"  jobs {r['jobs']}: {r['wall_s']:.1f} s wall, {r['runs_per_minute']:.1f} runs/minute "
+            f"(sum of the runs' simulate() clocks {r['sum_run_loop_wall_s']:.1f} s; "
+            f"{r['figures']} figures; status {', '.join(r['statuses'])})"
+        )
     for reason in results[0]["not_completed"]:
         out.append(f"  not completed (ended early, so it took less than {results[0]['run_duration_s']:g} s): {reason}")
     if len(results) > 1:
-        out.append(f"  speed-up jobs {results[-1]['jobs']} / jobs {results[0]['jobs']}: "
-                   f"{results[0]['wall_s'] / results[-1]['wall_s']:.2f}x")
+        out.append(
+            f"  speed-up jobs {results[-1]['jobs']} / jobs {results[0]['jobs']}: "
+            f"{results[0]['wall_s'] / results[-1]['wall_s']:.2f}x"
+        )
     return "\n".join(out)
 
 
@@ -384,8 +438,13 @@ def bench_full_compare(tmp: Path, jobs: int = 2, duration: float = 30.0) -> dict
     wall = time.perf_counter() - t0
     shutil.rmtree(folder, ignore_errors=True)
     n_runs = len(CONTROLLERS) * len(SCENARIOS)
-    result = {"command": " ".join(cmd[:1] + cmd[1:-2]), "returncode": proc.returncode, "wall_s": wall,
-              "runs": n_runs, "runs_per_minute": n_runs / wall * 60.0}
+    result = {
+        "command": " ".join(cmd[:1] + cmd[1:-2]),
+        "returncode": proc.returncode,
+        "wall_s": wall,
+        "runs": n_runs,
+        "runs_per_minute": n_runs / wall * 60.0,
+    }
     if proc.returncode != 0:
         result["stderr_tail"] = proc.stderr[-2000:]
     return result
@@ -405,9 +464,11 @@ def profile(controller: str, duration: float, overrides: dict | None = None, top
     buf = io.StringIO()
     stats = pstats.Stats(profiler, stream=buf)
     stats.sort_stats("tottime").print_stats(top)
-    head = (f"cProfile: {controller}, scenario 1, {duration:g} s simulated, simulate(keep_rows=False) "
-            f"took {wall:.2f} s under the profiler ({result.ticks} ticks, {result.status}"
-            f"{': ' + result.reason if result.reason else ''}); top {top} by tottime")
+    head = (
+        f"cProfile: {controller}, scenario 1, {duration:g} s simulated, simulate(keep_rows=False) "
+        f"took {wall:.2f} s under the profiler ({result.ticks} ticks, {result.status}"
+        f"{': ' + result.reason if result.reason else ''}); top {top} by tottime"
+    )
     return head + "\n" + buf.getvalue().rstrip()
 
 
@@ -415,23 +476,45 @@ def profile(controller: str, duration: float, overrides: dict | None = None, top
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run (default 5)")
     p.add_argument("--rounds", type=int, default=5, help="interleaved rounds, >= 5 recommended (default 5)")
     p.add_argument("--warmup", type=int, default=1, help="untimed rounds first (imports, caches; default 1)")
-    p.add_argument("--json", type=Path, default=DEFAULT_JSON, metavar="PATH",
-                   help="write the results here (default benchmarks/results/bench_loop.json)")
-    p.add_argument("--grid", action=argparse.BooleanOptionalAction, default=True,
-                   help="also time the compare grid at jobs 1 and 2 (default on; --no-grid to skip)")
+    p.add_argument(
+        "--json",
+        type=Path,
+        default=DEFAULT_JSON,
+        metavar="PATH",
+        help="write the results here (default benchmarks/results/bench_loop.json)",
+    )
+    p.add_argument(
+        "--grid",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also time the compare grid at jobs 1 and 2 (default on; --no-grid to skip)",
+    )
     p.add_argument("--grid-duration", type=float, default=2.0, help="simulated seconds per grid run (default 2)")
     p.add_argument("--grid-jobs", default="1,2", help="comma-separated jobs values for the grid (default 1,2)")
-    p.add_argument("--full-compare", action="store_true",
-                   help="also time `puma-contact compare --duration 30 --jobs 2` as a subprocess")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="setting override for every closed-loop run (as puma-contact --set; default: none)")
-    p.add_argument("--profile", choices=CONTROLLERS, metavar="CONTROLLER",
-                   help="only: cProfile one closed-loop simulate() of CONTROLLER, print the top 25 by tottime")
+    p.add_argument(
+        "--full-compare",
+        action="store_true",
+        help="also time `puma-contact compare --duration 30 --jobs 2` as a subprocess",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="setting override for every closed-loop run (as puma-contact --set; default: none)",
+    )
+    p.add_argument(
+        "--profile",
+        choices=CONTROLLERS,
+        metavar="CONTROLLER",
+        help="only: cProfile one closed-loop simulate() of CONTROLLER, print the top 25 by tottime",
+    )
     args = p.parse_args(argv)
     if args.rounds < 1 or args.warmup < 0 or args.duration <= 0 or args.grid_duration <= 0:
         p.error("--rounds >= 1, --warmup >= 0, durations > 0")
@@ -447,8 +530,11 @@ def main(argv: list[str] | None = None) -> int:
 
     started = _dt.datetime.now().astimezone()
     load_before = load()
-    print(f"bench_loop {started:%Y-%m-%d %H:%M:%S %Z}: {args.duration:g} s per run, {args.rounds} rounds "
-          f"(+{args.warmup} warm-up), load average {load_before}", flush=True)
+    print(
+        f"bench_loop {started:%Y-%m-%d %H:%M:%S %Z}: {args.duration:g} s per run, {args.rounds} rounds "
+        f"(+{args.warmup} warm-up), load average {load_before}",
+        flush=True,
+    )
     with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmpdir:
         tmp = Path(tmpdir)
         variants = make_variants(args.duration, tmp, overrides)
@@ -478,24 +564,39 @@ def main(argv: list[str] | None = None) -> int:
             print("\n  full compare (12 runs x 30 s, jobs 2) ...", file=sys.stderr, flush=True)
             full = bench_full_compare(tmp)
             print()
-            print(f"full compare: `{full['command']}`: {full['wall_s']:.1f} s wall, "
-                  f"{full['runs_per_minute']:.1f} runs/minute, exit code {full['returncode']}"
-                  + (" (a run ended with a fault or was lost)" if full["returncode"] == 3 else ""))
+            print(
+                f"full compare: `{full['command']}`: {full['wall_s']:.1f} s wall, "
+                f"{full['runs_per_minute']:.1f} runs/minute, exit code {full['returncode']}"
+                + (" (a run ended with a fault or was lost)" if full["returncode"] == 3 else "")
+            )
 
     report = {
         "date": started.isoformat(timespec="seconds"),
         "benchmark": "benchmarks/bench_loop.py",
         "argv": sys.argv[1:] if argv is None else argv,
-        "config": {"duration_s": args.duration, "overrides": overrides, "dt_s": dt, "steps_per_run": round(args.duration / dt),
-                   "rounds": args.rounds, "warmup_rounds": args.warmup,
-                   "order": [v.name for v in variants], "statistic": "median over rounds; min and max over rounds",
-                   "ratios": "paired per round (same round's floor / no-recording run)"},
+        "config": {
+            "duration_s": args.duration,
+            "overrides": overrides,
+            "dt_s": dt,
+            "steps_per_run": round(args.duration / dt),
+            "rounds": args.rounds,
+            "warmup_rounds": args.warmup,
+            "order": [v.name for v in variants],
+            "statistic": "median over rounds; min and max over rounds",
+            "ratios": "paired per round (same round's floor / no-recording run)",
+        },
         "machine": machine_info(),
         "load_average": {"before": load_before, "after": load()},
         "versions": recording.library_versions(),
         "loop": stats,
-        "recording_overhead": {name: {**stats[name]["x_no_recording"], "budget": BUDGETS[name],
-                                      "within_budget": stats[name]["within_budget"]} for name in BUDGETS},
+        "recording_overhead": {
+            name: {
+                **stats[name]["x_no_recording"],
+                "budget": BUDGETS[name],
+                "within_budget": stats[name]["within_budget"],
+            }
+            for name in BUDGETS
+        },
         "grid": grid,
         "full_compare": full,
     }

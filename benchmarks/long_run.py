@@ -65,10 +65,15 @@ def main(argv: list[str] | None = None) -> int:
         check_disk_space(Path(tmp), args.duration)
 
         def sample(sim_time: float) -> None:
-            samples.append({
-                "sim": sim_time, "wall": time.perf_counter() - start, "peak": peak_rss_kib() / 1024,
-                "rss": current_rss_kib() / 1024, "file": path.stat().st_size / 1e6 if path.exists() else 0.0,
-            })
+            samples.append(
+                {
+                    "sim": sim_time,
+                    "wall": time.perf_counter() - start,
+                    "peak": peak_rss_kib() / 1024,
+                    "rss": current_rss_kib() / 1024,
+                    "file": path.stat().st_size / 1e6 if path.exists() else 0.0,
+                }
+            )
 
         def progress(ticks: int) -> None:
             sim_time = ticks * period
@@ -78,15 +83,19 @@ def main(argv: list[str] | None = None) -> int:
                 pending.pop(0)
                 sample(sim_time)
 
-        print(f"{args.controller} run of {args.duration:g} s simulated, keep_rows=False, recording to {path}",
-              file=sys.stderr)
+        print(
+            f"{args.controller} run of {args.duration:g} s simulated, keep_rows=False, recording to {path}",
+            file=sys.stderr,
+        )
         result = run_recorded(settings, path, keep_rows=False, progress=progress)
         if pending:  # a checkpoint not reached by a block boundary (e.g. a fault): sample at the end
             sample(result.sim_time)
 
     print(f"status: {result.status}" + (f" ({result.reason})" if result.reason else ""))
-    print(f"{result.sim_time:g} s simulated in {result.wall_time:.1f} s wall "
-          f"({result.sim_time / result.wall_time:.1f}x real time)")
+    print(
+        f"{result.sim_time:g} s simulated in {result.wall_time:.1f} s wall "
+        f"({result.sim_time / result.wall_time:.1f}x real time)"
+    )
     print()
     print("| simulated [s] | wall [s] | peak RSS [MiB] | current RSS [MiB] | recording [MB] |")
     print("|---:|---:|---:|---:|---:|")
@@ -95,8 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     if len(samples) >= 2:
         a, b = samples[1] if len(samples) > 2 else samples[0], samples[-1]
         print()
-        print(f"from {a['sim']:.0f} s to {b['sim']:.0f} s: peak RSS {b['peak'] - a['peak']:+.1f} MiB, "
-              f"current RSS {b['rss'] - a['rss']:+.1f} MiB")
+        print(
+            f"from {a['sim']:.0f} s to {b['sim']:.0f} s: peak RSS {b['peak'] - a['peak']:+.1f} MiB, "
+            f"current RSS {b['rss'] - a['rss']:+.1f} MiB"
+        )
     return 0 if result.status == "completed" else 1
 
 

@@ -45,5 +45,7 @@ if __name__ == "__main__":
 
     for cls in (GravityPD, "pd"):
         result = puma_contact.run(controller=cls, d_scale=0.0, duration=5.0)
-        print(f"{result.settings['controller']:10s} force RMS error {result.metrics['force_rms']:.2f} N, "
-              f"I_RSE {result.metrics['i_rse']:.3f}")
+        print(
+            f"{result.settings['controller']:10s} force RMS error {result.metrics['force_rms']:.2f} N, "
+            f"I_RSE {result.metrics['i_rse']:.3f}"
+        )

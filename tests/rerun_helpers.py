@@ -76,10 +76,12 @@ class HeadlessServer:
         self.url = f"rerun+http://{LOCALHOST}:{self.port}/proxy"
         self.proc: subprocess.Popen | None = None
 
-    def __enter__(self) -> "HeadlessServer":
+    def __enter__(self) -> HeadlessServer:
         self.proc = subprocess.Popen(
             [RERUN_EXE, "--serve-grpc", "--bind", LOCALHOST, "--port", str(self.port), "--save", str(self.save)],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
         )
         try:
             wait_for_port(self.port, self.proc)

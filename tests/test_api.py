@@ -26,7 +26,7 @@ def test_run_returns_the_result_and_writes_only_when_asked(tmp_path):
     assert rec.complete and rec.settings["wall.k_e"] == 300.0
     # The same settings give the same run, in memory and read back from the file.
     assert np.array_equal(rec.arrays()["force"], a["force"]) and np.array_equal(recorded.arrays()["tau"], a["tau"])
-    with pytest.raises(SettingsError, match="--out|exists"):
+    with pytest.raises(SettingsError, match=r"--out|exists"):
         puma_contact.run(controller="pd", duration=0.3, out=tmp_path / "r.mcap")
 
 
@@ -36,13 +36,19 @@ def test_bad_setting_raises_a_settings_error_naming_it():
 
 
 def test_grid_from_python(tmp_path):
-    rows, figures = puma_contact.run_sweep("d_scale", [0.0], ["pd"], {"duration": 0.3}, tmp_path,
-                                           puma_contact.GridOptions(jobs=1))
+    rows, figures = puma_contact.run_sweep(
+        "d_scale", [0.0], ["pd"], {"duration": 0.3}, tmp_path, puma_contact.GridOptions(jobs=1)
+    )
     assert rows[0]["status"] == "completed" and figures
 
 
 def test_docs_example_plots_two_settings(tmp_path):
-    proc = subprocess.run([sys.executable, str(EXAMPLES / "force_two_settings.py"), "0.5", "f.png"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "force_two_settings.py"), "0.5", "f.png"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -19,13 +19,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from kinematics import Kinematics
 
 import puma_contact.controllers as controllers_pkg
 from puma_contact import plant as plant_module
 from puma_contact.controllers import make_controller
 from puma_contact.controllers.arhfpc import position_law as arhfpc_position_law
-from kinematics import Kinematics
-
 from puma_contact.controllers.compiled import force_advance, force_command
 from puma_contact.controllers.state import INTEGRAL, KI, KP
 from puma_contact.filters import filter_decay, filter_rate, low_pass_filter
@@ -38,9 +37,9 @@ from puma_contact.saturation import auxiliary_saturation_system, saturate
 from puma_contact.settings import resolve
 from puma_contact.tasks import Reference
 
-PERIOD = 1e-3                     # s, the control period of the defaults
+PERIOD = 1e-3  # s, the control period of the defaults
 LIMIT = np.array([50.0, 50.0, 30.0])  # N m, saturation (9)
-LAMBDA_D = 20.0                   # N
+LAMBDA_D = 20.0  # N
 Q_CENTRE = np.array([0.0, -0.50500207, 0.40516636])  # plate_sweep start pose (TCP on the plate)
 
 # The rule tables of EXPERIMENT.md section 7 step 8, written out (rows: error N, Z, P;
@@ -173,10 +172,10 @@ def test_filter_step_response_matches_closed_form():
     v0, a = np.array([0.7, -1.3, 2.0]), np.array([-0.4, 0.9, 2.0 - 3.1])
     f = Filter(t0_const, PERIOD)
     v, v_dot = f.output(v0)
-    np.testing.assert_array_equal(v, v0)          # v(0) = alpha(0) on the first call
+    np.testing.assert_array_equal(v, v0)  # v(0) = alpha(0) on the first call
     np.testing.assert_array_equal(v_dot, np.zeros(3))
     for k in range(1, n + 1):
-        f.advance(a)                              # input a held over [(k-1)T, kT)
+        f.advance(a)  # input a held over [(k-1)T, kT)
         v, v_dot = f.output(a)
         t = k * PERIOD
         exact = a + (v0 - a) * math.exp(-t / t0_const)
@@ -242,7 +241,7 @@ def test_rbf_peak_for_z_on_the_diagonal():
         nearest = np.argmin(np.abs(c - value))
         assert np.argmax(s) == nearest
         np.testing.assert_allclose(s[nearest], math.exp(-12 * (value - c[nearest]) ** 2 / 9.0), rtol=1e-12)
-    for j in (0, 17, 59):                          # exactly on a centre: s_j = 1
+    for j in (0, 17, 59):  # exactly on a centre: s_j = 1
         s = rbf_features(c[j] * np.ones(12), c, 3.0)
         np.testing.assert_allclose(s[j], 1.0, rtol=0, atol=1e-12)
         np.testing.assert_allclose(s, [gaussian(c[j] * np.ones(12), ck, 3.0) for ck in c], rtol=1e-12)
@@ -277,9 +276,9 @@ def test_adaptive_law_moves_network_output_against_x2_err():
     for _ in range(20):
         w = w + PERIOD * adaptive_law(w, s, x2, 300.0, 0.02)
     out = w @ s
-    assert out[0] < out0[0] - 1e-3                 # x2~ > 0: W^T S decreases
-    assert out[1] > out0[1] + 1e-3                 # x2~ < 0: W^T S increases
-    assert out[2] == 0.0                           # x2~ = 0 and W = 0: nothing moves
+    assert out[0] < out0[0] - 1e-3  # x2~ > 0: W^T S decreases
+    assert out[1] > out0[1] + 1e-3  # x2~ < 0: W^T S increases
+    assert out[2] == 0.0  # x2~ = 0 and W = 0: nothing moves
     # one step from 0: exactly -h P |S|^2 x2~
     w1 = PERIOD * adaptive_law(np.zeros((3, 60)), s, x2, 300.0, 0.02)
     np.testing.assert_allclose(w1 @ s, -PERIOD * 300.0 * (s @ s) * x2, rtol=1e-13)
@@ -344,8 +343,9 @@ def test_ads_above_omega_follows_printed_law():
     # backward Euler at the real period (D19): theta_new (1 + h (K0 + excess/|theta_new|^2)) = theta + h dtau
     step = auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD)
     assert np.linalg.norm(step) > OMEGA
-    np.testing.assert_allclose(step * (1 + PERIOD * (K0 + excess / float(step @ step))), theta + PERIOD * dtau,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        step * (1 + PERIOD * (K0 + excess / float(step @ step))), theta + PERIOD * dtau, rtol=1e-12
+    )
 
 
 def test_ads_huge_dtau_stays_finite_and_bounded():
@@ -364,12 +364,12 @@ def test_ads_huge_dtau_stays_finite_and_bounded():
         assert np.linalg.norm(new) <= bound
         theta = new
     first = auxiliary_saturation_system(np.array([0.1, 0.0, 0.0]), x2, dtau, K0, OMEGA, PERIOD)
-    assert np.linalg.norm(first) < 0.1                # the decay term dominates: it shrinks
+    assert np.linalg.norm(first) < 0.1  # the decay term dominates: it shrinks
 
 
 def test_ads_reduces_saturation_excess_in_a_loop():
     """commanded = tau_nominal + Ka theta, applied = sat(commanded), dtau = applied - commanded."""
-    tau_nominal = np.array([80.0, -70.0, 45.0])       # beyond [50, 50, 30] on every joint
+    tau_nominal = np.array([80.0, -70.0, 45.0])  # beyond [50, 50, 30] on every joint
     ka = np.ones(3)
     x2 = np.array([0.3, -0.2, 0.1])
     excess_without = np.abs(saturate(tau_nominal, LIMIT) - tau_nominal)
@@ -384,7 +384,7 @@ def test_ads_reduces_saturation_excess_in_a_loop():
         assert np.all(np.isfinite(theta))
     excess = np.array(excess)
     np.testing.assert_array_equal(excess[0], excess_without)
-    assert np.all(excess[1:] < excess_without)         # every tick after the first: less excess
+    assert np.all(excess[1:] < excess_without)  # every tick after the first: less excess
     # theta points against the excess (each component with the sign of dtau)
     assert np.all(np.sign(theta) == np.sign(saturate(tau_nominal, LIMIT) - tau_nominal))
     # but (26) holds |theta| at omega: the reduction is Ka omega, not the excess itself
@@ -413,7 +413,7 @@ def test_ads_holds_theta_on_the_omega_sphere_whatever_the_excess(excess):
 
 
 def test_ads_small_excess_settles_inside_the_ball_at_dtau_over_k0():
-    dtau = np.array([1e-3, -2e-3, 5e-4])                 # |dtau| / K0 < omega
+    dtau = np.array([1e-3, -2e-3, 5e-4])  # |dtau| / K0 < omega
     theta = np.zeros(3)
     for _ in range(20000):
         theta = auxiliary_saturation_system(theta, np.ones(3), dtau, K0, OMEGA, PERIOD)
@@ -437,22 +437,24 @@ def test_ads_branches_by_hand():
     a = 1 + PERIOD * K0[0]
     r = (np.linalg.norm(b) + math.sqrt(np.linalg.norm(b) ** 2 - 4 * a * PERIOD * e)) / (2 * a)
     assert r > OMEGA
-    np.testing.assert_allclose(auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD),
-                               b / (a + PERIOD * e / r**2), rtol=1e-12)
+    np.testing.assert_allclose(
+        auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD), b / (a + PERIOD * e / r**2), rtol=1e-12
+    )
     # on the sphere: neither law is consistent, theta_new = omega b / |b| (one K0)
     theta, dtau = np.zeros(3), np.array([40.0, -20.0, 10.0])
     b = PERIOD * dtau
-    np.testing.assert_allclose(auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD),
-                               OMEGA * b / np.linalg.norm(b), rtol=1e-12)
+    np.testing.assert_allclose(
+        auxiliary_saturation_system(theta, x2, dtau, K0, OMEGA, PERIOD), OMEGA * b / np.linalg.norm(b), rtol=1e-12
+    )
 
 
 # --------------------------------------------------------------------------- 5. observers (31), D2
 
-OBS_W = np.array([0.5, 2.0, 5.0, 0.5, 2.0, 5.0])      # rad/s, d_i = sin(w_i t)
+OBS_W = np.array([0.5, 2.0, 5.0, 0.5, 2.0, 5.0])  # rad/s, d_i = sin(w_i t)
 OBS_L = np.array([1.0, 1.0, 1.0, 5.0, 5.0, 5.0])
 OBS_STEP = 1e-4
 OBS_T = 18.0
-OBS_SETTLE = 9.0                                       # s: e^(-9) of the L = 1 transient is left
+OBS_SETTLE = 9.0  # s: e^(-9) of the L = 1 transient is left
 
 
 class Observer:
@@ -485,7 +487,7 @@ def observer_run():
     Six independent channels (w, L) in one observer of size 6; u is a stable feedback plus
     a drive so that x2 is not trivial. The plant is stepped exactly for u held per step.
     """
-    h, n = OBS_STEP, int(round(OBS_T / OBS_STEP))
+    h, n = OBS_STEP, round(OBS_T / OBS_STEP)
     mdo = Observer(MDO, OBS_L, h)
     std = Observer(STANDARD, OBS_L, h)
     x1, x2 = np.full(6, 0.2), np.zeros(6)
@@ -500,7 +502,7 @@ def observer_run():
         est_m = mdo.disturbance_observer(x1, x1_err_rate)
         est_s = std.disturbance_observer(x1, x1_err_rate)
         if k == 0:
-            np.testing.assert_array_equal(est_m, np.zeros(6))   # d^(0) = 0
+            np.testing.assert_array_equal(est_m, np.zeros(6))  # d^(0) = 0
             np.testing.assert_array_equal(est_s, np.zeros(6))
         if t >= OBS_SETTLE and k % 10 == 0:
             times.append(t)
@@ -523,7 +525,7 @@ def test_printed_mdo_follows_l_s_over_s_plus_l(observer_run):
     s = 1j * OBS_W
     expected = steady_state(OBS_L * s / (s + OBS_L), t)
     err = np.abs(d_mdo - expected).max(axis=0)
-    assert np.all(err < 0.02), err                      # amplitude of d is 1
+    assert np.all(err < 0.02), err  # amplitude of d is 1
     # and it is not d itself (D2): at w = 0.5, L = 1, |H| = 0.45 and the phase leads by 63 deg
     d_true = np.sin(OBS_W * t[:, None])
     assert np.abs(d_mdo - d_true).max(axis=0)[0] > 0.5
@@ -587,8 +589,8 @@ def test_memberships_are_triangles_that_sum_to_one():
 
 
 def test_fuzzy_gains_are_continuous():
-    errors = np.linspace(-40.0, 40.0, 161)             # 0.5 N steps, the kinks at 0 and +-20 on the grid
-    rates = np.linspace(-400.0, 400.0, 161)            # 5 N/s steps
+    errors = np.linspace(-40.0, 40.0, 161)  # 0.5 N steps, the kinks at 0 and +-20 on the grid
+    rates = np.linspace(-400.0, 400.0, 161)  # 5 N/s steps
     grid = np.array([[fuzzy_gains(e, r, 20.0, 200.0, P_KP, P_KI) for r in rates] for e in errors])
     de, dr = errors[1] - errors[0], rates[1] - rates[0]
     for k, step in enumerate((P_KP, P_KI)):
@@ -600,14 +602,14 @@ def test_fuzzy_gains_are_continuous():
 
 
 def test_fuzzy_pi_loop_schedules_gains_from_error_and_rate():
-    ctrl = build("arhfpc-paper")                       # Kp0 = 10, Ki0 = 5 (Table 1)
+    ctrl = build("arhfpc-paper")  # Kp0 = 10, Ki0 = 5 (Table 1)
     par, st = ctrl.params, ctrl.state
-    f1 = force_command(par, st, 12.0, LAMBDA_D)        # e = -8 N, rate 0 on the first tick
+    f1 = force_command(par, st, 12.0, LAMBDA_D)  # e = -8 N, rate 0 on the first tick
     dkp, dki = hand_fuzzy(-8.0, 0.0)
     assert (st.force[KP], st.force[KI]) == pytest.approx((10.0 + dkp, 5.0 + dki))
-    assert f1 == pytest.approx(-(10.0 + dkp) * -8.0)   # pushes into the wall (D4)
+    assert f1 == pytest.approx(-(10.0 + dkp) * -8.0)  # pushes into the wall (D4)
     force_advance(par, st, False)
-    f2 = force_command(par, st, 12.1, LAMBDA_D)        # e = -7.9 N, rate +100 N/s
+    f2 = force_command(par, st, 12.1, LAMBDA_D)  # e = -7.9 N, rate +100 N/s
     dkp, dki = hand_fuzzy(-7.9, 100.0)
     assert (st.force[KP], st.force[KI]) == pytest.approx((10.0 + dkp, 5.0 + dki))
     assert f2 == pytest.approx(-((10.0 + dkp) * -7.9 + (5.0 + dki) * (-8.0 * PERIOD)))
@@ -655,16 +657,16 @@ def test_controllers_run_from_measurement_and_reference_only(case, kinematics, n
     copies = [(m.q.copy(), m.qd.copy(), r.q.copy(), r.qd.copy(), r.qdd.copy(), r.tcp.copy()) for m, r in inputs]
     ctrl_a, ctrl_b = build(case), build(case)
     tau_a, int_a = drive(ctrl_a, inputs)
-    for (m, r), arrays in zip(inputs, copies):            # the inputs are read, never written
-        for got, kept in zip((m.q, m.qd, r.q, r.qd, r.qdd, r.tcp), arrays):
+    for (m, r), arrays in zip(inputs, copies, strict=False):  # the inputs are read, never written
+        for got, kept in zip((m.q, m.qd, r.q, r.qd, r.qdd, r.tcp), arrays, strict=False):
             np.testing.assert_array_equal(got, kept)
     tau_b, int_b = drive(ctrl_b, inputs)
     assert tau_a.shape == (100, 3)
     assert np.all(np.isfinite(tau_a)) and np.all(np.isfinite(int_a))
     assert int_a.shape[1] == ctrl_a.internals_size
-    np.testing.assert_array_equal(tau_a, tau_b)         # deterministic
+    np.testing.assert_array_equal(tau_a, tau_b)  # deterministic
     np.testing.assert_array_equal(int_a, int_b)
-    assert np.ptp(tau_a, axis=0).min() > 0              # the torque follows the inputs
+    assert np.ptp(tau_a, axis=0).min() > 0  # the torque follows the inputs
     paths = find_mjdata(ctrl_a)
     assert paths, "the walker must at least find the nominal model's MjData"
     assert all(p[0] == "nominal" for p in paths), paths
@@ -689,7 +691,9 @@ def test_controller_sources_do_not_touch_the_plant():
             if isinstance(node, ast.ImportFrom) and node.module:
                 if node.module == "puma_contact.plant":
                     assert [a.name for a in node.names] == ["Measurement"], path
-                assert node.module not in ("puma_contact.loop", "puma_contact.runner", "puma_contact.disturbances"), path
+                assert node.module not in ("puma_contact.loop", "puma_contact.runner", "puma_contact.disturbances"), (
+                    path
+                )
                 if node.module == "puma_contact":
                     assert all(a.name not in ("plant", "loop", "disturbances") for a in node.names), path
 
@@ -702,7 +706,7 @@ def test_reset_gives_bit_identical_rerun(case, kinematics):
     inputs = hand_inputs(kinematics, 50, seed=8)
     ctrl = build(case)
     tau_1, int_1 = drive(ctrl, inputs)
-    if ctrl.name == "arhfpc":                            # the states really moved
+    if ctrl.name == "arhfpc":  # the states really moved
         assert np.abs(ctrl.state.weights).max() > 0 and np.abs(ctrl.state.delta).max() > 0
     assert ctrl.state.force[INTEGRAL] != 0.0
     ctrl.reset()
@@ -751,7 +755,7 @@ def baseline_tick1(case, hybrid, kinematics):
     tau0 = ctrl.compute(m0, r0)
     ctrl.advance(saturate(tau0, LIMIT))
     tau1 = ctrl.compute(m1, r1)
-    nom = ctrl.nominal                                   # now at the state of tick 1
+    nom = ctrl.nominal  # now at the state of tick 1
     x1 = hand_x1_err(hybrid, kinematics, NominalModel(), m1, r1)
     x1_rate = (m1.q - m0.q) / PERIOD - r1.qd
     np.testing.assert_allclose(ctrl.state.x1_err, x1, rtol=1e-9, atol=1e-12)
@@ -765,7 +769,7 @@ def baseline_tick1(case, hybrid, kinematics):
 
 @pytest.mark.parametrize("hybrid", ["literal", "projected"])
 def test_pd_law_61(hybrid, kinematics):
-    ctrl, tau1, m1, r1, x1, x1_rate, force_torque = baseline_tick1("pd", hybrid, kinematics)
+    ctrl, tau1, _m1, _r1, x1, x1_rate, force_torque = baseline_tick1("pd", hybrid, kinematics)
     expected = -200.0 * x1 - 150.0 * x1_rate
     np.testing.assert_allclose(ctrl.state.tau_cmd, expected, rtol=1e-9)
     np.testing.assert_allclose(tau1, expected + force_torque, rtol=1e-9)
@@ -785,14 +789,19 @@ def test_smc_law_62_read_with_ks1(hybrid, kinematics):
 
 @pytest.mark.parametrize("hybrid", ["literal", "projected"])
 def test_backstepping_law_63(hybrid, kinematics):
-    ctrl, tau1, m1, r1, x1, x1_rate, force_torque = baseline_tick1("backstepping", hybrid, kinematics)
+    ctrl, tau1, m1, r1, x1, _x1_rate, force_torque = baseline_tick1("backstepping", hybrid, kinematics)
     nom = ctrl.nominal
     kb1, kb2, eye = 50.0 * np.eye(3), 45.0 * np.eye(3), np.eye(3)
     x2, qd_d = m1.qd, r1.qd
-    c_x2 = nom.coriolis(x2)                               # C(q, q') x2 with x2 = q'
+    c_x2 = nom.coriolis(x2)  # C(q, q') x2 with x2 = q'
     expected = (
-        nom.M @ r1.qdd + c_x2 - kb2 @ x2 - nom.M @ kb1 @ x2 + nom.G
-        - (kb1 @ kb2 + eye) @ x1 + (nom.M @ kb1 + kb2) @ qd_d
+        nom.M @ r1.qdd
+        + c_x2
+        - kb2 @ x2
+        - nom.M @ kb1 @ x2
+        + nom.G
+        - (kb1 @ kb2 + eye) @ x1
+        + (nom.M @ kb1 + kb2) @ qd_d
     )
     np.testing.assert_allclose(tau1, expected + force_torque, rtol=1e-9)
 
@@ -824,7 +833,7 @@ def test_arhfpc_ticks_by_hand(hybrid, kinematics):
     (m0, r0), (m1, r1) = two_ticks(kinematics)
     ctrl = build("arhfpc-paper", hybrid=hybrid)
     k1, k2 = np.diag([300.0, 300.0, 200.0]), np.diag([300.0, 300.0, 200.0])
-    L, t0_const, p_gain, sigma = np.eye(3), 0.01, 300.0, 0.02
+    L, t0_const, p_gain = np.eye(3), 0.01, 300.0
     centres = np.linspace(-2.0, 2.0, 60)
     nom = NominalModel()
 
@@ -871,7 +880,7 @@ def test_arhfpc_ticks_by_hand(hybrid, kinematics):
     x1r_1 = (m1.q - m0.q) / PERIOD - r1.qd
     d_hat1 = delta1 + L @ x1r_1
     alpha1 = -k1 @ x1_1 + r1.qd - d_hat1
-    v1 = alpha0                                   # v1 = alpha0 + (v0 - alpha0) e^(-T/T0), v0 = alpha0
+    v1 = alpha0  # v1 = alpha0 + (v0 - alpha0) e^(-T/T0), v0 = alpha0
     v_dot1 = (alpha1 - v1) / t0_const
     x2e1 = m1.qd - v1
     s1 = features(np.concatenate([m1.q, m1.qd, v1, v_dot1]))

@@ -253,8 +253,14 @@ def test_info_prints_masses_and_inertia(tmp_path):
     proc = cli("info", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
-    for body, mass in (("link2", "17.4"), ("link3", "4.8"), ("link4", "0.82"), ("link5", "0.34"),
-                       ("link6", "0.09"), ("plate", "0.2")):
+    for body, mass in (
+        ("link2", "17.4"),
+        ("link3", "4.8"),
+        ("link4", "0.82"),
+        ("link5", "0.34"),
+        ("link6", "0.09"),
+        ("plate", "0.2"),
+    ):
         assert re.search(rf"body {body}\s+mass {re.escape(mass)} kg", out), body
     assert "M(q0)" in out
     # Parse the 3x3 matrix printed after "M(q0)" and compare with the nominal model.

@@ -15,7 +15,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from puma_contact.compare import GridOptions, run_sweep  # noqa: E402
+from puma_contact.compare import GridOptions, run_sweep
 
 VOLATILE = {"wall_time"}
 
@@ -43,8 +43,7 @@ def cluster():
     from dask.distributed import Client, LocalCluster
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                         dashboard_address=None)
+        c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None)
         client = Client(c)
         yield c, client
         client.close()
@@ -52,8 +51,25 @@ def cluster():
 
 
 def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "puma_contact", "sweep", "--param", "duration", "--values", "0.3,40",
-            "--controllers", "pd", "--backend", "dask", "--scheduler", scheduler, "--out", str(folder), *extra]
+    args = [
+        sys.executable,
+        "-m",
+        "puma_contact",
+        "sweep",
+        "--param",
+        "duration",
+        "--values",
+        "0.3,40",
+        "--controllers",
+        "pd",
+        "--backend",
+        "dask",
+        "--scheduler",
+        scheduler,
+        "--out",
+        str(folder),
+        *extra,
+    ]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -73,7 +89,7 @@ def test_killed_worker_loses_one_run_and_resume_completes_it(tmp_path, cluster):
     time.sleep(0.5)
     pid = client.run(os.getpid, workers=[victim])[victim]
     os.kill(pid, signal.SIGKILL)
-    out, err = proc.communicate(timeout=120)
+    _out, err = proc.communicate(timeout=120)
     assert proc.returncode == 3, err
     rows = _table(folder / "sweep_duration.csv")
     assert [r["status"] for r in rows] == ["completed", "lost"]
@@ -82,7 +98,7 @@ def test_killed_worker_loses_one_run_and_resume_completes_it(tmp_path, cluster):
     stamp = short.stat().st_mtime_ns
 
     again = _sweep(folder, c.scheduler_address, "--resume")
-    out, err = again.communicate(timeout=180)
+    _out, err = again.communicate(timeout=180)
     assert again.returncode == 0, err
     rows = _table(folder / "sweep_duration.csv")
     assert [r["status"] for r in rows] == ["completed", "completed"]

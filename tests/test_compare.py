@@ -61,8 +61,7 @@ def test_table_and_figures_are_written(grid):
     assert "I_RSE (68)" in table and "| arhfpc |" in table
     names = {p.name for p in figures}
     for s in SCENARIOS:
-        for kind in ("tracking", "joint_errors", "control_effort", "force", "force_error", "d_estimate",
-                     "rbf_weights"):
+        for kind in ("tracking", "joint_errors", "control_effort", "force", "force_error", "d_estimate", "rbf_weights"):
             assert f"{kind}_s{s}.png" in names
     for p in figures:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -78,8 +77,11 @@ def test_sweep_writes_csv_and_figures(tmp_path):
 
 
 def test_compare_cli_rejects_unknown_controller(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "puma_contact", "compare", "--controllers", "pd,foo",
-                           "--out", str(tmp_path / "c")], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "puma_contact", "compare", "--controllers", "pd,foo", "--out", str(tmp_path / "c")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "--controllers" in proc.stderr
 
@@ -90,9 +92,25 @@ def test_compare_can_save_an_rrd_per_run(tmp_path):
     from rerun.chunk import RrdReader
 
     folder = tmp_path / "c"
-    proc = subprocess.run([sys.executable, "-m", "puma_contact", "compare", "--controllers", "pd,smc",
-                           "--scenarios", "1", "--duration", "0.3", "--rerun-save", "--out", str(folder)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "puma_contact",
+            "compare",
+            "--controllers",
+            "pd,smc",
+            "--scenarios",
+            "1",
+            "--duration",
+            "0.3",
+            "--rerun-save",
+            "--out",
+            str(folder),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     for name in ("s1_pd", "s1_smc"):
         assert (folder / f"{name}.mcap").exists()

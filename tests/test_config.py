@@ -19,8 +19,9 @@ from puma_contact.settings import SettingsError, resolve, resolve_sources
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=120
+    )
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
@@ -46,16 +47,17 @@ def test_config_stacks_after_scenario_and_preset_and_before_set(tmp_path):
     path.write_text('preset = "contact"\ntau_d_amplitude = 3.0\nd_scale = 0.25\n[arhfpc]\nk0 = [7.0, 7.0, 7.0]\n')
     s, sources = resolve_sources(scenario=2, overrides={"d_scale": 0.5}, config=str(path))
     assert s["tau_d_amplitude"] == 3.0 and sources["tau_d_amplitude"] == "config"  # scenario 2 says 5
-    assert s["arhfpc"]["k0"] == [7.0, 7.0, 7.0]                                      # the preset says 2
-    assert s["arhfpc"]["kp0"] == 100.0 and sources["arhfpc.kp0"] == "preset"       # the config chose contact
+    assert s["arhfpc"]["k0"] == [7.0, 7.0, 7.0]  # the preset says 2
+    assert s["arhfpc"]["kp0"] == 100.0 and sources["arhfpc.kp0"] == "preset"  # the config chose contact
     assert s["d_scale"] == 0.5 and sources["d_scale"] == "--set"
     assert s["config"] == str(path.resolve())
 
 
 def test_a_run_with_a_config_of_ones_own_records_it(tmp_path):
     (tmp_path / "stiff.toml").write_text("[wall]\nk_e = 250.0\n")
-    proc = cli("run", "--config", "stiff.toml", "--controller", "pd", "--duration", "0.2", "--out", "x.mcap",
-               cwd=tmp_path)
+    proc = cli(
+        "run", "--config", "stiff.toml", "--controller", "pd", "--duration", "0.2", "--out", "x.mcap", cwd=tmp_path
+    )
     assert proc.returncode == 0, proc.stderr
     stored = read_recording(tmp_path / "x.mcap").settings  # flat keys
     assert stored["wall.k_e"] == 250.0
@@ -106,7 +108,7 @@ def bad_config_runs(tmp_path_factory):
             folder.mkdir()
             jobs[(command, case)] = (folder, [*args, "--config", str(root / case)])
     with ThreadPoolExecutor(4) as pool:
-        procs = dict(zip(jobs, pool.map(lambda job: cli(*job[1], cwd=job[0]), jobs.values())))
+        procs = dict(zip(jobs, pool.map(lambda job: cli(*job[1], cwd=job[0]), jobs.values()), strict=False))
     return root, jobs, procs
 
 
@@ -120,13 +122,16 @@ def test_every_command_rejects_a_bad_config_with_one_line(bad_config_runs, comma
         assert list(jobs[(command, case)][0].iterdir()) == []  # nothing written
 
 
-@pytest.mark.parametrize("setting, needle", [
-    ("wall.model=rubber", "allowed values are plate, spring"),
-    ("wall.side=left", "allowed values are above, below"),
-    ("wall.one_sided=1", "expected a boolean"),
-    ("robot.motor_inertia=no", "expected a boolean"),
-    ("robot.joint_limits=0", "expected a boolean"),
-])
+@pytest.mark.parametrize(
+    "setting, needle",
+    [
+        ("wall.model=rubber", "allowed values are plate, spring"),
+        ("wall.side=left", "allowed values are above, below"),
+        ("wall.one_sided=1", "expected a boolean"),
+        ("robot.motor_inertia=no", "expected a boolean"),
+        ("robot.joint_limits=0", "expected a boolean"),
+    ],
+)
 def test_the_new_settings_are_validated(setting, needle):
     key, _, value = setting.partition("=")
     with pytest.raises(SettingsError, match=needle):
@@ -163,7 +168,8 @@ def test_grid_cells_carry_the_config(tmp_path):
     from puma_contact.smoke import smoke_cells
 
     cells = smoke_cells(0.1, tmp_path, "table") + compare_cells(
-        ["pd"], [1, 2], {"config": "table"}, tmp_path, GridOptions(jobs=1))
+        ["pd"], [1, 2], {"config": "table"}, tmp_path, GridOptions(jobs=1)
+    )
     for cell in cells:
         s = resolve(overrides=cell.overrides)
         assert (s["config"], s["wall"]["side"]) == ("table", "below"), cell.label

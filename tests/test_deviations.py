@@ -85,7 +85,10 @@ def test_d16_contact_preset_changes_only_the_documented_gains():
     contact = flatten(resolve(overrides={"preset": "contact"}))
     assert resolve()["preset"] == "paper"
     assert (table1["arhfpc.k1"], table1["arhfpc.k2"], table1["arhfpc.kp0"]) == (
-        [300.0, 300.0, 200.0], [300.0, 300.0, 200.0], 10.0)
+        [300.0, 300.0, 200.0],
+        [300.0, 300.0, 200.0],
+        10.0,
+    )
     changed = {k for k in table1 if k.startswith("arhfpc.") and table1[k] != contact[k]}
     assert changed == {"arhfpc.kp0", "arhfpc.k1", "arhfpc.k2"}
     assert contact["arhfpc.kp0"] == 100.0

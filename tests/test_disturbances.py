@@ -67,9 +67,7 @@ def test_joint_friction_parameters_are_used():
     """Each parameter must enter where (2) puts it (guards against swapped gammas)."""
     qd = np.array([-2.0, 0.3, 1.7])
     params = dict(phi1=0.7, gamma1=2.0, phi2=0.3, gamma2=0.25, phi3=0.1, gamma3=4.0)
-    want = (
-        0.7 * (np.tanh(2.0 * qd) - np.tanh(0.25 * qd)) + 0.3 * np.tanh(4.0 * qd) + 0.1 * qd
-    )
+    want = 0.7 * (np.tanh(2.0 * qd) - np.tanh(0.25 * qd)) + 0.3 * np.tanh(4.0 * qd) + 0.1 * qd
     np.testing.assert_allclose(disturbances.joint_friction(qd, **params), want, atol=1e-14)
 
 
@@ -97,7 +95,7 @@ def test_mismatched_integral_matches_quadrature():
     for a, b in intervals:
         diff = disturbances.mismatched_integral(b) - disturbances.mismatched_integral(a)
         for j in range(3):
-            want, err = quad(lambda t: d_ref(t)[j], a, b, limit=400, epsabs=1e-12, epsrel=1e-12)
+            want, _err = quad(lambda t, j=j: d_ref(t)[j], a, b, limit=400, epsabs=1e-12, epsrel=1e-12)
             assert diff[j] == pytest.approx(want, abs=1e-10), (a, b, j)
 
 
@@ -175,7 +173,7 @@ def test_slip_is_exact_integral_of_d(t0, qd0):
         p.step()
     t1 = with_slip.time
     assert t1 == without.time
-    want = [quad(lambda t: d_ref(t)[j], t0, t1, epsabs=1e-15, epsrel=1e-14)[0] for j in range(3)]
+    want = [quad(lambda t, j=j: d_ref(t)[j], t0, t1, epsabs=1e-15, epsrel=1e-14)[0] for j in range(3)]
     dq = with_slip.data.qpos[:3] - without.data.qpos[:3]
     np.testing.assert_allclose(dq, want, rtol=0, atol=1e-12)
     assert np.abs(dq).max() > 1e-4  # ~1 mrad per step: the check is not vacuous

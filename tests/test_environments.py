@@ -41,8 +41,17 @@ def test_two_sided_spring_pulls_on_the_free_side_and_one_sided_does_not(tmp_path
     not press (zero torque command would be simplest; a PD on a desired path off the table
     does the same): two-sided, lambda < 0 pulls it back; one-sided, lambda stays 0."""
     for one_sided in (False, True):
-        s = resolve(overrides={**SPRING, "wall.side": "below", "task": "plate_sweep", "lambda_d": 0.0,
-                               "k_e_nominal": 100.0, "wall.one_sided": one_sided, "wall.x_e": 0.75})
+        s = resolve(
+            overrides={
+                **SPRING,
+                "wall.side": "below",
+                "task": "plate_sweep",
+                "lambda_d": 0.0,
+                "k_e_nominal": 100.0,
+                "wall.one_sided": one_sided,
+                "wall.x_e": 0.75,
+            }
+        )
         a = Experiment(s).simulate().arrays()
         penetration = -(a["tcp"][:, 2] - 0.75)
         assert (penetration < -1e-4).any()  # on the free side for a while
@@ -95,8 +104,8 @@ def test_table_below_is_pressed_downwards_within_the_joint_ranges():
     result = Experiment(s).simulate()
     a = result.arrays()
     assert result.status == "completed"
-    assert (a["force"][a["t"] > 0.5] > 0).all()          # pressing on the table...
-    assert (a["deflection"][a["t"] > 0.5] > 0).all()     # ...which gives downwards
+    assert (a["force"][a["t"] > 0.5] > 0).all()  # pressing on the table...
+    assert (a["deflection"][a["t"] > 0.5] > 0).all()  # ...which gives downwards
     plant = Experiment(s).plant
     assert plant.model.jnt_range[3].tolist() == [-0.5, 0.0]  # the plate travels down only
 

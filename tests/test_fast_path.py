@@ -38,7 +38,7 @@ def settings_of(controller: str, scenario: int, task: str, duration: float, **ex
     return resolve(scenario=scenario, overrides={"controller": controller, "task": task, "duration": duration, **extra})
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def reference_run(controller: str, scenario: int, task: str, duration: float = 5.0):
     result = ReferenceExperiment(settings_of(controller, scenario, task, duration)).simulate()
     return result.layout, result.arrays(), result.rows
@@ -55,9 +55,16 @@ def replay_ticks(controller, arrays: dict, layout) -> tuple[np.ndarray, np.ndarr
     internals = np.empty((n, controller.internals_size))
     controller.reset()
     for k in range(n):
-        meas = Measurement(float(arrays["t"][k]), arrays["q"][k].copy(), arrays["qd"][k].copy(), float(arrays["force"][k]))
-        ref = Reference(arrays["q_d"][k].copy(), arrays["qd_d"][k].copy(), arrays["qdd_d"][k].copy(),
-                        arrays["tcp_d"][k].copy(), float(arrays["force_d"][k]))
+        meas = Measurement(
+            float(arrays["t"][k]), arrays["q"][k].copy(), arrays["qd"][k].copy(), float(arrays["force"][k])
+        )
+        ref = Reference(
+            arrays["q_d"][k].copy(),
+            arrays["qd_d"][k].copy(),
+            arrays["qdd_d"][k].copy(),
+            arrays["tcp_d"][k].copy(),
+            float(arrays["force_d"][k]),
+        )
         tau_cmd[k] = controller.compute(meas, ref)
         controller.advance(arrays["tau"][k].copy())
         internals[k] = controller.internals()
@@ -92,7 +99,9 @@ def compared(fast, layout, rows: np.ndarray, tau: np.ndarray, internals: np.ndar
     names = [n for n, _ in fast.internal_groups if n in recorded]
     split = layout.split(rows)
     reference = np.column_stack([split[n] for n in names])
-    return np.hstack([tau, internals_of(fast.internal_groups, internals, names)]), np.hstack([split["tau_cmd"], reference])
+    return np.hstack([tau, internals_of(fast.internal_groups, internals, names)]), np.hstack(
+        [split["tau_cmd"], reference]
+    )
 
 
 @pytest.mark.parametrize("controller,scenario,task", CASES)
@@ -118,11 +127,47 @@ def test_closed_loop_agrees_with_the_reference_for_0_2_s(controller, scenario, t
 
 # ----------------------------------------------------------------- the check can fail
 
-GAINS = ("kp0", "ki0", "error_scale", "rate_scale", "dkp_step", "dki_step", "pd_kp", "pd_kd", "ks1", "ks2",
-         "kb1", "kb2", "k0", "k1", "k2", "ka", "t0", "observer_gain", "rbf_width", "adaptation_gain", "leakage")
+GAINS = (
+    "kp0",
+    "ki0",
+    "error_scale",
+    "rate_scale",
+    "dkp_step",
+    "dki_step",
+    "pd_kp",
+    "pd_kd",
+    "ks1",
+    "ks2",
+    "kb1",
+    "kb2",
+    "k0",
+    "k1",
+    "k2",
+    "ka",
+    "t0",
+    "observer_gain",
+    "rbf_width",
+    "adaptation_gain",
+    "leakage",
+)
 USED_BY = {
-    "arhfpc": ("kp0", "ki0", "error_scale", "rate_scale", "dkp_step", "dki_step", "k0", "k1", "k2", "ka", "t0",
-               "observer_gain", "rbf_width", "adaptation_gain", "leakage"),
+    "arhfpc": (
+        "kp0",
+        "ki0",
+        "error_scale",
+        "rate_scale",
+        "dkp_step",
+        "dki_step",
+        "k0",
+        "k1",
+        "k2",
+        "ka",
+        "t0",
+        "observer_gain",
+        "rbf_width",
+        "adaptation_gain",
+        "leakage",
+    ),
     "pd": ("kp0", "ki0", "pd_kp", "pd_kd"),
     "smc": ("kp0", "ki0", "ks1", "ks2"),
     "backstepping": ("kp0", "ki0", "kb1", "kb2"),
@@ -200,8 +245,9 @@ def plant_steps(overrides: dict, steps: int = 1500, every: int = 7):
         force_before = plant.wall_force()
         plant.step()
         if k % every == 0:
-            samples.append((before, force_before, d.qpos.copy(), d.qvel.copy(), d.time, plant.truth.copy(),
-                            plant.wall_force()))
+            samples.append(
+                (before, force_before, d.qpos.copy(), d.qvel.copy(), d.time, plant.truth.copy(), plant.wall_force())
+            )
     return s, samples
 
 

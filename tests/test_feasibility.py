@@ -14,13 +14,19 @@ import subprocess
 import sys
 from pathlib import Path
 
+import dh_reference as ref
 import numpy as np
 import pytest
 
-import dh_reference as ref
 from puma_contact import disturbances
 from puma_contact.feasibility import (
-    D_SCALE_BOUND, analyse, d_max_for, mismatched_rate, report, search_d_max, torque_terms,
+    D_SCALE_BOUND,
+    analyse,
+    d_max_for,
+    mismatched_rate,
+    report,
+    search_d_max,
+    torque_terms,
 )
 from puma_contact.settings import resolve
 from puma_contact.tasks import make_task
@@ -37,8 +43,13 @@ TOLERANCE = 1e-9  # N m; the measured worst error is printed by the test (about 
 
 
 def d_paper(t: float) -> np.ndarray:  # (65)
-    return np.array([np.cos(2.5 * t) - 2 * np.cos(3.5 * t), 2 * np.cos(3.5 * t) - np.sin(2.5 * t),
-                     np.sin(2.5 * t) + 2 * np.cos(3.5 * t)])
+    return np.array(
+        [
+            np.cos(2.5 * t) - 2 * np.cos(3.5 * t),
+            2 * np.cos(3.5 * t) - np.sin(2.5 * t),
+            np.sin(2.5 * t) + 2 * np.cos(3.5 * t),
+        ]
+    )
 
 
 def d_rate_paper(t: float, h: float = 1e-20) -> np.ndarray:  # d' by the complex step, exact to rounding
@@ -135,8 +146,9 @@ def test_d_max_at_the_ends_of_the_search():
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_feasibility_command_writes_json_and_figure(tmp_path):
@@ -155,11 +167,14 @@ def test_feasibility_command_writes_json_and_figure(tmp_path):
     assert (tmp_path / "f" / "feasibility.png").stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--set", "wall.side=left"], "wall.side"),
-    (["--config", "no_such_config"], "no_such_config"),
-    (["--duration", "-1"], "duration"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--set", "wall.side=left"], "wall.side"),
+        (["--config", "no_such_config"], "no_such_config"),
+        (["--duration", "-1"], "duration"),
+    ],
+)
 def test_feasibility_bad_input_exits_2_with_one_line(tmp_path, args, needle):
     proc = cli("feasibility", *args, "--out", "f", cwd=tmp_path)
     assert proc.returncode == 2
@@ -180,9 +195,31 @@ def test_d_scale_sweep_figures_draw_d_max(tmp_path):
     """The sweep's figures mark d_max of the sweep's own settings (here the table, d_max ~1)."""
     out = tmp_path / "sweep"
     done = subprocess.run(
-        [sys.executable, "-m", "puma_contact", "sweep", "--param", "d_scale", "--values", "0,1", "--controllers", "pd",
-         "--duration", "0.3", "--config", "table", "--figure-format", "svg", "--jobs", "1", "--out", str(out)],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "puma_contact",
+            "sweep",
+            "--param",
+            "d_scale",
+            "--values",
+            "0,1",
+            "--controllers",
+            "pd",
+            "--duration",
+            "0.3",
+            "--config",
+            "table",
+            "--figure-format",
+            "svg",
+            "--jobs",
+            "1",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
     from puma_contact.feasibility import d_max_for

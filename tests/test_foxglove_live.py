@@ -31,8 +31,9 @@ async def _listen(url: str, seconds: float) -> tuple[dict, dict]:
     deadline = time.monotonic() + 30
     while True:  # the server starts with the run: retry until it accepts
         try:
-            ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-                                          max_size=None, open_timeout=3)
+            ws = await websockets.connect(
+                url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], max_size=None, open_timeout=3
+            )
             break
         except OSError:
             if time.monotonic() > deadline:
@@ -53,12 +54,18 @@ async def _listen(url: str, seconds: float) -> tuple[dict, dict]:
                         for c in new:
                             channels[c["id"]] = c
                             by_sub[c["id"]] = c["topic"]
-                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                            {"id": c["id"], "channelId": c["id"]} for c in new]}))
+                        await ws.send(
+                            json.dumps(
+                                {
+                                    "op": "subscribe",
+                                    "subscriptions": [{"id": c["id"], "channelId": c["id"]} for c in new],
+                                }
+                            )
+                        )
                 elif frame[0] == 0x01:  # message data: opcode, subscription id, log time, payload
                     sub, stamp = struct.unpack_from("<IQ", frame, 1)
                     got.setdefault(by_sub[sub], []).append((stamp, bytes(frame[13:])))
-        except (asyncio.TimeoutError, websockets.ConnectionClosed):
+        except (TimeoutError, websockets.ConnectionClosed):
             pass
     return {c["topic"]: c for c in channels.values()}, got
 
@@ -75,9 +82,26 @@ def _decoder(channel: dict):
 def live(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fox")
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "puma_contact", "run", "--controller", "pd", "--duration", "3",
-                             "--foxglove-serve", str(port), "--out", "f.mcap"], cwd=folder, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "puma_contact",
+            "run",
+            "--controller",
+            "pd",
+            "--duration",
+            "3",
+            "--foxglove-serve",
+            str(port),
+            "--out",
+            "f.mcap",
+        ],
+        cwd=folder,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     channels, got = asyncio.run(_listen(f"ws://127.0.0.1:{port}", seconds=60))
     out, err = proc.communicate(timeout=60)
     return proc.returncode, out, err, channels, got, folder / "f.mcap", port
@@ -96,8 +120,10 @@ def test_every_mcap_topic_is_served_with_its_schema(live):
     assert set(channels) == set(mcap_topics)
     for topic, schema in mcap_topics.items():
         assert channels[topic]["schemaName"] == schema.name
-        assert channels[topic]["encoding"] == summary.channels[
-            next(i for i, c in summary.channels.items() if c.topic == topic)].message_encoding
+        assert (
+            channels[topic]["encoding"]
+            == summary.channels[next(i for i, c in summary.channels.items() if c.topic == topic)].message_encoding
+        )
         if schema.encoding == "protobuf":
             assert base64.b64decode(channels[topic]["schema"]) == schema.data
     assert set(got) == set(mcap_topics), sorted(set(mcap_topics) - set(got))
@@ -105,7 +131,7 @@ def test_every_mcap_topic_is_served_with_its_schema(live):
 
 
 def test_live_messages_equal_the_recorded_ones(live):
-    code, out, err, channels, got, path, port = live
+    _code, _out, _err, channels, got, path, _port = live
     rec = read_recording(path)
     for topic in ("/joint_states", "/force", "/controller/pd", "/tf"):
         recorded = dict(rec.messages[topic])

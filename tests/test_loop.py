@@ -3,8 +3,6 @@ zero-order hold between ticks, and determinism."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pytest

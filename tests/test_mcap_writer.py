@@ -22,9 +22,12 @@ def protobuf_frame_transforms(bodies, pos, quat_wxyz, t_ns: int) -> FrameTransfo
     msg = FrameTransforms()
     for b, body in enumerate(bodies):
         w, x, y, z = (float(v) for v in quat_wxyz[b])
-        tf = msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=body,
-                                translation=Vector3(x=float(pos[b, 0]), y=float(pos[b, 1]), z=float(pos[b, 2])),
-                                rotation=Quaternion(x=x, y=y, z=z, w=w))
+        tf = msg.transforms.add(
+            parent_frame_id=WORLD_FRAME,
+            child_frame_id=body,
+            translation=Vector3(x=float(pos[b, 0]), y=float(pos[b, 1]), z=float(pos[b, 2])),
+            rotation=Quaternion(x=x, y=y, z=z, w=w),
+        )
         tf.timestamp.seconds, tf.timestamp.nanos = divmod(int(t_ns), 1_000_000_000)
     return msg
 
@@ -60,8 +63,8 @@ def write_file(blocks: int = 3, n: int = 50) -> tuple[bytes, list]:
         writer.add_message(v, int(stamps[n // 2]), b'{"block": %d}' % block, int(stamps[n // 2]))
         writer.add_fixed_messages(stamps, [a, b], [enc_a.encode_block(t, {"q": q}), enc_b.encode_block(t, {"f": t})])
         writer.flush()
-        expected += [(int(s), "/a", r) for s, r in zip(stamps, enc_a.encode(t, {"q": q}))]
-        expected += [(int(s), "/b", r) for s, r in zip(stamps, enc_b.encode(t, {"f": t}))]
+        expected += [(int(s), "/a", r) for s, r in zip(stamps, enc_a.encode(t, {"q": q}), strict=False)]
+        expected += [(int(s), "/b", r) for s, r in zip(stamps, enc_b.encode(t, {"f": t}), strict=False)]
         expected.append((int(stamps[n // 2]), "/v", b'{"block": %d}' % block))
     writer.finish()
     return stream.getvalue(), expected

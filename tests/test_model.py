@@ -10,13 +10,13 @@ agree to rounding.
 
 from __future__ import annotations
 
+import dh_reference as ref
 import mujoco
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import dh_reference as ref
 from puma_contact.model import NominalModel, load_robot_model, load_scene_model
 
 N_CONFIGS = 60
@@ -99,8 +99,15 @@ def test_reference_matches_robotics_toolbox_at_qn():
     """
     qn = np.array([0.0, np.pi / 4, np.pi, 0.0, np.pi / 4, 0.0])
     M = ref.mass_matrix(qn)
-    published = {(0, 0): 3.659, (1, 1): 4.414, (2, 2): 0.9378, (0, 2): 0.1006,
-                 (1, 2): 0.3509, (1, 4): 0.00236, (2, 4): 0.00148}
+    published = {
+        (0, 0): 3.659,
+        (1, 1): 4.414,
+        (2, 2): 0.9378,
+        (0, 2): 0.1006,
+        (1, 2): 0.3509,
+        (1, 4): 0.00236,
+        (2, 4): 0.00148,
+    }
     for (i, j), value in published.items():
         assert M[i, j] == pytest.approx(value, rel=2e-3), (i, j)
         assert M[j, i] == pytest.approx(value, rel=2e-3), (j, i)
@@ -163,9 +170,7 @@ def test_tcp_jacobian(nominal, idx):
 def test_reference_jacobian_is_derivative_of_tcp():
     h = 1e-6
     for q in CONFIGS[:10]:
-        fd = np.column_stack(
-            [(ref.tcp(q + h * e) - ref.tcp(q - h * e)) / (2 * h) for e in np.eye(3)]
-        )
+        fd = np.column_stack([(ref.tcp(q + h * e) - ref.tcp(q - h * e)) / (2 * h) for e in np.eye(3)])
         np.testing.assert_allclose(ref.tcp_jacobian(q), fd, atol=1e-8)
 
 
@@ -231,13 +236,9 @@ def test_coriolis_against_reference(nominal):
 # --------------------------------------------------------------------------------------
 # Properties
 
-angles = st.tuples(
-    *[st.floats(float(lo), float(hi), allow_nan=False) for lo, hi in zip(Q_LOW, Q_HIGH)]
-)
+angles = st.tuples(*[st.floats(float(lo), float(hi), allow_nan=False) for lo, hi in zip(Q_LOW, Q_HIGH, strict=False)])
 velocities = st.tuples(*[st.floats(-3.0, 3.0, allow_nan=False)] * 3)
-unit_vectors = st.tuples(*[st.floats(-1.0, 1.0, allow_nan=False)] * 3).filter(
-    lambda v: np.linalg.norm(v) > 0.1
-)
+unit_vectors = st.tuples(*[st.floats(-1.0, 1.0, allow_nan=False)] * 3).filter(lambda v: np.linalg.norm(v) > 0.1)
 
 
 @settings(max_examples=50, deadline=None)

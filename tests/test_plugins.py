@@ -32,13 +32,25 @@ def plugin_env(tmp_path_factory) -> dict:
 
 
 def cli(*args: str, cwd: Path, env: dict) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "puma_contact", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_the_example_runs_through_run_as_a_plugin(tmp_path, plugin_env):
-    proc = cli("run", "--controller", "gravity_pd", "--duration", "0.5", "--set", "d_scale=0", "--out", "g.mcap",
-               cwd=tmp_path, env=plugin_env)
+    proc = cli(
+        "run",
+        "--controller",
+        "gravity_pd",
+        "--duration",
+        "0.5",
+        "--set",
+        "d_scale=0",
+        "--out",
+        "g.mcap",
+        cwd=tmp_path,
+        env=plugin_env,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "controller gravity_pd" in proc.stdout
     rec = read_recording(tmp_path / "g.mcap")
@@ -54,19 +66,34 @@ def test_the_example_runs_through_run_as_a_plugin(tmp_path, plugin_env):
 
 
 def test_the_example_runs_through_compare_as_a_plugin(tmp_path, plugin_env):
-    proc = cli("compare", "--controllers", "gravity_pd,pd", "--scenarios", "1", "--duration", "0.3", "--jobs", "2",
-               "--out", "c", cwd=tmp_path, env=plugin_env)
+    proc = cli(
+        "compare",
+        "--controllers",
+        "gravity_pd,pd",
+        "--scenarios",
+        "1",
+        "--duration",
+        "0.3",
+        "--jobs",
+        "2",
+        "--out",
+        "c",
+        cwd=tmp_path,
+        env=plugin_env,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| gravity_pd |" in (tmp_path / "c" / "table.md").read_text()
     assert (tmp_path / "c" / "s1_gravity_pd.mcap").exists()
 
 
 def test_without_the_plugin_the_name_is_refused(tmp_path):
-    proc = cli("run", "--controller", "gravity_pd", "--duration", "0.2", "--out", "n.mcap", cwd=tmp_path,
-               env=dict(os.environ))
+    proc = cli(
+        "run", "--controller", "gravity_pd", "--duration", "0.2", "--out", "n.mcap", cwd=tmp_path, env=dict(os.environ)
+    )
     assert proc.returncode == 2
-    assert proc.stderr.strip() == ("puma-contact: error: setting controller='gravity_pd': allowed values are "
-                                   "arhfpc, pd, smc, backstepping")
+    assert proc.stderr.strip() == (
+        "puma-contact: error: setting controller='gravity_pd': allowed values are arhfpc, pd, smc, backstepping"
+    )
 
 
 def test_a_class_given_to_the_python_api(tmp_path):

@@ -35,7 +35,15 @@ from puma_contact.readback import read_recording
 from puma_contact.resources import experiments_dir
 from puma_contact.runner import run_recorded
 from puma_contact.settings import (
-    CHOICES, MAX_DT, NON_NEGATIVE, OBSERVERS, POSITIVE, SettingsError, flatten, parse_override, resolve,
+    CHOICES,
+    MAX_DT,
+    NON_NEGATIVE,
+    OBSERVERS,
+    POSITIVE,
+    SettingsError,
+    flatten,
+    parse_override,
+    resolve,
 )
 
 try:
@@ -56,8 +64,12 @@ def cli(*args: str, cwd: Path, timeout: float = 120.0) -> subprocess.CompletedPr
 def start_cli(*args: str, cwd: Path) -> subprocess.Popen:
     """A CLI process in its own session: a signal sent to it reaches it alone, not pytest."""
     return subprocess.Popen(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, start_new_session=True,
+        [sys.executable, "-m", "puma_contact", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
 
 
@@ -133,15 +145,21 @@ HUGE_INT = "1" + "0" * 400  # a valid TOML integer that no float can hold
 
 BAD_SETTINGS_BUGS = [
     pytest.param(
-        "huge-integer", ["--set", f"lambda_d={HUGE_INT}"], ["lambda_d="],
+        "huge-integer",
+        ["--set", f"lambda_d={HUGE_INT}"],
+        ["lambda_d="],
         id="huge-integer",
     ),
     pytest.param(
-        "subnormal-dt", ["--dt", "5e-324"], ["dt=5e-324"],
+        "subnormal-dt",
+        ["--dt", "5e-324"],
+        ["dt=5e-324"],
         id="subnormal-dt",
     ),
     pytest.param(
-        "float-scenario", ["--scenario", "1.0"], ["setting scenario=1.0"],
+        "float-scenario",
+        ["--scenario", "1.0"],
+        ["setting scenario=1.0"],
         id="float-scenario",
     ),
 ]
@@ -160,7 +178,7 @@ def bad_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("bad")
     cases = [(c[0], c[1]) for c in BAD_SETTINGS] + [(p.values[0], p.values[1]) for p in BAD_SETTINGS_BUGS]
     jobs = {name: (name, args, root / name) for name, args in cases}
-    return {name: (proc, root / name) for name, proc in zip(jobs, parallel(jobs, _bad_run).values())}
+    return {name: (proc, root / name) for name, proc in zip(jobs, parallel(jobs, _bad_run).values(), strict=False)}
 
 
 def _check_rejected(bad_runs, name: str, needles: list[str]) -> None:
@@ -206,35 +224,84 @@ def _replace(path: Path, old: str, new: str) -> None:
 
 # (id, how to break the copy, resolve() keyword arguments, texts the one-line message contains)
 BAD_TOML = [
-    ("defaults-syntax", lambda f: _append(f / "defaults.toml", "duration = = 3"), {},
-     ["defaults.toml", "not valid TOML"]),
-    ("defaults-unclosed-table", lambda f: _append(f / "defaults.toml", "[wall"), {},
-     ["defaults.toml", "not valid TOML"]),
-    ("defaults-dt", lambda f: _replace(f / "defaults.toml", "dt = 0.001 ", "dt = 0.0003"), {},
-     ["dt=0.0003", "control_period"]),
-    ("scenario-syntax", lambda f: _append(f / "scenario1.toml", "tau_d_amplitude 1.5"), {},
-     ["scenario1.toml", "not valid TOML"]),
-    ("scenario-wrong-type", lambda f: _replace(f / "scenario1.toml", "tau_d_amplitude = 1.5",
-                                               'tau_d_amplitude = "big"'), {},
-     ["tau_d_amplitude='big'", "expected a number"]),
-    ("scenario-bool", lambda f: _replace(f / "scenario2.toml", "tau_d_amplitude = 5.0", "tau_d_amplitude = true"),
-     {"scenario": 2}, ["tau_d_amplitude=True"]),
-    ("scenario-unknown-key", lambda f: _replace(f / "scenario1.toml", "tau_d_amplitude = 1.5",
-                                                "tau_d_amplitud = 1.5"), {},
-     ["'tau_d_amplitud'", "did you mean tau_d_amplitude?"]),
-    ("scenario-list-length", lambda f: _append(f / "scenario1.toml", "torque_limit = [1.0, 2.0]"), {},
-     ["torque_limit=[1.0, 2.0]", "list of 3"]),
-    ("scenario-negative", lambda f: _append(f / "scenario3.toml", "[friction]\nphi1 = -0.2"),
-     {"scenario": 3}, ["friction.phi1=-0.2", ">= 0"]),
-    ("scenario-missing", lambda f: (f / "scenario2.toml").unlink(), {"scenario": 2},
-     ["scenario2.toml", "does not exist"]),
-    ("preset-missing-key", lambda f: _replace(f / "presets" / "contact.toml", "k1 = [50.0, 50.0, 50.0]", ""),
-     {"overrides": {"preset": "contact"}}, ["preset 'contact'", "arhfpc.k1"]),
-    ("preset-syntax", lambda f: _append(f / "presets" / "paper.toml", "k1 = [300.0, "), {},
-     ["paper.toml", "not valid TOML"]),
-    ("preset-bad-observer", lambda f: _replace(f / "presets" / "paper.toml", 'observer = "mdo"',
-                                               'observer = "kalman"'), {},
-     ["arhfpc.observer='kalman'"]),
+    (
+        "defaults-syntax",
+        lambda f: _append(f / "defaults.toml", "duration = = 3"),
+        {},
+        ["defaults.toml", "not valid TOML"],
+    ),
+    (
+        "defaults-unclosed-table",
+        lambda f: _append(f / "defaults.toml", "[wall"),
+        {},
+        ["defaults.toml", "not valid TOML"],
+    ),
+    (
+        "defaults-dt",
+        lambda f: _replace(f / "defaults.toml", "dt = 0.001 ", "dt = 0.0003"),
+        {},
+        ["dt=0.0003", "control_period"],
+    ),
+    (
+        "scenario-syntax",
+        lambda f: _append(f / "scenario1.toml", "tau_d_amplitude 1.5"),
+        {},
+        ["scenario1.toml", "not valid TOML"],
+    ),
+    (
+        "scenario-wrong-type",
+        lambda f: _replace(f / "scenario1.toml", "tau_d_amplitude = 1.5", 'tau_d_amplitude = "big"'),
+        {},
+        ["tau_d_amplitude='big'", "expected a number"],
+    ),
+    (
+        "scenario-bool",
+        lambda f: _replace(f / "scenario2.toml", "tau_d_amplitude = 5.0", "tau_d_amplitude = true"),
+        {"scenario": 2},
+        ["tau_d_amplitude=True"],
+    ),
+    (
+        "scenario-unknown-key",
+        lambda f: _replace(f / "scenario1.toml", "tau_d_amplitude = 1.5", "tau_d_amplitud = 1.5"),
+        {},
+        ["'tau_d_amplitud'", "did you mean tau_d_amplitude?"],
+    ),
+    (
+        "scenario-list-length",
+        lambda f: _append(f / "scenario1.toml", "torque_limit = [1.0, 2.0]"),
+        {},
+        ["torque_limit=[1.0, 2.0]", "list of 3"],
+    ),
+    (
+        "scenario-negative",
+        lambda f: _append(f / "scenario3.toml", "[friction]\nphi1 = -0.2"),
+        {"scenario": 3},
+        ["friction.phi1=-0.2", ">= 0"],
+    ),
+    (
+        "scenario-missing",
+        lambda f: (f / "scenario2.toml").unlink(),
+        {"scenario": 2},
+        ["scenario2.toml", "does not exist"],
+    ),
+    (
+        "preset-missing-key",
+        lambda f: _replace(f / "presets" / "contact.toml", "k1 = [50.0, 50.0, 50.0]", ""),
+        {"overrides": {"preset": "contact"}},
+        ["preset 'contact'", "arhfpc.k1"],
+    ),
+    (
+        "preset-syntax",
+        lambda f: _append(f / "presets" / "paper.toml", "k1 = [300.0, "),
+        {},
+        ["paper.toml", "not valid TOML"],
+    ),
+    (
+        "preset-bad-observer",
+        lambda f: _replace(f / "presets" / "paper.toml", 'observer = "mdo"', 'observer = "kalman"'),
+        {},
+        ["arhfpc.observer='kalman'"],
+    ),
 ]
 
 
@@ -264,7 +331,9 @@ def _matches(key: str, patterns: tuple[str, ...]) -> bool:
 
 FLOATS = st.floats(allow_nan=True, allow_infinity=True)
 NUMBERS = st.one_of(
-    FLOATS, st.integers(), st.integers(-10, 10),
+    FLOATS,
+    st.integers(),
+    st.integers(-10, 10),
     st.sampled_from([0.0, -0.0, 1e-4, 3e-4, 5e-4, 1e-3, 2e-3, 0.5, 1.0, 3.0, 1e308, 5e-324]),
 )
 CHOICE_VALUES = [v for values in CHOICES.values() for v in values] + list(OBSERVERS) + ["paper", "contact"]
@@ -351,11 +420,13 @@ def test_resolve_raises_settings_error_or_returns_valid_settings():
 
 
 @hsettings(max_examples=200, deadline=None)
-@given(st.one_of(
-    st.text(),
-    st.tuples(st.sampled_from(KNOWN), st.text(max_size=12)).map(lambda kv: f"{kv[0]}={kv[1]}"),
-    st.tuples(st.text(max_size=6), st.sampled_from(["=", " = ", "=="]), st.text(max_size=8)).map("".join),
-))
+@given(
+    st.one_of(
+        st.text(),
+        st.tuples(st.sampled_from(KNOWN), st.text(max_size=12)).map(lambda kv: f"{kv[0]}={kv[1]}"),
+        st.tuples(st.text(max_size=6), st.sampled_from(["=", " = ", "=="]), st.text(max_size=8)).map("".join),
+    )
+)
 def test_parse_override_returns_a_pair_or_raises_settings_error(text):
     try:
         key, value = parse_override(text)
@@ -369,13 +440,17 @@ def test_parse_override_returns_a_pair_or_raises_settings_error(text):
         assert value is not None
 
 
-@pytest.mark.parametrize("overrides", [
-    {"lambda_d": 10**400},
-    {"torque_limit": [10**400, 1, 1]},
-    {"recording.block_ticks": 10**400},
-    {"dt": 5e-324},
-    {"dt": 1e-10, "control_period": 1e308},
-], ids=["float-setting", "list-setting", "int-setting", "subnormal-dt", "huge-period"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"lambda_d": 10**400},
+        {"torque_limit": [10**400, 1, 1]},
+        {"recording.block_ticks": 10**400},
+        {"dt": 5e-324},
+        {"dt": 1e-10, "control_period": 1e308},
+    ],
+    ids=["float-setting", "list-setting", "int-setting", "subnormal-dt", "huge-period"],
+)
 def test_overflowing_values_are_settings_errors(overrides):
     with pytest.raises(SettingsError):
         resolve(overrides=overrides)
@@ -390,18 +465,28 @@ def test_scenario_true_is_named_as_a_bad_setting():
 
 # (id, CLI args, what the reason says)
 FAULTS = {
-    "non-finite": (["--controller", "pd", "--set", "pd.kp=1e308", "--set", "pd.kd=1e308", "--duration", "0.5"],
-                   r"^non-finite state or torque at t="),
+    "non-finite": (
+        ["--controller", "pd", "--set", "pd.kp=1e308", "--set", "pd.kd=1e308", "--duration", "0.5"],
+        r"^non-finite state or torque at t=",
+    ),
     # A soft plate (20 N would need 2 m of travel) and no slip: the force loop pushes it to its stop.
-    "wall-stop": (["--controller", "smc", "--set", "wall.k_e=10", "--set", "d_scale=0", "--duration", "2"],
-                  r"^the wall was driven into its upper stop at t="),
-    "contact-loss": (["--controller", "pd", "--set", "faults.max_contact_loss=0.05", "--duration", "2"],
-                     r"^contact lost for more than 0.05 s at t="),
-    "joint-limit": (["--controller", "pd", "--set", "faults.joint_limit_margin=0.01", "--duration", "1.5"],
-                    r"^joint \d is 0\.0\d\d rad beyond its range at t="),
+    "wall-stop": (
+        ["--controller", "smc", "--set", "wall.k_e=10", "--set", "d_scale=0", "--duration", "2"],
+        r"^the wall was driven into its upper stop at t=",
+    ),
+    "contact-loss": (
+        ["--controller", "pd", "--set", "faults.max_contact_loss=0.05", "--duration", "2"],
+        r"^contact lost for more than 0.05 s at t=",
+    ),
+    "joint-limit": (
+        ["--controller", "pd", "--set", "faults.joint_limit_margin=0.01", "--duration", "1.5"],
+        r"^joint \d is 0\.0\d\d rad beyond its range at t=",
+    ),
     # Torque limits beyond mjMAXVAL (1e10) let a huge command through: MuJoCo flags bad ctrl.
-    "mujoco-warning": (["--controller", "pd", "--set", "torque_limit=[1e11,1e11,1e11]", "--set", "pd.kp=1e13",
-                        "--duration", "0.5"], r"^MuJoCo warning: bad ctrl at t="),
+    "mujoco-warning": (
+        ["--controller", "pd", "--set", "torque_limit=[1e11,1e11,1e11]", "--set", "pd.kp=1e13", "--duration", "0.5"],
+        r"^MuJoCo warning: bad ctrl at t=",
+    ),
 }
 
 
@@ -440,8 +525,24 @@ def test_runtime_fault_ends_the_run_cleanly(fault_runs, name):
 
 def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
     # At d_scale 0.3 smc loses contact for 50 ms right after the grace time; pd holds it for 1.5 s.
-    proc = cli("compare", "--duration", "1.5", "--set", "d_scale=0.3", "--set", "faults.max_contact_loss=0.05",
-               "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "2", "--out", "grid", cwd=tmp_path)
+    proc = cli(
+        "compare",
+        "--duration",
+        "1.5",
+        "--set",
+        "d_scale=0.3",
+        "--set",
+        "faults.max_contact_loss=0.05",
+        "--controllers",
+        "pd,smc",
+        "--scenarios",
+        "1",
+        "--jobs",
+        "2",
+        "--out",
+        "grid",
+        cwd=tmp_path,
+    )
     assert "Traceback" not in proc.stderr, proc.stderr
     # A fault is a result: the grid exits 0 and counts it on stderr (issue 14, finding 3).
     assert proc.returncode == 0, (proc.stdout, proc.stderr)
@@ -474,8 +575,22 @@ def test_a_fault_at_the_first_tick_gives_a_readable_recording(tmp_path):
 def test_compare_with_a_cell_that_faults_at_the_first_tick(tmp_path):
     # Regression: the figures (compare.py:126) read every recording, and a zero-tick one crashed
     # readback (traceback, exit 1) at commit 7e99697.
-    proc = cli("compare", "--duration", "0.1", "--set", "faults.plate_stop_margin=0.5", "--controllers", "pd",
-               "--scenarios", "1", "--jobs", "1", "--out", "grid", cwd=tmp_path)
+    proc = cli(
+        "compare",
+        "--duration",
+        "0.1",
+        "--set",
+        "faults.plate_stop_margin=0.5",
+        "--controllers",
+        "pd",
+        "--scenarios",
+        "1",
+        "--jobs",
+        "1",
+        "--out",
+        "grid",
+        cwd=tmp_path,
+    )
     assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == 0, (proc.stdout, proc.stderr)  # a fault is a result (issue 14)
     with (tmp_path / "grid" / "table.csv").open() as f:
@@ -484,8 +599,22 @@ def test_compare_with_a_cell_that_faults_at_the_first_tick(tmp_path):
 
 
 def test_grid_with_an_unreachable_cell_starts_no_run(tmp_path):
-    proc = cli("sweep", "--param", "wall.x_e", "--values", "1.0,3", "--controllers", "pd", "--duration", "0.2",
-               "--jobs", "1", "--out", "grid", cwd=tmp_path)
+    proc = cli(
+        "sweep",
+        "--param",
+        "wall.x_e",
+        "--values",
+        "1.0,3",
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.2",
+        "--jobs",
+        "1",
+        "--out",
+        "grid",
+        cwd=tmp_path,
+    )
     assert proc.returncode == EXIT_USAGE
     assert "wall.x_e" in one_error_line(proc)
     assert list(tmp_path.rglob("*.mcap")) == []
@@ -504,8 +633,9 @@ def _wait_until_recording(path: Path, timeout: float = 60.0) -> None:
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_signal_stops_a_run_with_a_complete_recording(tmp_path, sig, code):
     path = tmp_path / "long.mcap"
-    proc = start_cli("run", "--controller", "pd", "--set", "d_scale=0", "--duration", "600", "--out", "long.mcap",
-                     cwd=tmp_path)
+    proc = start_cli(
+        "run", "--controller", "pd", "--set", "d_scale=0", "--duration", "600", "--out", "long.mcap", cwd=tmp_path
+    )
     try:
         _wait_until_recording(path)
         proc.send_signal(sig)
@@ -548,8 +678,20 @@ def interrupted_compare(tmp_path_factory):
     """`compare --duration 60 --jobs 2` on 2 x 2 cells, SIGTERM once both first runs are recording."""
     cwd = tmp_path_factory.mktemp("cmp_int")
     out = cwd / "grid"
-    proc = start_cli("compare", "--duration", "60", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1,2",
-                     "--out", str(out), cwd=cwd)
+    proc = start_cli(
+        "compare",
+        "--duration",
+        "60",
+        "--jobs",
+        "2",
+        "--controllers",
+        "pd,smc",
+        "--scenarios",
+        "1,2",
+        "--out",
+        str(out),
+        cwd=cwd,
+    )
     try:
         for name in ("s1_pd.mcap", "s1_smc.mcap"):
             _wait_until_recording(out / name)
@@ -642,10 +784,13 @@ def test_unwritable_output_folder_exits_2(tmp_path):
 
 
 def test_output_must_be_mcap_and_fit_on_the_disk(tmp_path):
-    procs = parallel({
-        "suffix": ["--duration", "0.1", "--out", "x.txt"],
-        "disk": ["--duration", "1e9", "--out", "x.mcap"],  # needs about 800 TB
-    }, lambda args: cli("run", "--controller", "pd", *args, cwd=tmp_path))
+    procs = parallel(
+        {
+            "suffix": ["--duration", "0.1", "--out", "x.txt"],
+            "disk": ["--duration", "1e9", "--out", "x.mcap"],  # needs about 800 TB
+        },
+        lambda args: cli("run", "--controller", "pd", *args, cwd=tmp_path),
+    )
     assert procs["suffix"].returncode == EXIT_USAGE and ".mcap" in one_error_line(procs["suffix"])
     assert procs["disk"].returncode == EXIT_USAGE and "disk space" in one_error_line(procs["disk"])
     assert list(tmp_path.iterdir()) == []
@@ -689,8 +834,9 @@ def test_same_settings_give_bit_identical_recordings(tmp_path):
 
 def test_compare_jobs_1_and_2_give_the_same_table(tmp_path):
     args = ["compare", "--duration", "0.3", "--controllers", "pd,smc", "--scenarios", "1,2"]
-    procs = parallel({jobs: jobs for jobs in ("1", "2")},
-                     lambda jobs: cli(*args, "--jobs", jobs, "--out", f"j{jobs}", cwd=tmp_path))
+    procs = parallel(
+        {jobs: jobs for jobs in ("1", "2")}, lambda jobs: cli(*args, "--jobs", jobs, "--out", f"j{jobs}", cwd=tmp_path)
+    )
     tables = {}
     for jobs, proc in procs.items():
         assert proc.returncode == 0, proc.stderr
@@ -700,10 +846,15 @@ def test_compare_jobs_1_and_2_give_the_same_table(tmp_path):
         assert [p.name for p in folder.iterdir() if p.name.endswith(".tmp")] == []
     assert len(tables["1"]) == 4
     assert [(r["controller"], r["scenario"]) for r in tables["1"]] == [
-        ("pd", "1"), ("smc", "1"), ("pd", "2"), ("smc", "2")]
+        ("pd", "1"),
+        ("smc", "1"),
+        ("pd", "2"),
+        ("smc", "2"),
+    ]
     assert tables["1"] == tables["2"]
-    assert np.array_equal(read_recording(tmp_path / "j1" / "s2_smc.mcap").rows,
-                          read_recording(tmp_path / "j2" / "s2_smc.mcap").rows)
+    assert np.array_equal(
+        read_recording(tmp_path / "j1" / "s2_smc.mcap").rows, read_recording(tmp_path / "j2" / "s2_smc.mcap").rows
+    )
 
 
 # =========================================================================== 7. smoke
@@ -712,8 +863,13 @@ def test_compare_jobs_1_and_2_give_the_same_table(tmp_path):
 def test_smoke_command_passes_with_a_junit_report(tmp_path):
     script = Path(sys.executable).with_name("puma-contact")
     command = [str(script)] if script.exists() else [sys.executable, "-m", "puma_contact"]
-    proc = subprocess.run([*command, "smoke", "--duration", "0.2", "--junit", "r.xml"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [*command, "smoke", "--duration", "0.2", "--junit", "r.xml"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, (proc.stdout, proc.stderr)
     lines = proc.stdout.strip().splitlines()
     assert len(lines) == 25, proc.stdout
@@ -721,8 +877,12 @@ def test_smoke_command_passes_with_a_junit_report(tmp_path):
     assert summary == "smoke: 24 passed, 0 failed"
     assert all(line.startswith("ok ") for line in runs), proc.stdout
     seen = {tuple(line.split()[1:5]) for line in runs}  # task, "scenario", N, controller
-    assert seen == {(task, "scenario", str(s), c) for task in CHOICES["task"] for s in CHOICES["scenario"]
-                    for c in CHOICES["controller"]}
+    assert seen == {
+        (task, "scenario", str(s), c)
+        for task in CHOICES["task"]
+        for s in CHOICES["scenario"]
+        for c in CHOICES["controller"]
+    }
     suite = ET.parse(tmp_path / "r.xml").getroot()
     assert suite.tag == "testsuite"
     assert suite.get("tests") == "24" and suite.get("failures") == "0"

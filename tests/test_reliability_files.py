@@ -28,8 +28,14 @@ EXIT_USAGE, EXIT_FAULT = 2, 3
 
 
 def start(*args: str, cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "puma_contact", *args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "puma_contact", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def finish(proc: subprocess.Popen, timeout: float = 120.0) -> subprocess.CompletedProcess:
@@ -88,8 +94,11 @@ def tmpfs(tmp_path):
     def mount(size: str, ro: bool = False) -> Path:
         folder = tmp_path / f"disk{len(mounted)}"
         folder.mkdir()
-        proc = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}" + (",ro" if ro else ""), "tmpfs",
-                               str(folder)], capture_output=True, text=True)
+        proc = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}" + (",ro" if ro else ""), "tmpfs", str(folder)],
+            capture_output=True,
+            text=True,
+        )
         if proc.returncode != 0:
             pytest.skip(f"no tmpfs mount here ({proc.stderr.strip()})")
         mounted.append(folder)
@@ -122,10 +131,15 @@ def rows_of(path: Path) -> list[dict[str, str]]:
 
 def test_two_writers_of_one_file_one_gets_exit_2(tmp_path):
     runs = ("run", "--controller", "pd", "--duration", "0.5")
-    procs = all_at_once([
-        (*runs, "--out", "same.mcap"), (*runs, "--out", "same.mcap"),
-        (*runs, "--out", "a.mcap", "--rerun-save", "same.rrd"), (*runs, "--out", "b.mcap", "--rerun-save", "same.rrd"),
-    ], tmp_path)
+    procs = all_at_once(
+        [
+            (*runs, "--out", "same.mcap"),
+            (*runs, "--out", "same.mcap"),
+            (*runs, "--out", "a.mcap", "--rerun-save", "same.rrd"),
+            (*runs, "--out", "b.mcap", "--rerun-save", "same.rrd"),
+        ],
+        tmp_path,
+    )
     for pair, path in ((procs[:2], "same.mcap"), (procs[2:], "same.rrd")):
         assert sorted(p.returncode for p in pair) == [0, EXIT_USAGE], [(p.stdout, p.stderr) for p in pair]
         loser = next(p for p in pair if p.returncode == EXIT_USAGE)
@@ -133,8 +147,10 @@ def test_two_writers_of_one_file_one_gets_exit_2(tmp_path):
     rec = read_recording(tmp_path / "same.mcap")
     assert rec.complete and len(rec.rows) == 500
     # The loser of the .rrd claim left no recording of its own behind.
-    assert sorted(p.name for p in tmp_path.iterdir()) in (["a.mcap", "same.mcap", "same.rrd"],
-                                                         ["b.mcap", "same.mcap", "same.rrd"])
+    assert sorted(p.name for p in tmp_path.iterdir()) in (
+        ["a.mcap", "same.mcap", "same.rrd"],
+        ["b.mcap", "same.mcap", "same.rrd"],
+    )
 
 
 def test_force_replaces_a_recording_atomically(tmp_path):
@@ -159,8 +175,20 @@ def _umask() -> int:
 
 @pytest.mark.parametrize("values", ["0.5,0.5", "1,1.0"])
 def test_sweep_refuses_two_cells_of_one_run(tmp_path, values):
-    proc = cli("sweep", "--param", "d_scale", "--values", values, "--controllers", "pd", "--duration", "0.2",
-               "--out", "g", cwd=tmp_path)
+    proc = cli(
+        "sweep",
+        "--param",
+        "d_scale",
+        "--values",
+        values,
+        "--controllers",
+        "pd",
+        "--duration",
+        "0.2",
+        "--out",
+        "g",
+        cwd=tmp_path,
+    )
     rejected(proc, "--values", "same run")
     assert list(tmp_path.iterdir()) == []
 
@@ -261,8 +289,23 @@ def test_results_file_without_settings_hash_is_one_line(tmp_path, grid_copy):
 def test_space_estimate_covers_view_rate_and_the_rrd(tmp_path):
     from puma_contact.runner import recording_bytes
 
-    procs = all_at_once([("run", "--duration", "2", "--set", f"recording.view_rate={rate}", "--out", f"v{rate}.mcap",
-                          "--rerun-save", f"v{rate}.rrd") for rate in (100, 1000)], tmp_path)
+    procs = all_at_once(
+        [
+            (
+                "run",
+                "--duration",
+                "2",
+                "--set",
+                f"recording.view_rate={rate}",
+                "--out",
+                f"v{rate}.mcap",
+                "--rerun-save",
+                f"v{rate}.rrd",
+            )
+            for rate in (100, 1000)
+        ],
+        tmp_path,
+    )
     assert [p.returncode for p in procs] == [0, 0], [p.stderr for p in procs]
     for rate in (100, 1000):
         s = resolve(overrides={"duration": 2.0, "recording.view_rate": float(rate)})
@@ -307,8 +350,18 @@ def test_a_disk_filling_during_a_run_ends_it_as_a_fault(tmpfs, rrd_too):
 
 def test_an_rrd_disk_filling_during_a_run_leaves_no_cut_rrd(tmpfs, tmp_path):
     disk = tmpfs("10m")
-    proc = start("run", "--controller", "pd", "--duration", "10", "--out", "x.mcap", "--rerun-save",
-                 str(disk / "x.rrd"), cwd=tmp_path)
+    proc = start(
+        "run",
+        "--controller",
+        "pd",
+        "--duration",
+        "10",
+        "--out",
+        "x.mcap",
+        "--rerun-save",
+        str(disk / "x.rrd"),
+        cwd=tmp_path,
+    )
     wait_growing(tmp_path / "x.mcap")
     wait_for(lambda: (disk / "x.rrd").exists() and (disk / "x.rrd").stat().st_size > 100_000, 60, "the .rrd")
     fill(disk)
@@ -350,20 +403,39 @@ def test_bad_paths_and_sizes_are_one_line(tmp_path, tmpfs, recording):
         "out-is-a-folder": (("run", "--duration", "0.1", "--out", "dir.mcap"), ["is a folder"]),
         "out-name-too-long": (("run", "--duration", "0.1", "--out", f"{long}.mcap"), ["longer than"]),
         "out-empty": (("run", "--duration", "0.1", "--out", ""), ["--out ''"]),
-        "block-ticks": (("run", "--duration", "0.1", "--set", "recording.block_ticks=1000000000"),
-                        ["recording.block_ticks=1000000000", "allowed 1 to"]),
+        "block-ticks": (
+            ("run", "--duration", "0.1", "--set", "recording.block_ticks=1000000000"),
+            ["recording.block_ticks=1000000000", "allowed 1 to"],
+        ),
         "compare-read-only": (("compare", "--duration", "0.1", "--out", str(ro / "g")), ["cannot create"]),
         "compare-read-only-existing": (("compare", "--duration", "0.1", "--out", str(ro)), [str(ro)]),
         "compare-out-is-a-file": (("compare", "--duration", "0.1", "--out", "afile"), ["afile", "is a file"]),
         "replay-read-only": (("replay", str(recording), "--save", str(ro / "x.rrd")), ["not writable"]),
         "replay-missing-folder": (("replay", str(recording), "--save", "nope/x.rrd"), ["does not exist"]),
         "smoke-junit-missing-folder": (("smoke", "--junit", "nope/r.xml"), ["does not exist"]),
-        "scheduler-unreachable": (("sweep", "--param", "d_scale", "--values", "0", "--controllers", "pd",
-                                   "--duration", "0.1", "--backend", "dask", "--scheduler", "tcp://127.0.0.1:9",
-                                   "--out", "dask"), ["--scheduler tcp://127.0.0.1:9", "cannot connect"]),
+        "scheduler-unreachable": (
+            (
+                "sweep",
+                "--param",
+                "d_scale",
+                "--values",
+                "0",
+                "--controllers",
+                "pd",
+                "--duration",
+                "0.1",
+                "--backend",
+                "dask",
+                "--scheduler",
+                "tcp://127.0.0.1:9",
+                "--out",
+                "dask",
+            ),
+            ["--scheduler tcp://127.0.0.1:9", "cannot connect"],
+        ),
     }
     started = time.monotonic()
-    procs = dict(zip(cases, all_at_once([args for args, _ in cases.values()], tmp_path)))
+    procs = dict(zip(cases, all_at_once([args for args, _ in cases.values()], tmp_path), strict=False))
     assert time.monotonic() - started < 60
     for name, (_, needles) in cases.items():
         proc = procs[name]
@@ -372,7 +444,9 @@ def test_bad_paths_and_sizes_are_one_line(tmp_path, tmpfs, recording):
         assert all(n in line for n in needles), (name, line)
     # The Dask grid made its folder (and lock) before it found the scheduler unreachable.
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != ro.name) in (
-        ["afile", "dir.mcap"], ["afile", "dask", "dir.mcap"])
+        ["afile", "dir.mcap"],
+        ["afile", "dask", "dir.mcap"],
+    )
     assert list(ro.iterdir()) == []
 
 
@@ -395,8 +469,7 @@ def rewrite(src: Path, dst: Path, metadata=None, attachment=None, message=None) 
             if schema.id not in schemas:
                 schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
             if channel.id not in channels:
-                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
-                                                          schemas[schema.id])
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, schemas[schema.id])
             data = message(channel.topic, msg.data) if message else msg.data
             w.add_message(channels[channel.id], msg.log_time, data, msg.publish_time)
         for name, values in metas:
@@ -415,9 +488,9 @@ def _drop(group: str, key: str):
 
 
 DAMAGES = {
-    "layout-not-json": {"metadata": _set("run", "layout", "[[\"t\", 1], ")},
-    "layout-not-groups": {"metadata": _set("run", "layout", "{\"t\": 1}")},
-    "layout-negative-size": {"metadata": _set("run", "layout", "[[\"t\", -5]]")},
+    "layout-not-json": {"metadata": _set("run", "layout", '[["t", 1], ')},
+    "layout-not-groups": {"metadata": _set("run", "layout", '{"t": 1}')},
+    "layout-negative-size": {"metadata": _set("run", "layout", '[["t", -5]]')},
     "no-controller": {"metadata": _drop("settings", "controller")},
     "block-ticks-0": {"metadata": _set("settings", "recording.block_ticks", "0")},
     "view-rate-0": {"metadata": _set("settings", "recording.view_rate", "0")},
@@ -435,7 +508,7 @@ def damaged(recording, tmp_path_factory):
     for name, how in DAMAGES.items():
         rewrite(recording, folder / f"{name}.mcap", **how)
     procs = all_at_once([("replay", f"{name}.mcap", "--save", f"{name}.rrd") for name in DAMAGES], folder)
-    return folder, dict(zip(DAMAGES, procs))
+    return folder, dict(zip(DAMAGES, procs, strict=False))
 
 
 @pytest.mark.parametrize("name", list(DAMAGES))
@@ -448,8 +521,15 @@ def test_a_damaged_recording_is_one_line_and_leaves_no_rrd(damaged, name):
 
 def test_readback_of_damaged_layouts_and_payloads_is_a_recording_error(damaged):
     folder, _ = damaged
-    for name in ("layout-not-json", "layout-not-groups", "layout-negative-size", "no-controller",
-                 "status-not-json", "payload-garbled", "payload-short"):
+    for name in (
+        "layout-not-json",
+        "layout-not-groups",
+        "layout-negative-size",
+        "no-controller",
+        "status-not-json",
+        "payload-garbled",
+        "payload-short",
+    ):
         with pytest.raises(RecordingError):
             read_recording(folder / f"{name}.mcap")
 
@@ -468,13 +548,16 @@ def test_replay_is_bounded_by_the_data_not_the_recorded_duration(recording, tmp_
 
 
 def test_bad_input_creates_no_folder(tmp_path):
-    procs = all_at_once([
-        ("run", "--duration", "1e12"),
-        ("compare", "--duration", "-1", "--out", "c"),
-        ("sweep", "--param", "wall.nope", "--values", "1", "--out", "s"),
-        ("sweep", "--param", "d_scale", "--values", "0", "--duration", "1e12", "--out", "s2"),
-        ("compare", "--duration", "0.1", "--out", ""),
-    ], tmp_path)
+    procs = all_at_once(
+        [
+            ("run", "--duration", "1e12"),
+            ("compare", "--duration", "-1", "--out", "c"),
+            ("sweep", "--param", "wall.nope", "--values", "1", "--out", "s"),
+            ("sweep", "--param", "d_scale", "--values", "0", "--duration", "1e12", "--out", "s2"),
+            ("compare", "--duration", "0.1", "--out", ""),
+        ],
+        tmp_path,
+    )
     for proc in procs:
         assert proc.returncode == EXIT_USAGE, (proc.args, proc.stderr)
         one_error_line(proc)
@@ -484,12 +567,16 @@ def test_bad_input_creates_no_folder(tmp_path):
 # ==================================================================== 9. a sweep over what the grid varies
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--param", "controller", "--values", "pd", "--controllers", "smc,backstepping"], "--controllers"),
-    (["--param", "disturbance_seed", "--values", "1,2", "--repeat", "2"], "--repeat"),
-    (["--param", "scenario", "--values", "1,2", "--scenario", "3"], "give it once"),
-    (["--param", "d_scale", "--values", "0,1", "--set", "d_scale=0.5"], "give it once"),
-], ids=["controller", "seed-with-repeat", "scenario-twice", "set-twice"])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--param", "controller", "--values", "pd", "--controllers", "smc,backstepping"], "--controllers"),
+        (["--param", "disturbance_seed", "--values", "1,2", "--repeat", "2"], "--repeat"),
+        (["--param", "scenario", "--values", "1,2", "--scenario", "3"], "give it once"),
+        (["--param", "d_scale", "--values", "0,1", "--set", "d_scale=0.5"], "give it once"),
+    ],
+    ids=["controller", "seed-with-repeat", "scenario-twice", "set-twice"],
+)
 def test_sweep_refuses_a_parameter_the_grid_already_sets(tmp_path, args, needle):
     proc = cli("sweep", *args, "--duration", "0.2", "--out", "g", cwd=tmp_path)
     rejected(proc, "--param", needle)

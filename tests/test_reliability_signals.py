@@ -11,11 +11,23 @@ from pathlib import Path
 
 import psutil
 import pytest
-
-from puma_contact.readback import read_recording
 from test_reliability_files import EXIT_FAULT, cli, finish, one_error_line, rejected, start, wait_for
 
-GRID = ("compare", "--duration", "600", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1", "--set", "d_scale=0")
+from puma_contact.readback import read_recording
+
+GRID = (
+    "compare",
+    "--duration",
+    "600",
+    "--jobs",
+    "2",
+    "--controllers",
+    "pd,smc",
+    "--scenarios",
+    "1",
+    "--set",
+    "d_scale=0",
+)
 # (long, steady runs that outlast the test)
 
 
@@ -87,8 +99,20 @@ def test_a_crashed_worker_is_a_lost_run_not_a_traceback(tmp_path):
 
 def test_a_signal_in_the_figure_and_table_phase_stops_the_command(tmp_path):
     out = tmp_path / "g"
-    proc = start("compare", "--duration", "0.3", "--jobs", "2", "--controllers", "pd,smc", "--scenarios", "1,2,3",
-                 "--out", str(out), cwd=tmp_path)
+    proc = start(
+        "compare",
+        "--duration",
+        "0.3",
+        "--jobs",
+        "2",
+        "--controllers",
+        "pd,smc",
+        "--scenarios",
+        "1,2,3",
+        "--out",
+        str(out),
+        cwd=tmp_path,
+    )
     try:
         wait_for(lambda: (out / "results.csv").exists() and len(results(out)) == 6, 120, "all six runs")
         proc.send_signal(signal.SIGTERM)
@@ -122,7 +146,7 @@ def test_a_signal_in_the_first_fifth_of_a_second_is_no_traceback(tmp_path, sig, 
         proc.send_signal(sig)
         procs.append(proc)
     handled = 0
-    for delay, proc in zip(delays, procs):
+    for delay, proc in zip(delays, procs, strict=False):
         done = finish(proc)
         assert "Traceback" not in done.stderr, (delay, done.stderr)
         if done.returncode == -sig:  # still in the interpreter's own start: ended by the signal

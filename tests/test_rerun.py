@@ -17,11 +17,11 @@ import pyarrow as pa
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
+from rerun_helpers import RERUN_EXE, HeadlessServer, Rrd, cli, cli_args, free_port, wait_for_port, wait_until_stable
 
 from puma_contact.readback import read_recording
 from puma_contact.rerun_log import FORCE_SERIES, TORQUE_SERIES
 from puma_contact.resources import assets_dir
-from rerun_helpers import RERUN_EXE, HeadlessServer, Rrd, cli, cli_args, free_port, wait_for_port, wait_until_stable
 
 BODIES = ("link1", "link2", "link3", "link4", "link5", "link6", "plate")
 MS = 1_000_000  # ns
@@ -41,12 +41,29 @@ def background(work):
     dead_port = free_port()  # nobody listens there
     procs = {
         "dead_connect": subprocess.Popen(
-            cli_args("run", "--controller", "pd", "--duration", "0.5", "--out", "dead.mcap",
-                     "--rerun-connect", f"rerun+http://127.0.0.1:{dead_port}/proxy"),
-            cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
+            cli_args(
+                "run",
+                "--controller",
+                "pd",
+                "--duration",
+                "0.5",
+                "--out",
+                "dead.mcap",
+                "--rerun-connect",
+                f"rerun+http://127.0.0.1:{dead_port}/proxy",
+            ),
+            cwd=work,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        ),
         "two_blocks": subprocess.Popen(
             cli_args("run", "--controller", "pd", "--duration", "2", "--out", "T.mcap"),
-            cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
+            cwd=work,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        ),
     }
     results: dict[str, subprocess.CompletedProcess] = {}
 
@@ -100,7 +117,7 @@ def content(rrd: Rrd) -> dict:
             if ":" not in name:
                 continue
             values = batch.column(name).to_pylist()
-            out.setdefault(c.entity_path, {}).setdefault(name, []).extend(zip(times, values))
+            out.setdefault(c.entity_path, {}).setdefault(name, []).extend(zip(times, values, strict=False))
     for comps in out.values():
         for rows in comps.values():
             rows.sort(key=lambda r: (-1 if r[0] is None else r[0], repr(r[1])))
@@ -201,8 +218,7 @@ def test_live_rrd_force_torque_and_observer_equal_mcap(x_rrd, x_rec):
     np.testing.assert_allclose(f, np.column_stack([a["force"], a["force_model"], a["force_d"]]), rtol=0, atol=1e-12)
     limits = np.array(x_rec.settings["torque_limit"])
     for i in range(3):
-        tq = np.column_stack([x_rrd.scalars(f"/signals/joint{i + 1}/torque/{n}")[1][:, 0]
-                              for n, _, _ in TORQUE_SERIES])
+        tq = np.column_stack([x_rrd.scalars(f"/signals/joint{i + 1}/torque/{n}")[1][:, 0] for n, _, _ in TORQUE_SERIES])
         np.testing.assert_allclose(tq[:, 0], a["tau_cmd"][:, i], rtol=0, atol=1e-12)
         np.testing.assert_allclose(tq[:, 1], a["tau"][:, i], rtol=0, atol=1e-12)
         np.testing.assert_array_equal(tq[:, 2], limits[i])
@@ -265,14 +281,29 @@ def test_rerun_serve_delivers_the_run_to_a_client(work):
     run = subprocess.Popen(
         # 4 physics steps per tick so that the client has time to join
         cli_args("run", "--duration", "2", "--dt", "0.00025", "--out", "S.mcap", "--rerun-serve", str(port)),
-        cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cwd=work,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     client = None
     try:
         wait_for_port(port, run, timeout=20)
         client = subprocess.Popen(
-            [RERUN_EXE, f"rerun+http://127.0.0.1:{port}/proxy", "--save", str(work / "S.rrd"),
-             "--bind", "127.0.0.1", "--port", str(client_port)],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+            [
+                RERUN_EXE,
+                f"rerun+http://127.0.0.1:{port}/proxy",
+                "--save",
+                str(work / "S.rrd"),
+                "--bind",
+                "127.0.0.1",
+                "--port",
+                str(client_port),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         out, err = run.communicate(timeout=40)
         assert run.returncode == 0, err[-2000:]
         assert "status: completed" in out
@@ -347,8 +378,12 @@ def test_killed_run_is_recovered_in_whole_blocks(work):
     """SIGKILL a long run once >= 3 blocks are on disk. The process is SIGSTOPped while its file
     is copied and read, so the copy is exactly what the kill leaves behind."""
     path, copy = work / "K.mcap", work / "K_copy.mcap"
-    proc = subprocess.Popen(cli_args("run", "--controller", "pd", "--duration", "60", "--out", "K.mcap"),
-                            cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        cli_args("run", "--controller", "pd", "--duration", "60", "--out", "K.mcap"),
+        cwd=work,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     copied_rows = 0
     try:
         deadline = time.monotonic() + 30
@@ -457,8 +492,12 @@ def test_recording_killed_before_its_first_block(work):
 
 def test_rerun_mcap_convert_turns_tf_into_transforms(work, live, x_rec, x_rrd):
     out = work / "C.rrd"
-    proc = subprocess.run([RERUN_EXE, "mcap", "convert", str(live[0]), "-o", str(out), "-d", "foxglove", "-d", "protobuf"],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [RERUN_EXE, "mcap", "convert", str(live[0]), "-o", str(out), "-d", "foxglove", "-d", "protobuf"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     conv = Rrd(out)
     n_tf = len(x_rec.messages["/tf"])
@@ -470,12 +509,12 @@ def test_rerun_mcap_convert_turns_tf_into_transforms(work, live, x_rec, x_rrd):
     assert {c[0] for c in child} == set(frames)
     assert {p[0] for p in parent} == {"world"}
     # the converted link2 frames are the live run's /world/link2 transforms
-    t, tr = conv.series("/tf", "Transform3D:translation", timeline="message_log_time")
-    link2 = np.array([v[0] for v, c in zip(tr, child) if c[0] == "link2"])
+    _t, tr = conv.series("/tf", "Transform3D:translation", timeline="message_log_time")
+    link2 = np.array([v[0] for v, c in zip(tr, child, strict=False) if c[0] == "link2"])
     _, live_tr = x_rrd.array("/world/link2", "Transform3D:translation")
     np.testing.assert_array_equal(link2, live_tr[:, 0])
     # the TCP frame's origin is the recorded TCP position at the viewing ticks (float32)
-    tcp = np.array([v[0] for v, c in zip(tr, child) if c[0] == "tcp"])
+    tcp = np.array([v[0] for v, c in zip(tr, child, strict=False) if c[0] == "tcp"])
     np.testing.assert_allclose(tcp, x_rec.arrays()["tcp"][::10], rtol=0, atol=1e-6)
 
 
@@ -508,8 +547,10 @@ def bad_results(live, tmp_path_factory):
         ch = w.register_channel(topic="/chatter", message_encoding="json", schema_id=sid)
         w.add_message(ch, 0, b'{"a": 1}', 0)
         w.finish()
-    procs = {k: subprocess.Popen(cli_args(*v), cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for k, v in BAD.items()}
+    procs = {
+        k: subprocess.Popen(cli_args(*v), cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for k, v in BAD.items()
+    }
     out = {}
     for k, p in procs.items():
         o, e = p.communicate(timeout=60)
@@ -517,8 +558,9 @@ def bad_results(live, tmp_path_factory):
     return d, out
 
 
-@pytest.mark.parametrize("case", ["replay_missing", "replay_txt", "run_save_txt", "run_connect_http",
-                                  "replay_no_target", "replay_bad_rrd"])
+@pytest.mark.parametrize(
+    "case", ["replay_missing", "replay_txt", "run_save_txt", "run_connect_http", "replay_no_target", "replay_bad_rrd"]
+)
 def test_bad_input_exits_2_with_one_line(bad_results, case):
     d, out = bad_results
     one_line_error(out[case])
@@ -526,10 +568,13 @@ def test_bad_input_exits_2_with_one_line(bad_results, case):
         assert not (d / name).exists()
 
 
-@pytest.mark.parametrize("case", [
-    pytest.param("replay_garbage_mcap"),
-    pytest.param("replay_foreign_mcap"),
-])
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param("replay_garbage_mcap"),
+        pytest.param("replay_foreign_mcap"),
+    ],
+)
 def test_replay_of_a_foreign_mcap_exits_2(bad_results, case):
     one_line_error(bad_results[1][case])
 

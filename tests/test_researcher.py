@@ -18,8 +18,9 @@ from puma_contact import __version__
 
 
 def cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 90.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
+    )
 
 
 def no_display_env() -> dict:
@@ -34,6 +35,7 @@ def free_port() -> int:
 
 # ------------------------------------------------------------------ 1, 5: verdict and provenance
 
+
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("default")
@@ -46,8 +48,11 @@ def test_default_run_verdict_names_the_saturated_joint_and_feasibility(default_r
     verdict = [line for line in out.splitlines() if line.startswith("verdict: ")]
     assert len(verdict) == 1, out
     # Joint 3 is the joint saturated most often (100 % of the ticks when rounded).
-    assert re.match(r"verdict: joint 3 was saturated on 100 % of the ticks \(commanded up to \d+ N m against its "
-                    r"30 N m limit\)", verdict[0]), verdict[0]
+    assert re.match(
+        r"verdict: joint 3 was saturated on 100 % of the ticks \(commanded up to \d+ N m against its "
+        r"30 N m limit\)",
+        verdict[0],
+    ), verdict[0]
     assert "`puma-contact feasibility`" in verdict[0]
     assert "also: contact was lost for 0.5 s" in out
     assert "also: the disturbance observer is off by" in out
@@ -57,33 +62,55 @@ def test_default_run_verdict_names_the_saturated_joint_and_feasibility(default_r
 
 
 def test_working_run_verdict_says_contact_held(tmp_path):
-    proc = cli("run", "--duration", "3", "--set", "d_scale=0", "--set", "preset=contact", "--out", "w.mcap",
-               cwd=tmp_path)
+    proc = cli(
+        "run", "--duration", "3", "--set", "d_scale=0", "--set", "preset=contact", "--out", "w.mcap", cwd=tmp_path
+    )
     assert proc.returncode == 0, proc.stderr
     assert re.search(r"^verdict: contact held; force RMS error \d\.\d\d N after the transient$", proc.stdout, re.M)
     assert "feasibility" not in proc.stdout
 
 
 def test_summary_header_and_start_line_carry_the_provenance(tmp_path):
-    proc = cli("run", "--controller", "pd", "--duration", "0.2", "--set", "wall.k_e=300", "--out", "p.mcap",
-               cwd=tmp_path)
+    proc = cli(
+        "run", "--controller", "pd", "--duration", "0.2", "--set", "wall.k_e=300", "--out", "p.mcap", cwd=tmp_path
+    )
     lines = proc.stdout.splitlines()
     assert lines[0].startswith("starting: scenario 1, controller pd, preset paper, ")
     assert lines[0].endswith("overrides wall.k_e=300 duration=0.2; 0.2 s simulated -> p.mcap")
     header = next(line for line in lines if line.startswith("run: "))
-    assert header == ("run: scenario 1, controller pd, preset paper, task plate_sweep (projected), d_scale 1, "
-                      "tau_d_scale 1, overrides wall.k_e=300 duration=0.2")
+    assert header == (
+        "run: scenario 1, controller pd, preset paper, task plate_sweep (projected), d_scale 1, "
+        "tau_d_scale 1, overrides wall.k_e=300 duration=0.2"
+    )
 
 
 # ------------------------------------------------------------------ 3: grid exit codes
+
 
 @pytest.fixture(scope="module")
 def faulting_sweep(tmp_path_factory):
     # At d_scale 0.5 smc loses contact for 50 ms right after the grace time: with
     # max_contact_loss = 0.05 that is a fault, with 0 (off) the run completes.
     folder = tmp_path_factory.mktemp("sweep")
-    args = ("sweep", "--param", "faults.max_contact_loss", "--values", "0,0.05", "--controllers", "smc",
-            "--set", "d_scale=0.5", "--duration", "1.5", "--jobs", "2", "--figure-format", "svg", "--out", "g")
+    args = (
+        "sweep",
+        "--param",
+        "faults.max_contact_loss",
+        "--values",
+        "0,0.05",
+        "--controllers",
+        "smc",
+        "--set",
+        "d_scale=0.5",
+        "--duration",
+        "1.5",
+        "--jobs",
+        "2",
+        "--figure-format",
+        "svg",
+        "--out",
+        "g",
+    )
     first = cli(*args, cwd=folder)
     strict = cli(*args, "--resume", "--strict", cwd=folder)
     return first, strict, folder / "g"
@@ -105,6 +132,7 @@ def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep)
 
 # ------------------------------------------------------------------ 2: viewer failures
 
+
 def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
     t0 = time.monotonic()
     proc = cli("run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path, env=no_display_env())
@@ -112,7 +140,8 @@ def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [
         "puma-contact: error: --rerun-spawn: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are "
-        "unset); save an .rrd instead, or serve the stream and join from a machine with a display"]
+        "unset); save an .rrd instead, or serve the stream and join from a machine with a display"
+    ]
     assert not (tmp_path / "s.mcap").exists()
 
 
@@ -160,9 +189,27 @@ def test_replay_save_needs_rrd_and_a_mcap_input(small_recording):
 
 def test_serve_prints_the_url_and_serve_wait_keeps_serving_until_ctrl_c(tmp_path):
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "puma_contact", "run", "--controller", "pd", "--duration", "0.3",
-                             "--rerun-serve", str(port), "--rerun-serve-wait", "--out", "v.mcap"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "puma_contact",
+            "run",
+            "--controller",
+            "pd",
+            "--duration",
+            "0.3",
+            "--rerun-serve",
+            str(port),
+            "--rerun-serve-wait",
+            "--out",
+            "v.mcap",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         lines = []
         while not lines or not lines[-1].startswith("still serving"):
@@ -183,6 +230,7 @@ def test_serve_prints_the_url_and_serve_wait_keeps_serving_until_ctrl_c(tmp_path
 
 # ------------------------------------------------------------------ 9: CLI polish
 
+
 def test_version_and_defaults_in_help(tmp_path):
     version = cli("--version", cwd=tmp_path)
     assert version.stdout.strip() == f"puma-contact {__version__}"
@@ -195,20 +243,47 @@ def test_version_and_defaults_in_help(tmp_path):
 
 def test_progress_lines_off_a_tty(tmp_path):
     # Progress is reported per recorded block: ten blocks of 0.1 s.
-    proc = cli("run", "--controller", "pd", "--duration", "1", "--set", "recording.block_ticks=100",
-               "--out", "t.mcap", cwd=tmp_path)
+    proc = cli(
+        "run",
+        "--controller",
+        "pd",
+        "--duration",
+        "1",
+        "--set",
+        "recording.block_ticks=100",
+        "--out",
+        "t.mcap",
+        cwd=tmp_path,
+    )
     lines = [line for line in proc.stderr.splitlines() if line.startswith("progress: ")]
     assert lines == [f"progress: {10 * k} % ({k / 10:g} of 1 s simulated)" for k in range(1, 11)]
 
 
 # ------------------------------------------------------------------ 5, 6: figures
 
+
 @pytest.fixture(scope="module")
 def svg_compare(tmp_path_factory):
     # backstepping drives the plate into its upper stop at t = 1.94 s: a fault inside the run.
     folder = tmp_path_factory.mktemp("figs")
-    proc = cli("compare", "--controllers", "pd,backstepping", "--scenarios", "1", "--duration", "2.2",
-               "--set", "preset=contact", "--figure-format", "svg", "--jobs", "2", "--out", "c", cwd=folder)
+    proc = cli(
+        "compare",
+        "--controllers",
+        "pd,backstepping",
+        "--scenarios",
+        "1",
+        "--duration",
+        "2.2",
+        "--set",
+        "preset=contact",
+        "--figure-format",
+        "svg",
+        "--jobs",
+        "2",
+        "--out",
+        "c",
+        cwd=folder,
+    )
     assert proc.returncode == 0, proc.stderr
     return folder / "c"
 
@@ -246,7 +321,7 @@ def test_torque_panels_draw_the_limits_and_force_panels_the_fault(svg_compare):
     runs = {c: figures._load(svg_compare / f"s1_{c}.mcap") for c in ("pd", "backstepping")}
     limits = [50.0, 50.0, 30.0]
     fig = figures._joint_grid(runs, "control_effort", 1, "torque", "torque [N m]", lambda a: a["tau"], limits=limits)
-    for j, row in enumerate(fig.axes[i * 2:(i + 1) * 2] for i in range(3)):
+    for j, row in enumerate(fig.axes[i * 2 : (i + 1) * 2] for i in range(3)):
         for ax in row:
             levels = {line.get_ydata()[0] for line in ax.lines if len(set(line.get_ydata())) == 1}
             assert {limits[j], -limits[j]} <= levels
@@ -266,14 +341,14 @@ def test_bad_figure_format_exits_2(tmp_path):
 
 # ------------------------------------------------------------------ 10: size
 
+
 def test_mcap_chunks_are_lz4_and_the_rrd_has_few_large_chunks(tmp_path):
     import warnings
 
     from mcap.reader import make_reader
     from rerun.chunk import RrdReader
 
-    proc = cli("run", "--controller", "pd", "--duration", "3", "--out", "z.mcap", "--rerun-save", "z.rrd",
-               cwd=tmp_path)
+    proc = cli("run", "--controller", "pd", "--duration", "3", "--out", "z.mcap", "--rerun-save", "z.rrd", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     with (tmp_path / "z.mcap").open("rb") as f:
         summary = make_reader(f).get_summary()

@@ -5,7 +5,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-
 from kinematics import Kinematics
 
 from puma_contact import tasks

@@ -12,12 +12,11 @@ import copy
 import mujoco
 import numpy as np
 import pytest
+from kinematics import Kinematics
 
 from puma_contact.model import NominalModel, load_robot_model
 from puma_contact.plant import Plant
 from puma_contact.settings import resolve
-from kinematics import Kinematics
-
 from puma_contact.tasks import ArmGeometry
 
 QUIET = {"d_scale": 0.0, "tau_d_scale": 0.0}
@@ -151,8 +150,13 @@ def test_a_freed_plate_dips_at_most_2_mm_and_comes_to_rest(arm, nominal):
     high, low = pose(arm, plant.x_e + 0.15), pose(arm, plant.x_e - 0.2)
     plant.reset(high)
     log = []
-    hold(plant, nominal, lambda t: high if t < 0.3 else low, 2000,
-         record=lambda p: log.append((p.plate_deflection(), p.wall_force())))
+    hold(
+        plant,
+        nominal,
+        lambda t: high if t < 0.3 else low,
+        2000,
+        record=lambda p: log.append((p.plate_deflection(), p.wall_force())),
+    )
     defl = np.array([d for d, _ in log])
     assert defl[:300].max() > 0.14 and log[-1][1] == 0.0
     assert -2.5e-3 < defl.min() < -1e-3  # below x_e, by millimetres
@@ -204,7 +208,7 @@ def test_random_torques_touch_only_the_plate(arm, nominal):
     plant.reset(q_hold)
     rng = np.random.default_rng(560)
     pairs, n_contacts = set(), 0
-    for k in range(800):
+    for _ in range(800):
         meas = plant.measure()
         noise = rng.uniform(-1, 1, 3) * plant.torque_limit
         tau = hold_torque(nominal, meas, q_hold, kp=300.0, kd=30.0) + noise

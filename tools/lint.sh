@@ -4,7 +4,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 status=0
-ruff check src tests benchmarks || status=1
-ruff format --check src tests benchmarks || status=1
+ruff check src tests benchmarks tools examples || status=1
+ruff format --check src tests benchmarks tools examples || status=1
 mypy src || status=1
 exit "$status"

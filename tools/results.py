@@ -101,8 +101,10 @@ def largest_step(folder: Path, controller: str) -> float:
 def claim_continuous(d1: Path, d0: Path) -> str:
     at1, at0 = largest_step(d1, "arhfpc"), largest_step(d0, "arhfpc")
     verdict = "holds" if at1 <= 0.1 else "refuted"
-    return (f"{verdict}: largest 1 ms step of the applied torque {100 * at1:.0f} % of its limit "
-            f"(SMC {100 * largest_step(d1, 'smc'):.0f} %; at d_scale 0: {100 * at0:.0f} %)")
+    return (
+        f"{verdict}: largest 1 ms step of the applied torque {100 * at1:.0f} % of its limit "
+        f"(SMC {100 * largest_step(d1, 'smc'):.0f} %; at d_scale 0: {100 * at0:.0f} %)"
+    )
 
 
 def claim_network(on: dict, off: dict, folder: Path) -> str:
@@ -118,7 +120,9 @@ def claim_bounded(rows: list[dict]) -> str:
     faults = [r for r in mine if r["status"] != "completed"]
     worst = max(max(num(r, f"max_tau{i}") for i in (1, 2, 3)) for r in mine)
     verdict = "holds" if not faults and worst <= 500.0 else "refuted"
-    return f"{verdict}: max \\|tau_cmd\\| {worst:.3g} N m" + (f"; {len(faults)} of 3 runs ended in a fault" if faults else "")
+    return f"{verdict}: max \\|tau_cmd\\| {worst:.3g} N m" + (
+        f"; {len(faults)} of 3 runs ended in a fault" if faults else ""
+    )
 
 
 def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
@@ -129,15 +133,24 @@ def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
 
 
 CLAIMS = [
-    ("ARHFPC has the smallest I_RSE in scenarios 1, 2 and 3 (Table 4)",
-     "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1"),
+    (
+        "ARHFPC has the smallest I_RSE in scenarios 1, 2 and 3 (Table 4)",
+        "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1",
+    ),
     ("The MDO tracks d quickly (Fig. 2)", "RMS of d - d^ after 1 s at most 20 % of RMS d, scenario 1, d_scale 1"),
-    ("ARHFPC's control input is continuous (Figs. 5 and 10)",
-     "no 1 ms step of the applied torque larger than 10 % of the joint's limit, scenario 1, d_scale 1"),
-    ("The network's compensation helps under large disturbances (V.B)",
-     "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`)"),
+    (
+        "ARHFPC's control input is continuous (Figs. 5 and 10)",
+        "no 1 ms step of the applied torque larger than 10 % of the joint's limit, scenario 1, d_scale 1",
+    ),
+    (
+        "The network's compensation helps under large disturbances (V.B)",
+        "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`)",
+    ),
     ("All signals stay bounded (IV)", "all three ARHFPC runs complete without a fault, max |tau_cmd| <= 500 N m"),
-    ("The force follows lambda_d", "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss"),
+    (
+        "The force follows lambda_d",
+        "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss",
+    ),
 ]
 
 
@@ -147,7 +160,10 @@ CLAIMS = [
 def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: int, log: list[str]) -> dict:
     base = work / name
     common = ["--duration", f"{duration:g}", "--jobs", str(jobs), *extra]
-    sh(["feasibility", "--scenario", "1", "--duration", f"{duration:g}", *extra, "--out", str(base / "feasibility")], log)
+    sh(
+        ["feasibility", "--scenario", "1", "--duration", f"{duration:g}", *extra, "--out", str(base / "feasibility")],
+        log,
+    )
     feasibility = json.loads((base / "feasibility" / "feasibility.json").read_text())
     out = {"feasibility": feasibility, "folders": {}}
     for label, more in (("d1", []), ("d0", ["--set", "d_scale=0"])):
@@ -155,8 +171,21 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
         sh(["compare", *common, *more, "--out", str(folder)], log)
         out["folders"][label] = folder
     off = base / "network_off"
-    sh(["compare", "--controllers", "arhfpc", "--scenarios", "2", *common, "--set", "arhfpc.adaptation_gain=0",
-        "--out", str(off)], log)
+    sh(
+        [
+            "compare",
+            "--controllers",
+            "arhfpc",
+            "--scenarios",
+            "2",
+            *common,
+            "--set",
+            "arhfpc.adaptation_gain=0",
+            "--out",
+            str(off),
+        ],
+        log,
+    )
     out["folders"]["off"] = off
     values = list(SWEEP)
     d_max = feasibility["d_max"]
@@ -164,8 +193,21 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
         values += [round(d_max * f, 3) for f in (0.5, 0.9, 1.1, 1.5)]
     values = sorted(set(values))
     sweep = base / "sweep"
-    sh(["sweep", "--param", "d_scale", "--values", ",".join(f"{v:g}" for v in values), "--scenario", "1",
-        *common, "--out", str(sweep)], log)
+    sh(
+        [
+            "sweep",
+            "--param",
+            "d_scale",
+            "--values",
+            ",".join(f"{v:g}" for v in values),
+            "--scenario",
+            "1",
+            *common,
+            "--out",
+            str(sweep),
+        ],
+        log,
+    )
     out["folders"]["sweep"] = sweep
     return out
 
@@ -184,8 +226,22 @@ def run_variants(work: Path, duration: float, jobs: int, log: list[str]) -> dict
     for name, _, extra in VARIANTS:
         for label, more in (("d1", []), ("d0", ["--set", "d_scale=0"])):
             folder = work / "variants" / f"{name}_{label}"
-            sh(["compare", "--scenarios", "1", "--duration", f"{duration:g}", "--jobs", str(jobs), *extra, *more,
-                "--out", str(folder)], log)
+            sh(
+                [
+                    "compare",
+                    "--scenarios",
+                    "1",
+                    "--duration",
+                    f"{duration:g}",
+                    "--jobs",
+                    str(jobs),
+                    *extra,
+                    *more,
+                    "--out",
+                    str(folder),
+                ],
+                log,
+            )
             out[(name, label)] = folder
     return out
 
@@ -200,8 +256,8 @@ def findings(results: dict) -> list[str]:
     pd = read_recording(d1 / "s1_pd.mcap").arrays()
     lost = pd["force"] <= 0
     return [
-        f"- ADS (26), D19: in the default run (scenario 1, d_scale 1) ARHFPC's commanded torque exceeds "
-        f"a limit on {100 * np.mean(excess > 0):.0f} % of the ticks, by a median {np.median(excess[excess > 0]):.3g} N m; "
+        f"- ADS (26), D19: in the default run (scenario 1, d_scale 1) ARHFPC's commanded torque exceeds a limit on "
+        f"{100 * np.mean(excess > 0):.0f} % of the ticks, by a median {np.median(excess[excess > 0]):.3g} N m; "
         f"|theta| never exceeds {theta.max():.3g} (omega = 0.01), so tau_a = Ka theta stays within "
         f"{np.abs(a1['tau_a']).max():.3g} N m: the auxiliary system cannot take the excess away.",
         f"- The network (10)-(12) with the printed inputs: its largest basis value has a median of "
@@ -229,13 +285,19 @@ def claims(results: dict) -> list[list[str]]:
             elif title.startswith("ARHFPC's control input"):
                 cell = claim_continuous(d1, r["folders"]["d0"])
             elif title.startswith("The network"):
-                cell = claim_network(pick(rows, controller="arhfpc", scenario=2),
-                                     pick(rows_of(r["folders"]["off"]), controller="arhfpc", scenario=2), d1)
+                cell = claim_network(
+                    pick(rows, controller="arhfpc", scenario=2),
+                    pick(rows_of(r["folders"]["off"]), controller="arhfpc", scenario=2),
+                    d1,
+                )
             elif title.startswith("All signals"):
                 cell = claim_bounded(rows)
             else:
-                cell = claim_force(pick(rows, controller="arhfpc", scenario=1),
-                                   pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1), name == "paper_sim")
+                cell = claim_force(
+                    pick(rows, controller="arhfpc", scenario=1),
+                    pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1),
+                    name == "paper_sim",
+                )
             row.append(cell)
         row.append(rule)
         table.append(row)
@@ -275,7 +337,8 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         markdown_table(["claim (paper)", *[SETTINGS[n][0] for n in SETTINGS], "rule"], claims(results)),
         "",
         "d_max (the largest d_scale with every joint's torque within its limit along the path, scenario 1): "
-        + ", ".join(f"{SETTINGS[n][0]}: {results[n]['feasibility']['d_max']:.3g}" for n in SETTINGS) + ".",
+        + ", ".join(f"{SETTINGS[n][0]}: {results[n]['feasibility']['d_max']:.3g}" for n in SETTINGS)
+        + ".",
         "",
         "## What the runs show",
         "",
@@ -287,9 +350,16 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         f = r["feasibility"]
         parts += [f"## {title[0].upper()}{title[1:]}", ""]
         parts += ["Commands:", "", "```sh", *logs[name], "```", ""]
-        parts += [f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
-                  + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"])) + ".", ""]
-        for label, text in (("d1", "d_scale = 1 (the paper's disturbance)"), ("d0", "d_scale = 0 (no mismatched disturbance)")):
+        parts += [
+            f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
+            + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"], strict=False))
+            + ".",
+            "",
+        ]
+        for label, text in (
+            ("d1", "d_scale = 1 (the paper's disturbance)"),
+            ("d0", "d_scale = 0 (no mismatched disturbance)"),
+        ):
             table = (r["folders"][label] / "table.md").read_text()
             parts += [f"### Compare at {text}", "", table.strip(), ""]
         sweep = r["folders"]["sweep"]
@@ -301,7 +371,14 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         parts += [markdown_table(keys, [[row.get(k, "") for k in keys] for row in data]), ""]
         for png in copy_figures(sweep, f"{name}_sweep"):
             parts += [f"![{png}](figures/results/{png})", ""]
-    parts += ["## Variants of the printed forms (the plate above, scenario 1)", "", "```sh", *logs["variants"], "```", ""]
+    parts += [
+        "## Variants of the printed forms (the plate above, scenario 1)",
+        "",
+        "```sh",
+        *logs["variants"],
+        "```",
+        "",
+    ]
     for name, title, _ in VARIANTS:
         for label, text in (("d1", "d_scale = 1"), ("d0", "d_scale = 0")):
             table = (results["variants"][(name, label)] / "table.md").read_text()

@@ -9,8 +9,18 @@ from puma_contact._compile_cache import drop_stale_cache
 
 __version__ = "0.1.0"
 
-_API = ("run", "resolved_settings", "read_recording", "Recording", "RunResult", "GridOptions", "run_compare", "run_sweep",
-        "register_controller", "RerunTargets")
+_API = (
+    "run",
+    "resolved_settings",
+    "read_recording",
+    "Recording",
+    "RunResult",
+    "GridOptions",
+    "run_compare",
+    "run_sweep",
+    "register_controller",
+    "RerunTargets",
+)
 
 
 def __getattr__(name: str):

@@ -14,6 +14,6 @@ def _stop_early(signum: int, _frame) -> None:
 for _sig in (signal.SIGINT, signal.SIGTERM):
     signal.signal(_sig, _stop_early)
 
-from puma_contact.cli import main  # noqa: E402
+from puma_contact.cli import main
 
 sys.exit(main())

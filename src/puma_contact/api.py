@@ -31,10 +31,17 @@ def resolved_settings(overrides: dict[str, Any] | None = None, **kwargs: Any) ->
     return settings_mod.resolve(overrides=dict(overrides or {}, **kwargs))
 
 
-def run(overrides: dict[str, Any] | None = None, *, controller: str | type | None = None,
-        out: str | Path | None = None, force: bool = False, keep_rows: bool = True,
-        progress: Callable[[int], None] | None = None, rerun: RerunTargets | None = None,
-        **kwargs: Any) -> RunResult:
+def run(
+    overrides: dict[str, Any] | None = None,
+    *,
+    controller: str | type | None = None,
+    out: str | Path | None = None,
+    force: bool = False,
+    keep_rows: bool = True,
+    progress: Callable[[int], None] | None = None,
+    rerun: RerunTargets | None = None,
+    **kwargs: Any,
+) -> RunResult:
     """Run one experiment and return its RunResult (metrics, status, and the rows if kept).
 
     - overrides / kwargs: settings, as for `resolved_settings()`.
@@ -57,5 +64,15 @@ def run(overrides: dict[str, Any] | None = None, *, controller: str | type | Non
     return run_recorded(s, path, keep_rows=keep_rows, progress=progress, rerun=rerun)
 
 
-__all__ = ["run", "resolved_settings", "read_recording", "Recording", "RunResult", "GridOptions", "run_compare",
-           "run_sweep", "register_controller", "RerunTargets"]
+__all__ = [
+    "GridOptions",
+    "Recording",
+    "RerunTargets",
+    "RunResult",
+    "read_recording",
+    "register_controller",
+    "resolved_settings",
+    "run",
+    "run_compare",
+    "run_sweep",
+]

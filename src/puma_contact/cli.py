@@ -17,21 +17,21 @@ _PREVIOUS_HANDLERS = {
     for sig in (signal.SIGINT, signal.SIGTERM)
 }
 
-import argparse  # noqa: E402
-import os  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+import argparse
+import os
+from pathlib import Path
+from typing import Any, NoReturn
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from puma_contact import settings as settings_mod  # noqa: E402
-from puma_contact.grid import GridInterrupted  # noqa: E402
-from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers  # noqa: E402
-from puma_contact.plugins import controller_names  # noqa: E402
-from puma_contact.outputs import FolderLock, LOCK_NAME, check_new_file, check_path, make_folder  # noqa: E402
-from puma_contact.resources import experiments_dir  # noqa: E402
-from puma_contact.settings import SettingsError  # noqa: E402
-from puma_contact.targets import RerunTargets, require_display, require_reachable  # noqa: E402
+from puma_contact import settings as settings_mod
+from puma_contact.grid import GridInterrupted
+from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
+from puma_contact.plugins import controller_names
+from puma_contact.resources import experiments_dir
+from puma_contact.settings import SettingsError
+from puma_contact.targets import RerunTargets, require_display, require_reachable
 
 for _sig, _handler in _PREVIOUS_HANDLERS.items():  # importers other than main() keep their own
     signal.signal(_sig, _handler)
@@ -56,7 +56,7 @@ class _Parser(argparse.ArgumentParser):
         kwargs.setdefault("formatter_class", _Formatter)
         super().__init__(*args, **kwargs)
 
-    def error(self, message: str) -> None:  # one line, no usage dump
+    def error(self, message: str) -> NoReturn:  # one line, no usage dump
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
@@ -70,15 +70,21 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=float, metavar="SECONDS", help=f"physics step, <= 0.001 (default: {d['dt']:g})")
     _add_config_option(p)
     p.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override any setting of experiments/defaults.toml (dotted keys for tables)",
     )
 
 
 def _add_config_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="NAME|PATH",
-                   help="an experiment TOML: a name in experiments/ (paper_sim, table) or a path of your own; "
-                        "applied after the scenario and preset, before --set")
+    p.add_argument(
+        "--config",
+        metavar="NAME|PATH",
+        help="an experiment TOML: a name in experiments/ (paper_sim, table) or a path of your own; "
+        "applied after the scenario and preset, before --set",
+    )
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -144,18 +150,25 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     foxglove_port = getattr(args, "foxglove_serve", None)
     if foxglove_port is not None and not 0 < foxglove_port < 65536:
         raise SettingsError(f"--foxglove-serve {foxglove_port}: a port is 1 to 65535")
-    return RerunTargets(save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait,
-                        foxglove_port=foxglove_port)
+    return RerunTargets(
+        save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait, foxglove_port=foxglove_port
+    )
 
 
 def _stopped_before_start() -> int:
     print(f"puma-contact: stopped by {StopRequest.signal_name} before anything started", file=sys.stderr)
-    return EXIT_CODES.get(StopRequest.signal_name, EXIT_INTERRUPTED)
+    return EXIT_CODES.get(StopRequest.signal_name or "", EXIT_INTERRUPTED)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from puma_contact.runner import (check_output, check_space, check_sizes, default_recording_path,
-                                     recording_bytes, run_recorded)
+    from puma_contact.runner import (
+        check_output,
+        check_sizes,
+        check_space,
+        default_recording_path,
+        recording_bytes,
+        run_recorded,
+    )
     from puma_contact.summary import provenance, run_summary
     from puma_contact.tasks import make_task
 
@@ -179,10 +192,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if targets.serve_url:
         print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)
     if targets.foxglove_port is not None:
-        print(f"serving live to Foxglove at ws://127.0.0.1:{targets.foxglove_port} "
-              "(Foxglove app: Open connection > Foxglove WebSocket)", flush=True)
-    update, close = _progress(round(s["duration"] / s["control_period"]), scale=s["control_period"],
-                              scale_unit="s simulated")
+        print(
+            f"serving live to Foxglove at ws://127.0.0.1:{targets.foxglove_port} "
+            "(Foxglove app: Open connection > Foxglove WebSocket)",
+            flush=True,
+        )
+    update, close = _progress(
+        round(s["duration"] / s["control_period"]), scale=s["control_period"], scale_unit="s simulated"
+    )
     try:
         result = run_recorded(s, path, progress=update, rerun=targets, force=args.force)
     finally:
@@ -221,8 +238,9 @@ def cmd_smoke(args: argparse.Namespace) -> int:
         check_path("--out", Path(args.out) / "x")
         taken = [c.path.name for c in smoke_cells(args.duration, Path(args.out)) if c.path.exists()]
         if taken and not args.force:
-            raise SettingsError(f"--out {args.out}: holds recordings of an earlier smoke ({taken[0]}, ...); "
-                                "use --force to replace them")
+            raise SettingsError(
+                f"--out {args.out}: holds recordings of an earlier smoke ({taken[0]}, ...); use --force to replace them"
+            )
     if StopRequest.signal_name:
         return _stopped_before_start()
     with tempfile.TemporaryDirectory(prefix="puma-smoke-") as tmp:
@@ -302,14 +320,18 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"G(q0) = {nominal.G} N m")
     w = s["wall"]
     print(f"wall: plate face at x_e = {w['x_e']} m, k_e = {w['k_e']} N/m, friction {w['friction']}")
-    if s["task"] == "plate_sweep":
-        from puma_contact.tasks import static_holding_torque
+    from puma_contact.tasks import PlateSweep, static_holding_torque
 
+    if isinstance(task, PlateSweep):
         for label, reach in (("nearest", task.min_reach), ("farthest", task.max_reach)):
             torque = static_holding_torque(task, NominalModel(), reach)
-            print(f"holding {s['lambda_d']:g} N at the {label} reach ({reach:.4f} m) takes "
-                  + ", ".join(f"{x:.2f}" for x in torque) + " N m (limits "
-                  + ", ".join(f"{x:g}" for x in s["torque_limit"]) + ")")
+            print(
+                f"holding {s['lambda_d']:g} N at the {label} reach ({reach:.4f} m) takes "
+                + ", ".join(f"{x:.2f}" for x in torque)
+                + " N m (limits "
+                + ", ".join(f"{x:g}" for x in s["torque_limit"])
+                + ")"
+            )
     return 0
 
 
@@ -364,9 +386,16 @@ def _grid_options(args: argparse.Namespace):
         raise SettingsError(f"--repeat {args.repeat}: must be >= 1")
     if args.figure_format not in FORMATS:
         raise SettingsError(f"--figure-format {args.figure_format}: allowed values are {', '.join(FORMATS)}")
-    return GridOptions(jobs=args.jobs, backend=args.backend, scheduler=args.scheduler, resume=args.resume,
-                       repeat=args.repeat, rrd=args.rerun_save, force=args.force,
-                       figure_format=args.figure_format)
+    return GridOptions(
+        jobs=args.jobs,
+        backend=args.backend,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        repeat=args.repeat,
+        rrd=args.rerun_save,
+        force=args.force,
+        figure_format=args.figure_format,
+    )
 
 
 def _check_grid(cells: list, folder: Path, option: str) -> None:
@@ -413,14 +442,16 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
         print(f"resume: {skipped} of {total} runs already done in {folder}, skipping them", flush=True)
     if StopRequest.signal_name:
         return _stopped_before_start()
-    lock = _open_grid_folder(folder)  # noqa: F841 - held until the command ends
+    _lock = _open_grid_folder(folder)  # held until the command returns
     print(f"starting: {kind} of {total} runs -> {folder}", flush=True)
     update, close = _progress(total, unit="run")
     try:
         rows = run(update)
     except GridInterrupted as exc:
-        print(f"puma-contact: {kind} stopped by {exc}; finished recordings are in {folder}, no table written",
-              file=sys.stderr)
+        print(
+            f"puma-contact: {kind} stopped by {exc}; finished recordings are in {folder}, no table written",
+            file=sys.stderr,
+        )
         return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
     finally:
         close()
@@ -506,8 +537,13 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a scheduler address, or local:N")
     p.add_argument("--resume", action="store_true", help="skip runs already in the folder with the same settings")
     p.add_argument("--rerun-save", action="store_true", help="also save every run's Rerun stream (.rrd)")
-    p.add_argument("--repeat", type=int, default=1, metavar="N",
-                   help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)")
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="N",
+        help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)",
+    )
     p.add_argument("--strict", action="store_true", help="exit 3 when a run ended in a fault")
     p.add_argument("--figure-format", default="png", metavar="png|svg|pdf", help="file format of the figures")
 
@@ -548,9 +584,11 @@ def cmd_feasibility(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from puma_contact import __version__
 
-    parser = _Parser(prog="puma-contact", description=__doc__.splitlines()[0],
-                     epilog="What is simulated and how runs are scored: docs/experiment.md; "
-                            "the Python API: docs/api.md.")
+    parser = _Parser(
+        prog="puma-contact",
+        description=__doc__.splitlines()[0],
+        epilog="What is simulated and how runs are scored: docs/experiment.md; the Python API: docs/api.md.",
+    )
     parser.add_argument("--version", action="version", version=f"puma-contact {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one experiment and record it")
@@ -558,14 +596,27 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="PATH.mcap", help="recording path (default: recordings/<unique>.mcap)")
     run.add_argument("--force", action="store_true", help="overwrite an existing recording")
     run.add_argument("--rerun-spawn", action="store_true", help="stream live to a new Rerun viewer")
-    run.add_argument("--rerun-connect", metavar="URL", help="stream live to a running viewer (rerun+http://HOST:PORT/proxy)")
-    run.add_argument("--rerun-serve", type=int, nargs="?", const=9876, metavar="PORT",
-                     help="serve the stream over gRPC on 127.0.0.1:PORT (default 9876) for a viewer to join")
-    run.add_argument("--rerun-serve-wait", action="store_true",
-                     help="with --rerun-serve: keep serving after the run until Ctrl-C")
+    run.add_argument(
+        "--rerun-connect", metavar="URL", help="stream live to a running viewer (rerun+http://HOST:PORT/proxy)"
+    )
+    run.add_argument(
+        "--rerun-serve",
+        type=int,
+        nargs="?",
+        const=9876,
+        metavar="PORT",
+        help="serve the stream over gRPC on 127.0.0.1:PORT (default 9876) for a viewer to join",
+    )
+    run.add_argument(
+        "--rerun-serve-wait", action="store_true", help="with --rerun-serve: keep serving after the run until Ctrl-C"
+    )
     run.add_argument("--rerun-save", metavar="PATH.rrd", help="save the Rerun stream to an .rrd file")
-    run.add_argument("--foxglove-serve", type=int, metavar="PORT",
-                     help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT (same topics as the MCAP)")
+    run.add_argument(
+        "--foxglove-serve",
+        type=int,
+        metavar="PORT",
+        help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT (same topics as the MCAP)",
+    )
     run.set_defaults(func=cmd_run)
     compare = sub.add_parser("compare", help="run controllers x scenarios, write table and figures")
     _add_grid_options(compare)
@@ -602,7 +653,9 @@ def build_parser() -> argparse.ArgumentParser:
     shown.set_defaults(func=cmd_settings)
     feasible = sub.add_parser("feasibility", help="the largest d_scale any controller can track exactly (d_max)")
     _add_run_options(feasible)
-    feasible.add_argument("--out", metavar="FOLDER", help="for feasibility.json and .png (default: recordings/feasibility_<time>)")
+    feasible.add_argument(
+        "--out", metavar="FOLDER", help="for feasibility.json and .png (default: recordings/feasibility_<time>)"
+    )
     feasible.add_argument("--force", action="store_true", help="overwrite feasibility.json in --out")
     feasible.set_defaults(func=cmd_feasibility)
     return parser

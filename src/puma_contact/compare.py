@@ -17,12 +17,19 @@ from puma_contact.grid import Cell, ResultsLog, check_stop, fmt, rows_to_csv, ru
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
-    ("i_rse", "I_RSE"), ("i_rse_joint", "I_RSE joint part [rad]"), ("i_rse_force", "I_RSE force part [N]"),
-    ("rms_e1", "RMS e1 [rad]"), ("rms_e2", "RMS e2 [rad]"),
-    ("rms_e3", "RMS e3 [rad]"), ("force_rms", "force RMS err [N]"), ("force_max", "force max err [N]"),
-    ("settling_time", "settling [s]"), ("saturation_share", "saturated ticks"),
+    ("i_rse", "I_RSE"),
+    ("i_rse_joint", "I_RSE joint part [rad]"),
+    ("i_rse_force", "I_RSE force part [N]"),
+    ("rms_e1", "RMS e1 [rad]"),
+    ("rms_e2", "RMS e2 [rad]"),
+    ("rms_e3", "RMS e3 [rad]"),
+    ("force_rms", "force RMS err [N]"),
+    ("force_max", "force max err [N]"),
+    ("settling_time", "settling [s]"),
+    ("saturation_share", "saturated ticks"),
     ("limit_share", "ticks at a joint stop"),
-    ("observer_rms", "RMS d-d^ [rad/s]"), ("contact_lost", "contact lost"),
+    ("observer_rms", "RMS d-d^ [rad/s]"),
+    ("contact_lost", "contact lost"),
     ("contact_lost_time", "time lost [s]"),
 )
 RESULTS_CSV = "results.csv"
@@ -42,14 +49,20 @@ class GridOptions:
     force: bool = False  # replace the recordings already in the folder
 
 
-def _repeated(label: dict[str, Any], overrides: dict[str, Any], stem: str, folder: Path,
-              options: GridOptions) -> list[Cell]:
+def _repeated(
+    label: dict[str, Any], overrides: dict[str, Any], stem: str, folder: Path, options: GridOptions
+) -> list[Cell]:
     """One cell, or `repeat` cells with seeded disturbance phases (disturbance_seed = 1..N)."""
     if options.repeat <= 1:
         return [Cell(label, overrides, folder / f"{stem}.mcap", options.rrd, options.force)]
     return [
-        Cell(dict(label, repeat=r), dict(overrides, disturbance_seed=r + 1), folder / f"{stem}_r{r}.mcap",
-             options.rrd, options.force)
+        Cell(
+            dict(label, repeat=r),
+            dict(overrides, disturbance_seed=r + 1),
+            folder / f"{stem}_r{r}.mcap",
+            options.rrd,
+            options.force,
+        )
         for r in range(options.repeat)
     ]
 
@@ -62,8 +75,9 @@ def resumable(cells: list[Cell], folder: Path) -> int:
     return sum(log.trusted(cell, cell.settings_hash()) for cell in cells)
 
 
-def compare_cells(controllers: list[str], scenarios: list[int], overrides: dict[str, Any], folder: Path,
-                  options: GridOptions) -> list[Cell]:
+def compare_cells(
+    controllers: list[str], scenarios: list[int], overrides: dict[str, Any], folder: Path, options: GridOptions
+) -> list[Cell]:
     cells = []
     for scenario in scenarios:
         for controller in controllers:
@@ -120,26 +134,44 @@ def compare_table(rows: list[dict[str, Any]], command: str) -> str:
     ]
     for c in controllers:
         lines.append(f"| {c} | " + " | ".join(_cell_text(groups[(c, s)], "i_rse", True) for s in scenarios) + " |")
-    lines += ["", "## Diagnostics", "",
-              "| controller | scenario | status | " + " | ".join(h for _, h in DIAGNOSTICS) + " |",
-              "|---|---|---|" + "---|" * len(DIAGNOSTICS)]
+    lines += [
+        "",
+        "## Diagnostics",
+        "",
+        "| controller | scenario | status | " + " | ".join(h for _, h in DIAGNOSTICS) + " |",
+        "|---|---|---|" + "---|" * len(DIAGNOSTICS),
+    ]
     for (c, s), group in groups.items():
         values = [_cell_text(group, k) for k, _ in DIAGNOSTICS]
         lines.append(f"| {c} | {s} | {_status_text(group)} | " + " | ".join(values) + " |")
     return "\n".join(lines) + "\n"
 
 
-def run_compare(controllers: list[str], scenarios: list[int], overrides: dict[str, Any], folder: Path,
-                options: GridOptions, command: str, progress=None) -> tuple[list[dict[str, Any]], str, list[Path]]:
+def run_compare(
+    controllers: list[str],
+    scenarios: list[int],
+    overrides: dict[str, Any],
+    folder: Path,
+    options: GridOptions,
+    command: str,
+    progress=None,
+) -> tuple[list[dict[str, Any]], str, list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
     cells = compare_cells(controllers, scenarios, overrides, folder, options)
-    rows = run_grid(cells, options.jobs, progress, backend=options.backend, scheduler=options.scheduler,
-                    results=folder / RESULTS_CSV, resume=options.resume)
+    rows = run_grid(
+        cells,
+        options.jobs,
+        progress,
+        backend=options.backend,
+        scheduler=options.scheduler,
+        results=folder / RESULTS_CSV,
+        resume=options.resume,
+    )
     figures = []
     for scenario in scenarios:
         check_stop()  # a signal in this phase stops the command too; the tables come last
         # The figures show one run per controller: the first repeat.
-        recs = {}
+        recs: dict[str, Any] = {}
         for r in rows:
             if r["scenario"] == scenario and r["status"] != "lost":
                 recs.setdefault(r["controller"], folder / r["recording"])
@@ -152,8 +184,9 @@ def run_compare(controllers: list[str], scenarios: list[int], overrides: dict[st
     return rows, table, figures
 
 
-def sweep_cells(param: str, values: list[Any], controllers: list[str], overrides: dict[str, Any],
-                folder: Path, options: GridOptions) -> list[Cell]:
+def sweep_cells(
+    param: str, values: list[Any], controllers: list[str], overrides: dict[str, Any], folder: Path, options: GridOptions
+) -> list[Cell]:
     cells = []
     for value in values:
         for controller in controllers:
@@ -164,12 +197,27 @@ def sweep_cells(param: str, values: list[Any], controllers: list[str], overrides
     return cells
 
 
-def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: dict[str, Any], folder: Path,
-              options: GridOptions, progress=None, command: str | None = None) -> tuple[list[dict[str, Any]], list[Path]]:
+def run_sweep(
+    param: str,
+    values: list[Any],
+    controllers: list[str],
+    overrides: dict[str, Any],
+    folder: Path,
+    options: GridOptions,
+    progress=None,
+    command: str | None = None,
+) -> tuple[list[dict[str, Any]], list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
     cells = sweep_cells(param, values, controllers, overrides, folder, options)
-    rows = run_grid(cells, options.jobs, progress, backend=options.backend, scheduler=options.scheduler,
-                    results=folder / RESULTS_CSV, resume=options.resume)
+    rows = run_grid(
+        cells,
+        options.jobs,
+        progress,
+        backend=options.backend,
+        scheduler=options.scheduler,
+        results=folder / RESULTS_CSV,
+        resume=options.resume,
+    )
     name = param.replace(".", "_")
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
     check_stop()  # a signal in this phase stops the command too; the table comes last
@@ -177,8 +225,11 @@ def run_sweep(param: str, values: list[Any], controllers: list[str], overrides: 
     note = f"{command or 'sweep'} (swept: {param})"
     # The feasibility envelope of the sweep's task (section 12): where exact tracking stops.
     d_max = d_max_for(base) if param == "d_scale" else None
-    figures = (sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format, d_max=d_max)
-               if numeric else [])
+    figures = (
+        sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format, d_max=d_max)
+        if numeric
+        else []
+    )
     check_stop()
     write_atomic(folder / f"sweep_{name}.csv", rows_to_csv(rows))
     return rows, figures

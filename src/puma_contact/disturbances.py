@@ -13,7 +13,12 @@ from numba import njit
 
 @njit(cache=True)
 def joint_friction(
-    qd: np.ndarray, phi1: float, gamma1: float, phi2: float, gamma2: float, phi3: float,
+    qd: np.ndarray,
+    phi1: float,
+    gamma1: float,
+    phi2: float,
+    gamma2: float,
+    phi3: float,
     gamma3: float,
 ) -> np.ndarray:
     """Friction torque F_f(q'), paper (2):
@@ -39,9 +44,7 @@ def mismatched_disturbance(t: float) -> np.ndarray:
 def mismatched_integral(t: float) -> np.ndarray:
     """An antiderivative of (65): the slip accumulated from 0 to t is D(t) - D(0), rad."""
     s25, c25, s35 = math.sin(2.5 * t), math.cos(2.5 * t), math.sin(3.5 * t)
-    return np.array(
-        [s25 / 2.5 - 2.0 * s35 / 3.5, 2.0 * s35 / 3.5 + c25 / 2.5, -c25 / 2.5 + 2.0 * s35 / 3.5]
-    )
+    return np.array([s25 / 2.5 - 2.0 * s35 / 3.5, 2.0 * s35 / 3.5 + c25 / 2.5, -c25 / 2.5 + 2.0 * s35 / 3.5])
 
 
 # 2.5, 3.5 and 4.5 rad/s share the period 2 pi / 0.5: offsets beyond it repeat.

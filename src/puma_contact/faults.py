@@ -38,32 +38,39 @@ class RunFault(RuntimeError):
 class FaultChecks(NamedTuple):
     """What check_faults reads: the plant's views and the limits from the settings."""
 
-    warnings: np.ndarray       # MuJoCo's warning counters (a strided view of MjData)
+    warnings: np.ndarray  # MuJoCo's warning counters (a strided view of MjData)
     warning_index: np.ndarray  # which of them are fatal
     qpos: np.ndarray
-    q_range: np.ndarray        # (3, 2)
+    q_range: np.ndarray  # (3, 2)
     joint_limits: bool
-    margin: float              # rad beyond the range that is a fault
+    margin: float  # rad beyond the range that is a fault
     plate_qpos: int
-    into: float                # +1 wall above, -1 below
-    plate_travel: float        # the far end of the plate's travel, m (0: no plate)
+    into: float  # +1 wall above, -1 below
+    plate_travel: float  # the far end of the plate's travel, m (0: no plate)
     stop_margin: float
-    max_lost_ticks: int        # continuous ticks without force beyond which it is a fault (-1: off)
-    grace: float               # contact loss counts after this time, s
-    lost_ticks: np.ndarray     # (1,) the count so far
+    max_lost_ticks: int  # continuous ticks without force beyond which it is a fault (-1: off)
+    grace: float  # contact loss counts after this time, s
+    lost_ticks: np.ndarray  # (1,) the count so far
 
 
 def fault_checks(settings: Settings, plant: Plant) -> FaultChecks:
     f = settings["faults"]
     travel = 0.0 if plant.spring else 0.5
     return FaultChecks(
-        plant.fatal_warnings(), np.array([int(w) for w in FATAL_WARNINGS], dtype=np.int64),
-        plant.data.qpos, plant.model.jnt_range[:N_JOINTS].copy(), bool(plant.joint_limits),
-        float(f["joint_limit_margin"]), plant.arrays.plate_qpos, plant.into, travel,
+        plant.fatal_warnings(),
+        np.array([int(w) for w in FATAL_WARNINGS], dtype=np.int64),
+        plant.data.qpos,
+        plant.model.jnt_range[:N_JOINTS].copy(),
+        bool(plant.joint_limits),
+        float(f["joint_limit_margin"]),
+        plant.arrays.plate_qpos,
+        plant.into,
+        travel,
         float(f["plate_stop_margin"]),
         # Counted in whole ticks: summing the period would drift past the limit a tick early.
         round(f["max_contact_loss"] / settings["control_period"]) if f["max_contact_loss"] > 0 else -1,
-        float(settings["metrics"]["contact_grace"]), np.zeros(1, dtype=np.int64),
+        float(settings["metrics"]["contact_grace"]),
+        np.zeros(1, dtype=np.int64),
     )
 
 

@@ -31,11 +31,13 @@ from puma_contact.model import N_JOINTS, load_robot_model
 from puma_contact.settings import Settings, flatten
 from puma_contact.tasks import make_task
 
-D_SCALE_BOUND = 4.0   # the largest d_scale searched
-SCAN_STEP = 0.05      # d_scale step of the scan that brackets the first infeasible scale
-TOLERANCE = 1e-3      # bisection width on d_scale
-NOTE = ("Feasibility is necessary for exact tracking; it is not a bound on what a controller "
-        "does once the limits are violated.")
+D_SCALE_BOUND = 4.0  # the largest d_scale searched
+SCAN_STEP = 0.05  # d_scale step of the scan that brackets the first infeasible scale
+TOLERANCE = 1e-3  # bisection width on d_scale
+NOTE = (
+    "Feasibility is necessary for exact tracking; it is not a bound on what a controller "
+    "does once the limits are violated."
+)
 
 
 def mismatched_rate(t: np.ndarray) -> np.ndarray:
@@ -68,17 +70,17 @@ def wall_force(settings: Settings, tcp_z: np.ndarray, force: np.ndarray, cartesi
 class TorqueTerms:
     """tau*(t) as base + s lin + s^2 quad + F_f(q_d' - s d) on the control-tick grid."""
 
-    t: np.ndarray          # s (N)
-    q: np.ndarray          # q_d, rad (N x 3)
-    qd: np.ndarray         # q_d', rad/s
-    d: np.ndarray          # d(t) at d_scale 1, rad/s
-    tcp_z: np.ndarray      # desired TCP height, m
-    base: np.ndarray       # M q_d'' + h(q_d') + G + tau_d - J^T f_wall, N m
-    lin: np.ndarray        # -(M d' + [h(q_d' + d) - h(q_d' - d)] / 2), N m
-    quad: np.ndarray       # h(d), N m
-    holding: np.ndarray    # G - J^T f_wall: the static holding torque, N m
+    t: np.ndarray  # s (N)
+    q: np.ndarray  # q_d, rad (N x 3)
+    qd: np.ndarray  # q_d', rad/s
+    d: np.ndarray  # d(t) at d_scale 1, rad/s
+    tcp_z: np.ndarray  # desired TCP height, m
+    base: np.ndarray  # M q_d'' + h(q_d') + G + tau_d - J^T f_wall, N m
+    lin: np.ndarray  # -(M d' + [h(q_d' + d) - h(q_d' - d)] / 2), N m
+    quad: np.ndarray  # h(d), N m
+    holding: np.ndarray  # G - J^T f_wall: the static holding torque, N m
     friction: dict[str, float]
-    limit: np.ndarray      # N m (3)
+    limit: np.ndarray  # N m (3)
 
     def tau(self, s: float) -> np.ndarray:
         """tau*(t) at d_scale s (N x 3), N m."""
@@ -147,7 +149,11 @@ def torque_terms(settings: Settings) -> TorqueTerms:
         inverse(minus, k, qd[k] - d[k], zero, skip_pos)
         inverse(slip, k, d[k], zero, skip_pos)
     return TorqueTerms(
-        t=t, q=q, qd=qd, d=d, tcp_z=tcp_z,
+        t=t,
+        q=q,
+        qd=qd,
+        d=d,
+        tcp_z=tcp_z,
         base=full + tau_d - jt_f,
         lin=-((inertial - gravity) + 0.5 * (plus - minus)),
         quad=slip - gravity,
@@ -247,29 +253,40 @@ def analyse(settings: Settings) -> dict[str, Any]:
 def report(result: dict[str, Any]) -> str:
     """The lines printed by `puma-contact feasibility`."""
     s = result["settings"]
-    lines = [f"feasibility: scenario {s['scenario']}, task {s['task']}, wall {s['wall.model']} {s['wall.side']}"
-             + (f", config {s['config']}" if s["config"] else "") + f", {s['duration']:g} s, {result['ticks']} ticks"]
+    lines = [
+        f"feasibility: scenario {s['scenario']}, task {s['task']}, wall {s['wall.model']} {s['wall.side']}"
+        + (f", config {s['config']}" if s["config"] else "")
+        + f", {s['duration']:g} s, {result['ticks']} ticks"
+    ]
     d_max = result["d_max"]
     if result["infeasible_at_zero"]:
-        lines.append("d_max = 0: infeasible even at d_scale 0 (tau_d, friction, gravity and the push alone exceed a limit)")
+        lines.append(
+            "d_max = 0: infeasible even at d_scale 0 (tau_d, friction, gravity and the push alone exceed a limit)"
+        )
     elif result["d_max_at_bound"]:
         lines.append(f"d_max >= {d_max:g}: feasible up to the search bound d_scale = {result['d_scale_bound']:g}")
     else:
-        lines.append(f"d_max = {d_max:.3f} (largest feasible d_scale, to {result['tolerance']:g}; "
-                     f"tau_d at its scale {s['tau_d_scale']:g} x {s['tau_d_amplitude']:g} N m)")
+        lines.append(
+            f"d_max = {d_max:.3f} (largest feasible d_scale, to {result['tolerance']:g}; "
+            f"tau_d at its scale {s['tau_d_scale']:g} x {s['tau_d_amplitude']:g} N m)"
+        )
     lines.append(f"worst margin limit - |tau*| at d_scale {result['d_scale']:g}:")
-    for i, (margin, t) in enumerate(zip(result["worst_margin"], result["worst_time"])):
+    for i, (margin, t) in enumerate(zip(result["worst_margin"], result["worst_time"], strict=False)):
         lines.append(f"  joint {i + 1}: {margin:8.2f} N m at t = {t:.3f} s (limit {result['torque_limit'][i]:g})")
     lines.append("static holding torque along the path (d = 0, q' = q'' = 0), largest share of the limit:")
-    for i, (share, t) in enumerate(zip(result["holding_share"], result["holding_time"])):
+    for i, (share, t) in enumerate(zip(result["holding_share"], result["holding_time"], strict=False)):
         lines.append(f"  joint {i + 1}: {100 * share:6.1f} % at t = {t:.3f} s")
     for i, seconds in enumerate(result["outside_joint_range"]):
         if seconds > 0:
-            lines.append(f"joint {i + 1}'s desired path is beyond its range for {seconds:.3f} s: exact tracking "
-                         "is impossible with robot.joint_limits = true, whatever the torque")
+            lines.append(
+                f"joint {i + 1}'s desired path is beyond its range for {seconds:.3f} s: exact tracking "
+                "is impossible with robot.joint_limits = true, whatever the torque"
+            )
     if result["path_off_the_wall"] > 0:
-        lines.append(f"warning: the task's desired TCP is not pressed into the wall (side {s['wall.side']}) for "
-                     f"{result['path_off_the_wall']:.3f} s: f_wall = lambda_d there does not describe a real contact")
+        lines.append(
+            f"warning: the task's desired TCP is not pressed into the wall (side {s['wall.side']}) for "
+            f"{result['path_off_the_wall']:.3f} s: f_wall = lambda_d there does not describe a real contact"
+        )
     lines.append(NOTE)
     return "\n".join(lines)
 
@@ -291,8 +308,9 @@ def figure(result: dict[str, Any], path: Path) -> None:
     fig, axes = plt.subplots(N_JOINTS, 1, figsize=(9, 7.5), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(terms.t, terms.tau(1.0)[:, i], color="tab:red", lw=0.8, label="d_scale 1")
-        ax.plot(terms.t, terms.tau(result["d_max"])[:, i], color="tab:blue", lw=0.8,
-                label=f"d_max = {result['d_max']:.3f}")
+        ax.plot(
+            terms.t, terms.tau(result["d_max"])[:, i], color="tab:blue", lw=0.8, label=f"d_max = {result['d_max']:.3f}"
+        )
         limit = terms.limit[i]
         for sign in (1, -1):
             ax.axhline(sign * limit, color="black", ls="--", lw=0.8, label="limit" if sign == 1 else None)
@@ -302,10 +320,12 @@ def figure(result: dict[str, Any], path: Path) -> None:
     axes[0].legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("time (s)")
     config = f", config {s['config']}" if s["config"] else ""
-    fig.suptitle(f"Torque for exact tracking tau*(t): scenario {s['scenario']}, task {s['task']}, "
-                 f"wall {s['wall.model']} {s['wall.side']}{config}", fontsize=10)
+    fig.suptitle(
+        f"Torque for exact tracking tau*(t): scenario {s['scenario']}, task {s['task']}, "
+        f"wall {s['wall.model']} {s['wall.side']}{config}",
+        fontsize=10,
+    )
     fig.text(0.5, 0.01, NOTE, ha="center", fontsize=8, style="italic")
     fig.tight_layout(rect=(0, 0.03, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
-

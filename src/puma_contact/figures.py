@@ -18,32 +18,44 @@ import matplotlib
 
 matplotlib.use("Agg")
 matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays text: editable, searchable
-matplotlib.rcParams["pdf.fonttype"] = 42      # TrueType in PDF, as journals ask
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType in PDF, as journals ask
+import matplotlib.pyplot as plt
+import numpy as np
 
-from puma_contact.readback import read_recording  # noqa: E402
+from puma_contact.readback import read_recording
 
 FORMATS = ("png", "svg", "pdf")
-BINS = 600                # time bins per panel: above this many samples a panel draws min-max band + mean
+BINS = 600  # time bins per panel: above this many samples a panel draws min-max band + mean
 JOINTS = (1, 2, 3)
 COLORS = {"arhfpc": "#1f77b4", "pd": "#ff7f0e", "smc": "#2ca02c", "backstepping": "#d62728"}
 PLUGIN_COLORS = ("#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 FAULT_COLOR = "#b00000"
 # The paper's figure of each compare figure, per scenario (Figures 3-17; 2 and 18 are single).
 PAPER_FIGURES = {
-    "tracking": {1: 3, 2: 8, 3: 13}, "joint_errors": {1: 4, 2: 9, 3: 14}, "control_effort": {1: 5, 2: 10, 3: 15},
-    "force": {1: 6, 2: 11, 3: 16}, "force_error": {1: 7, 2: 12, 3: 17}, "d_estimate": {1: 2}, "rbf_weights": {3: 18},
+    "tracking": {1: 3, 2: 8, 3: 13},
+    "joint_errors": {1: 4, 2: 9, 3: 14},
+    "control_effort": {1: 5, 2: 10, 3: 15},
+    "force": {1: 6, 2: 11, 3: 16},
+    "force_error": {1: 7, 2: 12, 3: 17},
+    "d_estimate": {1: 2},
+    "rbf_weights": {3: 18},
 }
 SWEEP_LABELS = {
-    "i_rse": "I_RSE (68) [rad, N mixed]", "force_rms": "force RMS error after the transient [N]",
-    "force_max": "largest force error after the transient [N]", "saturation_share": "share of ticks in saturation",
-    "contact_lost_time": "time without contact [s]", "rms_e1": "RMS position error, joint 1 [rad]",
-    "rms_e2": "RMS position error, joint 2 [rad]", "rms_e3": "RMS position error, joint 3 [rad]",
+    "i_rse": "I_RSE (68) [rad, N mixed]",
+    "force_rms": "force RMS error after the transient [N]",
+    "force_max": "largest force error after the transient [N]",
+    "saturation_share": "share of ticks in saturation",
+    "contact_lost_time": "time without contact [s]",
+    "rms_e1": "RMS position error, joint 1 [rad]",
+    "rms_e2": "RMS position error, joint 2 [rad]",
+    "rms_e3": "RMS position error, joint 3 [rad]",
 }
 PARAM_LABELS = {
-    "d_scale": "scale of the mismatched disturbance d (d_scale)", "tau_d_scale": "scale of the matched disturbance",
-    "wall.k_e": "wall stiffness k_e [N/m]", "lambda_d": "desired force lambda_d [N]", "duration": "duration [s]",
+    "d_scale": "scale of the mismatched disturbance d (d_scale)",
+    "tau_d_scale": "scale of the matched disturbance",
+    "wall.k_e": "wall stiffness k_e [N/m]",
+    "lambda_d": "desired force lambda_d [N]",
+    "duration": "duration [s]",
 }
 
 
@@ -56,9 +68,14 @@ def controller_color(name: str) -> str:
 
 def provenance_footer(settings: dict[str, Any], command: str | None = None) -> str:
     """What produced a figure: scenario, preset, disturbance scales, config, duration, command."""
-    parts = [f"scenario {settings['scenario']}", f"preset {settings['preset']}", f"d_scale {settings['d_scale']:g}",
-             f"tau_d_scale {settings['tau_d_scale']:g}", f"task {settings['task']}",
-             f"{settings['duration']:g} s"]
+    parts = [
+        f"scenario {settings['scenario']}",
+        f"preset {settings['preset']}",
+        f"d_scale {settings['d_scale']:g}",
+        f"tau_d_scale {settings['tau_d_scale']:g}",
+        f"task {settings['task']}",
+        f"{settings['duration']:g} s",
+    ]
     if settings.get("config"):
         parts.insert(2, f"config {settings['config']}")
     text = ", ".join(parts)
@@ -74,8 +91,7 @@ def _save(fig: plt.Figure, path: Path, footer: str) -> None:
     os.replace(tmp, path)
 
 
-def _trace(ax: plt.Axes, t: np.ndarray, y: np.ndarray, color: str, label: str | None = None,
-           style: str = "-") -> None:
+def _trace(ax: plt.Axes, t: np.ndarray, y: np.ndarray, color: str, label: str | None = None, style: str = "-") -> None:
     """A line, or for long signals the min-max band and mean of each time bin."""
     if len(t) <= 2 * BINS:
         ax.plot(t, y, style, color=color, lw=0.9, label=label)
@@ -83,17 +99,29 @@ def _trace(ax: plt.Axes, t: np.ndarray, y: np.ndarray, color: str, label: str | 
     edges = np.linspace(0, len(t), BINS + 1).astype(int)
     starts = edges[:-1]
     tb = t[starts + np.diff(edges) // 2]
-    ax.fill_between(tb, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts), color=color, alpha=0.25,
-                    lw=0)
-    ax.plot(tb, np.add.reduceat(y, starts) / np.diff(edges), style, color=color, lw=0.9,
-            label=f"{label} (mean; band: min-max)" if label and style == "-" else label)
+    ax.fill_between(tb, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts), color=color, alpha=0.25, lw=0)
+    ax.plot(
+        tb,
+        np.add.reduceat(y, starts) / np.diff(edges),
+        style,
+        color=color,
+        lw=0.9,
+        label=f"{label} (mean; band: min-max)" if label and style == "-" else label,
+    )
 
 
 def _mark_end(ax: plt.Axes, run: dict) -> None:
     if run["fault"] is not None:
         ax.axvline(run["fault"], color=FAULT_COLOR, lw=1.0, ls=":")
-        ax.text(run["fault"], 0.98, f" fault at {run['fault']:.2f} s", transform=ax.get_xaxis_transform(),
-                color=FAULT_COLOR, fontsize=7, va="top")
+        ax.text(
+            run["fault"],
+            0.98,
+            f" fault at {run['fault']:.2f} s",
+            transform=ax.get_xaxis_transform(),
+            color=FAULT_COLOR,
+            fontsize=7,
+            va="top",
+        )
 
 
 def _title(kind: str, scenario: int, text: str) -> str:
@@ -101,12 +129,22 @@ def _title(kind: str, scenario: int, text: str) -> str:
     return f"{text}, scenario {scenario}" + (f" (the paper's Fig. {paper})" if paper else "")
 
 
-def _joint_grid(runs: dict[str, dict], kind: str, scenario: int, title: str, ylabel: str, values,
-                reference=None, limits=None, reference_label: str = "desired") -> plt.Figure:
+def _joint_grid(
+    runs: dict[str, dict],
+    kind: str,
+    scenario: int,
+    title: str,
+    ylabel: str,
+    values,
+    reference=None,
+    limits=None,
+    reference_label: str = "desired",
+) -> plt.Figure:
     """Rows: joints 1-3; columns: controllers."""
     names = list(runs)
-    fig, axes = plt.subplots(3, len(names), figsize=(max(3.6 * len(names) + 1.2, 8.0), 7.5), sharex=True, sharey="row",
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        3, len(names), figsize=(max(3.6 * len(names) + 1.2, 8.0), 7.5), sharex=True, sharey="row", squeeze=False
+    )
     for c, name in enumerate(names):
         a = runs[name]
         y = values(a)
@@ -117,8 +155,9 @@ def _joint_grid(runs: dict[str, dict], kind: str, scenario: int, title: str, yla
                 ax.plot(a["t"], reference(a)[:, j], "k--", lw=0.8, label=reference_label)
             if limits is not None:
                 for sign in (1, -1):
-                    ax.axhline(sign * limits[j], color="#444444", lw=0.8, ls="--",
-                               label="torque limit" if sign == 1 else None)
+                    ax.axhline(
+                        sign * limits[j], color="#444444", lw=0.8, ls="--", label="torque limit" if sign == 1 else None
+                    )
             _mark_end(ax, a)
             ax.grid(alpha=0.3)
             if c == 0:
@@ -130,13 +169,15 @@ def _joint_grid(runs: dict[str, dict], kind: str, scenario: int, title: str, yla
     return fig
 
 
-def _panels(runs: dict[str, dict], kind: str, scenario: int, title: str, ylabel: str, values,
-            reference=None) -> plt.Figure:
+def _panels(
+    runs: dict[str, dict], kind: str, scenario: int, title: str, ylabel: str, values, reference=None
+) -> plt.Figure:
     """A panel per controller, stacked, sharing both axes."""
     names = list(runs)
-    fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.9 * len(names) + 1.2), sharex=True, sharey=True,
-                             squeeze=False)
-    for ax, name in zip(axes[:, 0], names):
+    fig, axes = plt.subplots(
+        len(names), 1, figsize=(9, 1.9 * len(names) + 1.2), sharex=True, sharey=True, squeeze=False
+    )
+    for ax, name in zip(axes[:, 0], names, strict=False):
         a = runs[name]
         _trace(ax, a["t"], values(a), controller_color(name), label=name)
         if reference is not None:
@@ -152,15 +193,16 @@ def _panels(runs: dict[str, dict], kind: str, scenario: int, title: str, ylabel:
 
 def _load(path: Path) -> dict:
     rec = read_recording(path)
-    run = dict(rec.arrays())
+    run: dict[str, Any] = dict(rec.arrays())
     status = rec.status or {}
     run["fault"] = float(status["sim_time"]) if status.get("status") == "fault" else None
     run["settings"] = rec.settings
     return run
 
 
-def scenario_figures(recordings: dict[str, Path], scenario: int, folder: Path, command: str | None = None,
-                     fmt: str = "png") -> list[Path]:
+def scenario_figures(
+    recordings: dict[str, Path], scenario: int, folder: Path, command: str | None = None, fmt: str = "png"
+) -> list[Path]:
     """All figures of one scenario from {controller: recording}; returns the files written."""
     from puma_contact.settings import unflatten
 
@@ -172,27 +214,56 @@ def scenario_figures(recordings: dict[str, Path], scenario: int, folder: Path, c
     limits = settings["torque_limit"]
     s = f"s{scenario}"
     figures = {
-        "tracking": _joint_grid(runs, "tracking", scenario, "Joint positions", "position q [rad]",
-                                lambda a: a["q"], reference=lambda a: a["q_d"]),
-        "joint_errors": _joint_grid(runs, "joint_errors", scenario, "Joint position errors",
-                                    "error q - q_d [rad]", lambda a: a["q"] - a["q_d"]),
-        "control_effort": _joint_grid(runs, "control_effort", scenario, "Applied joint torque",
-                                      "torque [N m]", lambda a: a["tau"], limits=limits),
-        "force": _panels(runs, "force", scenario, "Contact force", "force lambda [N]", lambda a: a["force"],
-                         reference=lambda a: a["force_d"]),
-        "force_error": _panels(runs, "force_error", scenario, "Contact force error", "lambda - lambda_d [N]",
-                               lambda a: a["force"] - a["force_d"]),
+        "tracking": _joint_grid(
+            runs,
+            "tracking",
+            scenario,
+            "Joint positions",
+            "position q [rad]",
+            lambda a: a["q"],
+            reference=lambda a: a["q_d"],
+        ),
+        "joint_errors": _joint_grid(
+            runs, "joint_errors", scenario, "Joint position errors", "error q - q_d [rad]", lambda a: a["q"] - a["q_d"]
+        ),
+        "control_effort": _joint_grid(
+            runs, "control_effort", scenario, "Applied joint torque", "torque [N m]", lambda a: a["tau"], limits=limits
+        ),
+        "force": _panels(
+            runs,
+            "force",
+            scenario,
+            "Contact force",
+            "force lambda [N]",
+            lambda a: a["force"],
+            reference=lambda a: a["force_d"],
+        ),
+        "force_error": _panels(
+            runs,
+            "force_error",
+            scenario,
+            "Contact force error",
+            "lambda - lambda_d [N]",
+            lambda a: a["force"] - a["force_d"],
+        ),
     }
     observed = {k: v for k, v in runs.items() if "d_hat" in v}
     if observed:
-        figures["d_estimate"] = _joint_grid(observed, "d_estimate", scenario,
-                                            "Mismatched disturbance d and its estimate d^",
-                                            "d^ and d [rad/s]", lambda a: a["d_hat"], reference=lambda a: a["d"],
-                                            reference_label="d (plant truth)")
+        figures["d_estimate"] = _joint_grid(
+            observed,
+            "d_estimate",
+            scenario,
+            "Mismatched disturbance d and its estimate d^",
+            "d^ and d [rad/s]",
+            lambda a: a["d_hat"],
+            reference=lambda a: a["d"],
+            reference_label="d (plant truth)",
+        )
     weighted = {k: v for k, v in runs.items() if "w_norm" in v}
     if weighted:
-        figures["rbf_weights"] = _joint_grid(weighted, "rbf_weights", scenario, "RBF network weight norms",
-                                             "|W_i| [-]", lambda a: a["w_norm"])
+        figures["rbf_weights"] = _joint_grid(
+            weighted, "rbf_weights", scenario, "RBF network weight norms", "|W_i| [-]", lambda a: a["w_norm"]
+        )
     written = []
     for kind, fig in figures.items():
         path = folder / f"{kind}_{s}.{fmt}"
@@ -201,9 +272,16 @@ def scenario_figures(recordings: dict[str, Path], scenario: int, folder: Path, c
     return written
 
 
-def sweep_figures(rows: list[dict], param: str, metrics: tuple[str, ...], folder: Path,
-                  settings: dict[str, Any] | None = None, command: str | None = None, fmt: str = "png",
-                  d_max: float | None = None) -> list[Path]:
+def sweep_figures(
+    rows: list[dict],
+    param: str,
+    metrics: tuple[str, ...],
+    folder: Path,
+    settings: dict[str, Any] | None = None,
+    command: str | None = None,
+    fmt: str = "png",
+    d_max: float | None = None,
+) -> list[Path]:
     """One figure per metric against the swept parameter, a line per controller. Runs that
     ended in a fault are drawn as crosses at the metrics of the part they ran; lost runs are
     counted in the footer. For a d_scale sweep, d_max (the feasibility envelope) is a
@@ -229,17 +307,21 @@ def sweep_figures(rows: list[dict], param: str, metrics: tuple[str, ...], folder
             if any(len(by_value[v]) > 1 for v in x):  # repeats: show the spread
                 std = np.array([np.std(by_value[v]) for v in x])
                 ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
-            faults = [(float(r["value"]), float(r[metric])) for r in rows
-                      if r["controller"] == name and r["status"] == "fault"]
+            faults = [
+                (float(r["value"]), float(r[metric]))
+                for r in rows
+                if r["controller"] == name and r["status"] == "fault"
+            ]
             if faults:
                 faulted = True
-                fx, fy = zip(*faults)
+                fx, fy = zip(*faults, strict=False)
                 ax.plot(fx, fy, "x", color=color, ms=9, mew=2)
         if faulted:
             ax.plot([], [], "x", color="black", ms=9, mew=2, label="ended in a fault (metrics of the part run)")
         if d_max is not None:
-            ax.axvline(d_max, color="0.3", ls="--", lw=1.2,
-                       label=f"d_max = {d_max:.3g} (feasible: necessary, not sufficient)")
+            ax.axvline(
+                d_max, color="0.3", ls="--", lw=1.2, label=f"d_max = {d_max:.3g} (feasible: necessary, not sufficient)"
+            )
         ax.set_xlabel(PARAM_LABELS.get(param, param))
         ax.set_ylabel(SWEEP_LABELS.get(metric, metric))
         ax.grid(alpha=0.3)

@@ -21,8 +21,7 @@ ANTI_WINDUP = {"none": NO_ANTI_WINDUP, "clamp": CLAMP, "conditional": CONDITIONA
 
 
 @njit(cache=True)
-def integrate_error(integral: float, error: float, period: float, anti_windup: int, limit: float,
-                    hold: bool) -> float:
+def integrate_error(integral: float, error: float, period: float, anti_windup: int, limit: float, hold: bool) -> float:
     """One forward-Euler step of the force loop's int e dt, with its anti-windup (D21).
 
     none: as printed; clamp: kept within +-limit; conditional: not integrated on a tick
@@ -51,7 +50,11 @@ def memberships(x: float, scale: float) -> np.ndarray:
 
 @njit(cache=True)
 def fuzzy_gains(
-    error: float, error_rate: float, error_scale: float, rate_scale: float, dkp_step: float,
+    error: float,
+    error_rate: float,
+    error_scale: float,
+    rate_scale: float,
+    dkp_step: float,
     dki_step: float,
 ) -> tuple[float, float]:
     """(dKp, dKi) of (42): singleton fuzzification, product inference, centre average."""

@@ -4,13 +4,10 @@ into transforms."""
 
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
 from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
@@ -43,8 +40,9 @@ def schema_data(message_class) -> bytes:
 
 def _pose(pos: np.ndarray, quat_wxyz: np.ndarray) -> Pose:
     w, x, y, z = (float(v) for v in quat_wxyz)
-    return Pose(position=Vector3(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
-                orientation=Quaternion(x=x, y=y, z=z, w=w))
+    return Pose(
+        position=Vector3(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])), orientation=Quaternion(x=x, y=y, z=z, w=w)
+    )
 
 
 def scene_update(shapes: list[Shape]) -> bytes:
@@ -63,14 +61,18 @@ def scene_update(shapes: list[Shape]) -> bytes:
             ent.spheres.append(SpherePrimitive(pose=pose, size=Vector3(x=d, y=d, z=d), color=color))
         else:
             d, length = 2 * float(s.size[0]), 2 * float(s.size[1])
-            ent.cylinders.append(CylinderPrimitive(pose=pose, size=Vector3(x=d, y=d, z=length), bottom_scale=1.0,
-                                                   top_scale=1.0, color=color))
+            ent.cylinders.append(
+                CylinderPrimitive(
+                    pose=pose, size=Vector3(x=d, y=d, z=length), bottom_scale=1.0, top_scale=1.0, color=color
+                )
+            )
             if s.kind == "capsule":
                 axis = s.axis()
                 for end in (-1.0, 1.0):
                     centre = s.pos + end * s.size[1] * axis
-                    ent.spheres.append(SpherePrimitive(pose=_pose(centre, s.quat_wxyz), size=Vector3(x=d, y=d, z=d),
-                                                       color=color))
+                    ent.spheres.append(
+                        SpherePrimitive(pose=_pose(centre, s.quat_wxyz), size=Vector3(x=d, y=d, z=d), color=color)
+                    )
     return SceneUpdate(entities=list(entities.values())).SerializeToString()
 
 
@@ -118,9 +120,15 @@ class FrameTransformsEncoder:
         if stamp_size not in self._templates:
             fields: list[tuple] = []
             for b, frames in enumerate(self._frames):
-                fields += [(f"head{b}", "u1", (2,)), (f"stamp{b}", f"V{stamp_size}"), (f"frames{b}", f"V{len(frames)}"),
-                           (f"vec{b}", "u1", (2,)), (f"t{b}", self._DOUBLE, (3,)), (f"quat{b}", "u1", (2,)),
-                           (f"r{b}", self._DOUBLE, (4,))]
+                fields += [
+                    (f"head{b}", "u1", (2,)),
+                    (f"stamp{b}", f"V{stamp_size}"),
+                    (f"frames{b}", f"V{len(frames)}"),
+                    (f"vec{b}", "u1", (2,)),
+                    (f"t{b}", self._DOUBLE, (3,)),
+                    (f"quat{b}", "u1", (2,)),
+                    (f"r{b}", self._DOUBLE, (4,)),
+                ]
             template = np.zeros(1, dtype=np.dtype(fields))
             for b, frames in enumerate(self._frames):
                 body_size = stamp_size + len(frames) + 2 + 27 + 2 + 36
@@ -151,7 +159,7 @@ class FrameTransformsEncoder:
             raw = block.tobytes()
             width = block.dtype.itemsize
             for i, r in enumerate(rows):
-                out[r] = raw[i * width:(i + 1) * width]
+                out[r] = raw[i * width : (i + 1) * width]
         return out
 
 
@@ -166,8 +174,9 @@ class FoxgloveServer:
 
     FINAL_GRACE = 0.5  # s the server stays up after the final status, so clients receive it
 
-    def __init__(self, port: int, settings: dict, layout, controller_groups: tuple[tuple[str, int], ...],
-                 mjcf: dict[str, str]) -> None:
+    def __init__(
+        self, port: int, settings: dict, layout, controller_groups: tuple[tuple[str, int], ...], mjcf: dict[str, str]
+    ) -> None:
         import json
 
         import foxglove
@@ -181,8 +190,9 @@ class FoxgloveServer:
         topics = topic_groups(layout, settings["controller"], controller_groups)
         backlog = 4 * settings["recording"]["block_ticks"] * (len(topics) + 1)
         try:
-            self.server = foxglove.start_server(name="puma_contact", host="127.0.0.1", port=port,
-                                                message_backlog_size=backlog)
+            self.server = foxglove.start_server(
+                name="puma_contact", host="127.0.0.1", port=port, message_backlog_size=backlog
+            )
         except Exception as exc:  # the port is taken, or not ours to bind
             from puma_contact.settings import SettingsError
 
@@ -192,16 +202,24 @@ class FoxgloveServer:
         self._channels = []
         for topic, fields in topics.items():
             name = message_name(topic)
-            schema = foxglove.Schema(name=f"puma_contact.{name}", encoding="protobuf",
-                                     data=file_descriptor_set(name, fields))
-            self._channels.append((foxglove.Channel(topic, schema=schema, message_encoding="protobuf"),
-                                   FixedEncoder(fields)))
-        self._status = foxglove.Channel(STATUS_TOPIC, message_encoding="json", schema=foxglove.Schema(
-            name="puma_contact.RunStatus", encoding="jsonschema", data=json.dumps(STATUS_SCHEMA).encode()))
+            schema = foxglove.Schema(
+                name=f"puma_contact.{name}", encoding="protobuf", data=file_descriptor_set(name, fields)
+            )
+            self._channels.append(
+                (foxglove.Channel(topic, schema=schema, message_encoding="protobuf"), FixedEncoder(fields))
+            )
+        self._status = foxglove.Channel(
+            STATUS_TOPIC,
+            message_encoding="json",
+            schema=foxglove.Schema(
+                name="puma_contact.RunStatus", encoding="jsonschema", data=json.dumps(STATUS_SCHEMA).encode()
+            ),
+        )
 
         def channel(topic: str, message_class) -> foxglove.Channel:
-            schema = foxglove.Schema(name=message_class.DESCRIPTOR.full_name, encoding="protobuf",
-                                     data=schema_data(message_class))
+            schema = foxglove.Schema(
+                name=message_class.DESCRIPTOR.full_name, encoding="protobuf", data=schema_data(message_class)
+            )
             return foxglove.Channel(topic, schema=schema, message_encoding="protobuf")
 
         self._tf = channel(TF_TOPIC, FrameTransforms)
@@ -222,13 +240,15 @@ class FoxgloveServer:
         t = values["t"]
         stamps = np.round(t * 1e9).astype(np.int64)
         for channel, encoder in self._channels:
-            for stamp, data in zip(stamps.tolist(), encoder.encode(t, values)):
+            for stamp, data in zip(stamps.tolist(), encoder.encode(t, values), strict=False):
                 channel.log(data, log_time=stamp)
         ticks = np.round(t / self._period).astype(np.int64)
         view = np.flatnonzero(ticks % self._view_every == 0)
         if len(view):
             pos, quat = self._poses(values["q"][view], values["deflection"][view])
-            for stamp, data in zip(stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view])):
+            for stamp, data in zip(
+                stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view]), strict=False
+            ):
                 self._tf.log(data, log_time=stamp)
         self._last = int(stamps[-1])
         self._scene.log(self._scene_data, log_time=self._last)
@@ -237,11 +257,10 @@ class FoxgloveServer:
         """Send the final status (as on /run/status in the MCAP file) and stop the server."""
         import time
 
-        stamp = max(self._last, int(round(sim_time * 1e9)))
-        self._status.log({"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks},
-                         log_time=stamp)
+        stamp = max(self._last, round(sim_time * 1e9))
+        self._status.log({"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}, log_time=stamp)
         time.sleep(self.FINAL_GRACE)
         self.server.stop()
 
 
-__all__ = ["FoxgloveServer", "FrameTransforms", "FrameTransformsEncoder", "SceneUpdate", "schema_data", "scene_update"]
+__all__ = ["FoxgloveServer", "FrameTransforms", "FrameTransformsEncoder", "SceneUpdate", "scene_update", "schema_data"]

@@ -25,7 +25,7 @@ class Shape:
     body: str
     name: str
     kind: str
-    size: np.ndarray       # box: half sizes; sphere: (r,); capsule, cylinder: (r, half length)
+    size: np.ndarray  # box: half sizes; sphere: (r,); capsule, cylinder: (r, half length)
     pos: np.ndarray
     quat_wxyz: np.ndarray
     rgba: np.ndarray

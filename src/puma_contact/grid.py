@@ -37,8 +37,22 @@ from puma_contact.settings import SettingsError
 from puma_contact.targets import RerunTargets
 
 METRIC_KEYS = (
-    "i_rse", "i_rse_joint", "i_rse_force", "rms_e1", "rms_e2", "rms_e3", "force_rms", "force_max", "settling_time",
-    "max_tau1", "max_tau2", "max_tau3", "saturation_share", "limit_share", "observer_rms", "contact_lost",
+    "i_rse",
+    "i_rse_joint",
+    "i_rse_force",
+    "rms_e1",
+    "rms_e2",
+    "rms_e3",
+    "force_rms",
+    "force_max",
+    "settling_time",
+    "max_tau1",
+    "max_tau2",
+    "max_tau3",
+    "saturation_share",
+    "limit_share",
+    "observer_rms",
+    "contact_lost",
     "contact_lost_time",
 )
 BACKENDS = ("local", "dask")
@@ -122,7 +136,7 @@ def _outcome(cell: Cell, future) -> dict[str, Any] | None:
         return future.result()
     except (GridInterrupted, CancelledError):
         return None
-    except Exception as exc:  # noqa: BLE001 - a crashed worker (BrokenProcessPool) or an error in the run
+    except Exception as exc:
         return lost_row(cell, f"{type(exc).__name__}: {exc}".splitlines()[0])
 
 
@@ -173,8 +187,13 @@ def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[i
         ) from None
     cluster = None
     if scheduler.startswith("local:"):
-        cluster = LocalCluster(n_workers=int(scheduler.split(":", 1)[1]), threads_per_worker=1,
-                               processes=True, host="127.0.0.1", dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=int(scheduler.split(":", 1)[1]),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
         client = Client(cluster)
     else:
         try:
@@ -214,8 +233,10 @@ class ResultsLog:
         text = path.read_text(errors="replace")
         reader = csv.DictReader(io.StringIO(text))
         if text and "settings_hash" not in (reader.fieldnames or ()):
-            raise SettingsError(f"{path}: not a results file of puma-contact (no settings_hash column); "
-                                "move it away or use --force without --resume")
+            raise SettingsError(
+                f"{path}: not a results file of puma-contact (no settings_hash column); "
+                "move it away or use --force without --resume"
+            )
         for row in reader:
             if None not in row and None not in row.values():  # a row with too few or many fields
                 self.rows[row["settings_hash"]] = row
@@ -262,6 +283,8 @@ def _recording_identity(path: Path) -> tuple[str, str] | None:
     stored = rec.metadata["run"].get("settings_hash")
     if stored is None:  # a recording from before the hash was stored: hash its settings
         stored = settings_hash(settings_mod.unflatten(rec.settings))
+    if rec.status is None:
+        return None
     return rec.status["status"], stored
 
 
@@ -275,8 +298,14 @@ def _parse(value: str) -> Any:
 
 
 def run_grid(
-    cells: list[Cell], jobs: int, progress: Callable[[int], None] | None = None, worker: Worker = run_cell,
-    backend: str = "local", scheduler: str | None = None, results: Path | None = None, resume: bool = False,
+    cells: list[Cell],
+    jobs: int,
+    progress: Callable[[int], None] | None = None,
+    worker: Worker = run_cell,
+    backend: str = "local",
+    scheduler: str | None = None,
+    results: Path | None = None,
+    resume: bool = False,
 ) -> list[dict[str, Any]]:
     """Run every cell and return the rows in the cells' order.
 
@@ -288,16 +317,19 @@ def run_grid(
     digests = [cell.settings_hash() for cell in cells]
     rows: dict[int, dict[str, Any]] = {}
     todo = []
-    for i, (cell, digest) in enumerate(zip(cells, digests)):
+    for i, (cell, digest) in enumerate(zip(cells, digests, strict=False)):
         if resume and log.trusted(cell, digest):
             rows[i] = {k: _parse(v) if k not in cell.label else cell.label[k] for k, v in log.rows[digest].items()}
             continue
         if cell.path.exists() and not cell.force:
             identity = _recording_identity(cell.path)
             if identity is not None and identity[1] != digest:
-                raise SettingsError(f"{cell.path} holds a finished run of other settings "
-                                    "(use --force to replace it, or another --out)")
-            cells[i] = dataclasses.replace(cell, force=True)  # a cut, stopped or unlisted run of these settings: run again
+                raise SettingsError(
+                    f"{cell.path} holds a finished run of other settings (use --force to replace it, or another --out)"
+                )
+            cells[i] = dataclasses.replace(
+                cell, force=True
+            )  # a cut, stopped or unlisted run of these settings: run again
         todo.append(i)
     log.path = results
     log.restart([log.rows[digests[i]] for i in sorted(rows)])

@@ -17,8 +17,13 @@ HYBRID_MODES = {"projected": False, "literal": True}  # name -> literal flag
 
 @njit(cache=True)
 def position_error(
-    literal: bool, cartesian: bool, q: np.ndarray, q_d: np.ndarray, tcp: np.ndarray,
-    tcp_d: np.ndarray, jac: np.ndarray,
+    literal: bool,
+    cartesian: bool,
+    q: np.ndarray,
+    q_d: np.ndarray,
+    tcp: np.ndarray,
+    tcp_d: np.ndarray,
+    jac: np.ndarray,
 ) -> np.ndarray:
     """The joint-space position error x1~ (14) that the position loop acts on.
 

@@ -28,7 +28,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -42,8 +42,17 @@ from puma_contact.faults import NO_FAULT, NON_FINITE, FaultChecks, RunFault, che
 from puma_contact.metrics import MetricsAccumulator
 from puma_contact.mjc import MjFunctions, ccall
 from puma_contact.model import N_JOINTS, NominalArrays
-from puma_contact.plant import FORCE, TIME, Plant, PlantArrays, after_step, apply_disturbances, apply_wall
-from puma_contact.plant import model_force, wall_deflection
+from puma_contact.plant import (
+    FORCE,
+    TIME,
+    Plant,
+    PlantArrays,
+    after_step,
+    apply_disturbances,
+    apply_wall,
+    model_force,
+    wall_deflection,
+)
 from puma_contact.saturation import SATURATION_MODES, saturate, scale_to_limits
 from puma_contact.settings import Settings
 from puma_contact.signals import BASE_GROUPS, Layout
@@ -121,7 +130,7 @@ class Columns(NamedTuple):
     deflection: int
     tcp: int
     tcp_d: int
-    truth: int        # d, tau_d, friction: adjacent
+    truth: int  # d, tau_d, friction: adjacent
     at_limit: int
     internals: int
 
@@ -146,10 +155,24 @@ def joints_at_limit(fc: FaultChecks) -> int:
 
 @njit(cache=True)
 def run_ticks(
-    fns: MjFunctions, pl: PlantArrays, nom: NominalArrays, par: ControllerParams, st: ControllerState,
-    fc: FaultChecks, ref_t: np.ndarray, ref_q: np.ndarray, ref_qd: np.ndarray, ref_qdd: np.ndarray,
-    ref_tcp: np.ndarray, ref_force: np.ndarray, rows: np.ndarray, row0: int, limit: np.ndarray,
-    scaled: bool, substeps: int, cols: Columns,
+    fns: MjFunctions,
+    pl: PlantArrays,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    fc: FaultChecks,
+    ref_t: np.ndarray,
+    ref_q: np.ndarray,
+    ref_qd: np.ndarray,
+    ref_qdd: np.ndarray,
+    ref_tcp: np.ndarray,
+    ref_force: np.ndarray,
+    rows: np.ndarray,
+    row0: int,
+    limit: np.ndarray,
+    scaled: bool,
+    substeps: int,
+    cols: Columns,
 ) -> tuple[int, int, int, float]:
     """Run len(ref_t) control ticks (and their physics steps), writing rows from `row0`.
 
@@ -168,29 +191,30 @@ def run_ticks(
                 q = pl.qpos[:N_JOINTS].copy()
                 qd = pl.qvel[:N_JOINTS].copy()
                 force = pl.scalars[FORCE]
-                tau_cmd = controller_compute(fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i],
-                                             ref_tcp[i], ref_force[i])
+                tau_cmd = controller_compute(
+                    fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i], ref_tcp[i], ref_force[i]
+                )
                 tau = scale_to_limits(tau_cmd, limit) if scaled else saturate(tau_cmd, limit)
                 pl.ctrl[:N_JOINTS] = tau
                 controller_advance(fns, nom, par, st, tau)
                 row = rows[row0 + i]
                 row[cols.t] = t
-                row[cols.q:cols.q + 3] = q
-                row[cols.qd:cols.qd + 3] = qd
-                row[cols.q_d:cols.q_d + 3] = ref_q[i]
-                row[cols.qd_d:cols.qd_d + 3] = ref_qd[i]
-                row[cols.qdd_d:cols.qdd_d + 3] = ref_qdd[i]
-                row[cols.tau_cmd:cols.tau_cmd + 3] = tau_cmd
-                row[cols.tau:cols.tau + 3] = tau
+                row[cols.q : cols.q + 3] = q
+                row[cols.qd : cols.qd + 3] = qd
+                row[cols.q_d : cols.q_d + 3] = ref_q[i]
+                row[cols.qd_d : cols.qd_d + 3] = ref_qd[i]
+                row[cols.qdd_d : cols.qdd_d + 3] = ref_qdd[i]
+                row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
+                row[cols.tau : cols.tau + 3] = tau
                 row[cols.force] = force
                 row[cols.force_model] = model_force(pl)
                 row[cols.force_d] = ref_force[i]
                 row[cols.deflection] = wall_deflection(pl)
-                row[cols.tcp:cols.tcp + 3] = pl.site_xpos[pl.tcp_site]
-                row[cols.tcp_d:cols.tcp_d + 3] = ref_tcp[i]
-                row[cols.truth:cols.truth + 9] = pl.truth
+                row[cols.tcp : cols.tcp + 3] = pl.site_xpos[pl.tcp_site]
+                row[cols.tcp_d : cols.tcp_d + 3] = ref_tcp[i]
+                row[cols.truth : cols.truth + 9] = pl.truth
                 row[cols.at_limit] = joints_at_limit(fc)
-                controller_internals(par, st, row[cols.internals:])
+                controller_internals(par, st, row[cols.internals :])
                 if not np.all(np.isfinite(row)):
                     return i, NON_FINITE, 0, 0.0
                 code, index, value = check_faults(fc, t, force)
@@ -204,14 +228,17 @@ def run_ticks(
 
 def compiled_loop_is_cached() -> bool:
     """Whether numba's on-disk cache holds the compiled loop (it compiles once per install)."""
-    return Path(run_ticks._cache._cache_file._index_path).exists()
+    return Path(run_ticks._cache._cache_file._index_path).exists()  # type: ignore[attr-defined]  # numba's
 
 
 def compile_notice() -> None:
     """Say so before the one-time compilation, which takes tens of seconds."""
     if not compiled_loop_is_cached():
-        print("puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
-              file=sys.stderr, flush=True)
+        print(
+            "puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
@@ -238,7 +265,9 @@ class Experiment:
         self._tick_state: dict = {}
 
     def simulate(
-        self, sinks: tuple[BlockSink, ...] = (), keep_rows: bool = True,
+        self,
+        sinks: tuple[BlockSink, ...] = (),
+        keep_rows: bool = True,
         progress: Callable[[int], None] | None = None,
     ) -> RunResult:
         s, plant, L = self.settings, self.plant, self.layout
@@ -312,8 +341,23 @@ class Experiment:
         assert isinstance(ctrl, CompiledController)
         times, ref = self._references(n)
         done, code, index, value = run_ticks(
-            plant.fns, plant.arrays, ctrl.nominal.arrays, ctrl.params, ctrl.state, self._faults, times, ref.q,
-            ref.qd, ref.qdd, ref.tcp, ref.force, block, row0, plant.torque_limit, self._scaled, self.substeps,
+            plant.fns,
+            plant.arrays,
+            ctrl.nominal.arrays,
+            ctrl.params,
+            ctrl.state,
+            self._faults,
+            times,
+            ref.q,
+            ref.qd,
+            ref.qdd,
+            ref.tcp,
+            ref.force,
+            block,
+            row0,
+            plant.torque_limit,
+            self._scaled,
+            self.substeps,
             self._columns,
         )
         if code == CLOCK_MISMATCH:
@@ -337,7 +381,7 @@ class Experiment:
     def _python_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
         """n ticks with the controller called from MuJoCo's control callback."""
         _, ref = self._references(n)
-        tick = {"i": 0, "k": 0, "block": block, "row0": row0, "ref": ref, "fault": ""}
+        tick: dict[str, Any] = {"i": 0, "k": 0, "block": block, "row0": row0, "ref": ref, "fault": ""}
         self._tick_state = tick
         for _ in range(n * self.substeps):
             self.plant.step()
@@ -359,22 +403,22 @@ class Experiment:
         ctrl.advance(tau)
         row = tick["block"][tick["row0"] + i]
         row[cols.t] = meas.t
-        row[cols.q:cols.q + 3] = meas.q
-        row[cols.qd:cols.qd + 3] = meas.qd
-        row[cols.q_d:cols.q_d + 3] = ref.q
-        row[cols.qd_d:cols.qd_d + 3] = ref.qd
-        row[cols.qdd_d:cols.qdd_d + 3] = ref.qdd
-        row[cols.tau_cmd:cols.tau_cmd + 3] = tau_cmd
-        row[cols.tau:cols.tau + 3] = tau
+        row[cols.q : cols.q + 3] = meas.q
+        row[cols.qd : cols.qd + 3] = meas.qd
+        row[cols.q_d : cols.q_d + 3] = ref.q
+        row[cols.qd_d : cols.qd_d + 3] = ref.qd
+        row[cols.qdd_d : cols.qdd_d + 3] = ref.qdd
+        row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
+        row[cols.tau : cols.tau + 3] = tau
         row[cols.force] = meas.force
         row[cols.force_model] = plant.model_force()
         row[cols.force_d] = ref.force
         row[cols.deflection] = plant.plate_deflection()
-        row[cols.tcp:cols.tcp + 3] = plant.tcp_position()
-        row[cols.tcp_d:cols.tcp_d + 3] = ref.tcp
-        row[cols.truth:cols.truth + 9] = plant.truth
+        row[cols.tcp : cols.tcp + 3] = plant.tcp_position()
+        row[cols.tcp_d : cols.tcp_d + 3] = ref.tcp
+        row[cols.truth : cols.truth + 9] = plant.truth
         row[cols.at_limit] = joints_at_limit(self._faults)
-        row[cols.internals:] = ctrl.internals()
+        row[cols.internals :] = ctrl.internals()
         if not np.isfinite(row).all():
             tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self.settings)
             return
@@ -383,4 +427,3 @@ class Experiment:
             tick["fault"] = describe(code, index, value, meas.t, self.settings)
             return
         tick["i"] += 1
-

@@ -23,13 +23,31 @@ import numpy as np
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
-    Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message, Metadata,
-    MetadataIndex, Schema, Statistics, SummaryOffset,
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
 )
 
 MCAP0_MAGIC = struct.pack("<8B", 137, 77, 67, 65, 80, 48, 13, 10)
-_HEADER = [("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"), ("log_time", "<u8"),
-           ("publish_time", "<u8")]
+_HEADER = [
+    ("op", "u1"),
+    ("length", "<u8"),
+    ("channel", "<u2"),
+    ("sequence", "<u4"),
+    ("log_time", "<u8"),
+    ("publish_time", "<u8"),
+]
 _HEADER_SIZE = 31  # opcode, record length, channel id, sequence, log and publish time
 _INDEX_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("records_length", "<u4")])
 
@@ -59,7 +77,7 @@ class McapWriter:
         self._counts: dict[int, int] = defaultdict(int)
         self._start_time: int | None = None
         self._end_time = 0
-        self._pending: list[tuple[int, int, bytes]] = []   # variable messages of the open chunk
+        self._pending: list[tuple[int, int, bytes]] = []  # variable messages of the open chunk
         self._fixed: list[tuple[np.ndarray, list[int]]] = []
 
     # ---------------------------------------------------------------- outside chunks
@@ -80,8 +98,9 @@ class McapWriter:
         return schema.id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
-                          schema_id=schema_id, metadata={})
+        channel = Channel(
+            id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata={}
+        )
         self._channels.append(channel)
         channel.write(self._builder)
         self._write()
@@ -95,12 +114,20 @@ class McapWriter:
 
     def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str, data: bytes) -> None:
         offset = self._stream.tell()
-        Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type,
-                   data=data).write(self._builder)
-        self._attachment_indexes.append(AttachmentIndex(
-            offset=offset, length=self._builder.count, create_time=create_time, log_time=log_time,
-            data_size=len(data), name=name, media_type=media_type,
-        ))
+        Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data).write(
+            self._builder
+        )
+        self._attachment_indexes.append(
+            AttachmentIndex(
+                offset=offset,
+                length=self._builder.count,
+                create_time=create_time,
+                log_time=log_time,
+                data_size=len(data),
+                name=name,
+                media_type=media_type,
+            )
+        )
         self._write()
 
     # ---------------------------------------------------------------- messages
@@ -118,7 +145,7 @@ class McapWriter:
         for i, block in enumerate(blocks):
             fields.append((f"m{i}", np.dtype(_HEADER + [("data", block.dtype)])))
         records = np.zeros(n, dtype=np.dtype(fields))
-        for i, (channel, block) in enumerate(zip(channels, blocks)):
+        for i, (channel, block) in enumerate(zip(channels, blocks, strict=False)):
             r = records[f"m{i}"]
             r["op"] = int(Opcode.MESSAGE)
             r["length"] = _HEADER_SIZE - 9 + block.dtype.itemsize
@@ -137,7 +164,7 @@ class McapWriter:
             size = records.dtype.itemsize
             starts = offset + size * np.arange(len(records), dtype=np.uint64)
             for i, channel in enumerate(channels):
-                field_offset = records.dtype.fields[f"m{i}"][1]
+                field_offset = records.dtype.fields[f"m{i}"][1]  # type: ignore[index]  # a structured dtype
                 index[channel].append(np.column_stack([records[f"m{i}"]["log_time"], starts + field_offset]))
                 self._counts[channel] += len(records)
             parts.append(records.tobytes())
@@ -165,8 +192,14 @@ class McapWriter:
         self._end_time = max(self._end_time, end)
         compressed = _compress(data, self._compression)
         chunk_offset = self._stream.tell()
-        Chunk(compression=self._compression, data=compressed, message_start_time=start, message_end_time=end,
-              uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data)).write(self._builder)
+        Chunk(
+            compression=self._compression,
+            data=compressed,
+            message_start_time=start,
+            message_end_time=end,
+            uncompressed_crc=zlib.crc32(data),
+            uncompressed_size=len(data),
+        ).write(self._builder)
         chunk_length = self._builder.count
         self._write()
         index_start = self._stream.tell()
@@ -183,11 +216,19 @@ class McapWriter:
             parts.append(header.tobytes() + entries.tobytes())
             position += len(parts[-1])
         self._stream.write(b"".join(parts))
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_offset,
-            chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=position - index_start,
-            compression=self._compression, compressed_size=len(compressed), uncompressed_size=len(data),
-        ))
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_offset,
+                chunk_length=chunk_length,
+                message_index_offsets=offsets,
+                message_index_length=position - index_start,
+                compression=self._compression,
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
         self._fixed, self._pending = [], []
 
     # ---------------------------------------------------------------- the end
@@ -206,14 +247,21 @@ class McapWriter:
             begin = summary.count
             for record in records:
                 record.write(summary)
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + begin,
-                                         group_length=summary.count - begin))
+            offsets.append(
+                SummaryOffset(
+                    group_opcode=opcode, group_start=summary_start + begin, group_length=summary.count - begin
+                )
+            )
 
         statistics = Statistics(
-            message_count=sum(self._counts.values()), schema_count=len(self._schemas),
-            channel_count=len(self._channels), attachment_count=len(self._attachment_indexes),
-            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
-            message_start_time=self._start_time or 0, message_end_time=self._end_time,
+            message_count=sum(self._counts.values()),
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time or 0,
+            message_end_time=self._end_time,
             channel_message_counts=dict(self._counts),
         )
         group(Opcode.SCHEMA, self._schemas)
@@ -226,8 +274,7 @@ class McapWriter:
         for offset in offsets:
             offset.write(summary)
         data = summary.end()
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start),
-                         zlib.crc32(data))
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), zlib.crc32(data))
         self._stream.write(data)
         Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc).write(self._builder)
         self._write()

@@ -11,8 +11,9 @@ disk. Pointers to MjModel/MjData are their `_address`; pointers to arrays are
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import mujoco
 from llvmlite import ir
@@ -32,23 +33,33 @@ def _library() -> ctypes.CDLL:
 class MjFunctions(NamedTuple):
     """Addresses of the MuJoCo C functions the compiled loop calls."""
 
-    step1: int           # mj_step1(m, d): position and velocity stages, then the control callback point
-    step2: int           # mj_step2(m, d): actuation, acceleration, constraints, integration
-    kinematics: int      # mj_kinematics(m, d)
-    com_pos: int         # mj_comPos(m, d)
-    crb: int             # mj_crb(m, d)
-    full_m: int          # mj_fullM(m, d, dst)
-    com_vel: int         # mj_comVel(m, d)
-    rne: int             # mj_rne(m, d, flg_acc, result)
-    jac_site: int        # mj_jacSite(m, d, jacp, jacr, site)
-    contact_force: int   # mj_contactForce(m, d, id, result)
+    step1: int  # mj_step1(m, d): position and velocity stages, then the control callback point
+    step2: int  # mj_step2(m, d): actuation, acceleration, constraints, integration
+    kinematics: int  # mj_kinematics(m, d)
+    com_pos: int  # mj_comPos(m, d)
+    crb: int  # mj_crb(m, d)
+    full_m: int  # mj_fullM(m, d, dst)
+    com_vel: int  # mj_comVel(m, d)
+    rne: int  # mj_rne(m, d, flg_acc, result)
+    jac_site: int  # mj_jacSite(m, d, jacp, jacr, site)
+    contact_force: int  # mj_contactForce(m, d, id, result)
 
 
 def mj_functions() -> MjFunctions:
     lib = _library()
-    names = ("mj_step1", "mj_step2", "mj_kinematics", "mj_comPos", "mj_crb", "mj_fullM", "mj_comVel",
-             "mj_rne", "mj_jacSite", "mj_contactForce")
-    return MjFunctions(*(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names))
+    names = (
+        "mj_step1",
+        "mj_step2",
+        "mj_kinematics",
+        "mj_comPos",
+        "mj_crb",
+        "mj_fullM",
+        "mj_comVel",
+        "mj_rne",
+        "mj_jacSite",
+        "mj_contactForce",
+    )
+    return MjFunctions(*(int(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value or 0) for n in names))
 
 
 def _ir_type(t: types.Type) -> ir.Type:
@@ -56,7 +67,7 @@ def _ir_type(t: types.Type) -> ir.Type:
 
 
 @intrinsic
-def ccall(typingctx, fn, args):  # type: ignore[no-untyped-def]
+def _ccall(typingctx, fn, args):
     """Call the void C function at address `fn` with a tuple of integer arguments.
 
     int64/uint64 arguments pass as 64-bit integers (pointers on the x86-64 and arm64 ABIs),
@@ -64,7 +75,7 @@ def ccall(typingctx, fn, args):  # type: ignore[no-untyped-def]
     """
     sig = types.void(fn, args)
 
-    def codegen(context, builder, signature, llargs):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, signature, llargs):
         fnptr, tup = llargs
         arg_types = signature.args[1].types
         values = [builder.extract_value(tup, i) for i in range(len(arg_types))]
@@ -73,3 +84,7 @@ def ccall(typingctx, fn, args):  # type: ignore[no-untyped-def]
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+# The intrinsic as the compiled code calls it: ccall(function address, (argument, ...)).
+ccall = cast(Callable[[int, tuple], None], _ccall)

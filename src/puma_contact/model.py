@@ -36,22 +36,22 @@ def load_scene_model() -> mujoco.MjModel:
 class NominalArrays(NamedTuple):
     """The nominal model's MuJoCo pointers, views of its MjData and the computed terms."""
 
-    m: int                  # MjModel address
-    d: int                  # MjData address
-    qpos: np.ndarray        # views of the nominal MjData
+    m: int  # MjModel address
+    d: int  # MjData address
+    qpos: np.ndarray  # views of the nominal MjData
     qvel: np.ndarray
     site_xpos: np.ndarray
     tcp_site: np.int32
-    scales: np.ndarray      # (1 - dM, 1 - dC, 1 - dG)
-    full_m: np.ndarray      # (nv, nv) work buffer
-    jacp: np.ndarray        # (3, nv) work buffer
-    bias: np.ndarray        # (nv,) work buffer
-    qd: np.ndarray          # the measured q' of the last update
-    gravity: np.ndarray     # G(q), unscaled
-    M: np.ndarray           # M0(q)
-    G: np.ndarray           # G0(q)
-    tcp: np.ndarray         # TCP position p(q)
-    jac: np.ndarray         # translational TCP Jacobian J(q)
+    scales: np.ndarray  # (1 - dM, 1 - dC, 1 - dG)
+    full_m: np.ndarray  # (nv, nv) work buffer
+    jacp: np.ndarray  # (3, nv) work buffer
+    bias: np.ndarray  # (nv,) work buffer
+    qd: np.ndarray  # the measured q' of the last update
+    gravity: np.ndarray  # G(q), unscaled
+    M: np.ndarray  # M0(q)
+    G: np.ndarray  # G0(q)
+    tcp: np.ndarray  # TCP position p(q)
+    jac: np.ndarray  # translational TCP Jacobian J(q)
 
 
 @njit(cache=True, inline="always")
@@ -117,10 +117,22 @@ class NominalModel:
         self.fns = mj_functions()
         nv = self._m.nv
         self.arrays = NominalArrays(
-            self._m._address, self._d._address, self._d.qpos, self._d.qvel, self._d.site_xpos,
-            np.int32(self._m.site("tcp").id), np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
-            np.zeros((nv, nv)), np.zeros((3, nv)), np.zeros(nv), np.zeros(N_JOINTS), np.zeros(N_JOINTS),
-            np.zeros((N_JOINTS, N_JOINTS)), np.zeros(N_JOINTS), np.zeros(3), np.zeros((3, N_JOINTS)),
+            self._m._address,
+            self._d._address,
+            self._d.qpos,
+            self._d.qvel,
+            self._d.site_xpos,
+            np.int32(self._m.site("tcp").id),
+            np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
+            np.zeros((nv, nv)),
+            np.zeros((3, nv)),
+            np.zeros(nv),
+            np.zeros(N_JOINTS),
+            np.zeros(N_JOINTS),
+            np.zeros((N_JOINTS, N_JOINTS)),
+            np.zeros(N_JOINTS),
+            np.zeros(3),
+            np.zeros((3, N_JOINTS)),
         )
 
     @property

@@ -54,7 +54,7 @@ class PlantArrays(NamedTuple):
 
     m: int
     d: int
-    qpos: np.ndarray            # views of MjData
+    qpos: np.ndarray  # views of MjData
     qvel: np.ndarray
     ctrl: np.ndarray
     qfrc_applied: np.ndarray
@@ -63,22 +63,22 @@ class PlantArrays(NamedTuple):
     site_xpos: np.ndarray
     sensordata: np.ndarray
     dt: float
-    friction: np.ndarray        # phi1, gamma1, phi2, gamma2, phi3, gamma3 of (2)
+    friction: np.ndarray  # phi1, gamma1, phi2, gamma2, phi3, gamma3 of (2)
     tau_d_amplitude: float
     d_scale: float
-    shift_d: float              # time shifts of d(t) and tau_d(t) (disturbance_seed)
+    shift_d: float  # time shifts of d(t) and tau_d(t) (disturbance_seed)
     shift_tau: float
-    spring: bool                # wall.model = spring
+    spring: bool  # wall.model = spring
     one_sided: bool
-    into: float                 # +1: the wall is above (pressed upward); -1: below
+    into: float  # +1: the wall is above (pressed upward); -1: below
     x_e: float
     k_e: float
     tcp_site: int
     probe_body: int
     plate_qpos: int
-    scalars: np.ndarray         # TIME, FORCE, SLIP_TIME, WALL_FORCE
-    slip_start: np.ndarray      # antiderivative of d at SLIP_TIME
-    truth: np.ndarray           # d, tau_d, F_f of the step under way (plant only)
+    scalars: np.ndarray  # TIME, FORCE, SLIP_TIME, WALL_FORCE
+    slip_start: np.ndarray  # antiderivative of d at SLIP_TIME
+    truth: np.ndarray  # d, tau_d, F_f of the step under way (plant only)
 
 
 @njit(cache=True, inline="always")
@@ -200,13 +200,33 @@ class Plant:
         d = self.data
         self.fns = mj_functions()
         self.arrays = PlantArrays(
-            m._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied, d.xipos,
-            d.site_xpos, d.sensordata, float(settings["dt"]),
+            m._address,
+            d._address,
+            d.qpos,
+            d.qvel,
+            d.ctrl,
+            d.qfrc_applied,
+            d.xfrc_applied,
+            d.xipos,
+            d.site_xpos,
+            d.sensordata,
+            float(settings["dt"]),
             np.array([f["phi1"], f["gamma1"], f["phi2"], f["gamma2"], f["phi3"], f["gamma3"]], dtype=float),
-            float(settings["tau_d_amplitude"] * settings["tau_d_scale"]), float(settings["d_scale"]),
-            shift_d, shift_tau, self.spring, bool(wall["one_sided"]), self.into, float(self.x_e),
-            float(self.k_e), self._tcp, int(m.site_bodyid[self._tcp]), self._plate_qpos,
-            np.zeros(4), np.zeros(N_JOINTS), np.zeros(3 * N_JOINTS),
+            float(settings["tau_d_amplitude"] * settings["tau_d_scale"]),
+            float(settings["d_scale"]),
+            shift_d,
+            shift_tau,
+            self.spring,
+            bool(wall["one_sided"]),
+            self.into,
+            float(self.x_e),
+            float(self.k_e),
+            self._tcp,
+            int(m.site_bodyid[self._tcp]),
+            self._plate_qpos,
+            np.zeros(4),
+            np.zeros(N_JOINTS),
+            np.zeros(3 * N_JOINTS),
         )
         self._warnings = self.data.warning.number
 

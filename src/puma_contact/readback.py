@@ -63,7 +63,7 @@ def _read_records(path: Path, records: str, keep) -> bool:
         try:
             for item in items:
                 keep(item)
-        except Exception:  # noqa: BLE001 - any parse error marks the end of the readable part
+        except Exception:
             return False
     return True
 
@@ -95,8 +95,10 @@ def _decode(topic: str, fields: tuple, messages: list[bytes]) -> np.ndarray:
     if bad is not None:
         raise ValueError(f"message {bad} on {topic} has {len(messages[bad])} bytes, expected {size}")
     decoded = encoder.decode(messages)
-    template = encoder.decode(encoder.encode(np.zeros(1), {name: np.zeros((1, n) if n > 1 else 1) for name, n in fields}))
-    for name in encoder.dtype.names:
+    template = encoder.decode(
+        encoder.encode(np.zeros(1), {name: np.zeros((1, n) if n > 1 else 1) for name, n in fields})
+    )
+    for name in encoder.dtype.names or ():
         if name.startswith(("tag_", "len_")) and (decoded[name] != template[name][0]).any():
             raise ValueError(f"garbled messages on {topic}")
     return decoded
@@ -131,11 +133,12 @@ def read_recording(path: Path) -> Recording:
                     rows[:, layout[name]] = decoded[name].reshape(n, -1)
     except RecordingError:
         raise
-    except Exception as exc:  # noqa: BLE001 - whatever is damaged, one line that says what
-        raise RecordingError(f"{path}: a damaged puma_contact recording ({type(exc).__name__}: {exc})"
-                             .splitlines()[0]) from None
+    except Exception as exc:
+        raise RecordingError(
+            f"{path}: a damaged puma_contact recording ({type(exc).__name__}: {exc})".splitlines()[0]
+        ) from None
     complete &= status is not None
     return Recording(layout, rows, metadata, attachments, status, complete, messages)
 
 
-__all__ = ["Recording", "RecordingError", "read_recording", "CONTROLLER_TOPIC"]
+__all__ = ["CONTROLLER_TOPIC", "Recording", "RecordingError", "read_recording"]

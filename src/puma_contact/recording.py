@@ -74,8 +74,13 @@ class McapRecorder:
     """Writes one run to an MCAP file."""
 
     def __init__(
-        self, path: Path, layout: Layout, controller_groups: tuple[tuple[str, int], ...],
-        settings: Settings, mjcf: dict[str, str], force: bool = False,
+        self,
+        path: Path,
+        layout: Layout,
+        controller_groups: tuple[tuple[str, int], ...],
+        settings: Settings,
+        mjcf: dict[str, str],
+        force: bool = False,
     ) -> None:
         self.path = Path(path)
         self._file = open_exclusive("--out", self.path, force)
@@ -87,8 +92,9 @@ class McapRecorder:
             self.path.unlink(missing_ok=True)
             raise OutputError(f"--out {self.path}: the recording could not be written ({describe(exc)})") from None
 
-    def _start(self, layout: Layout, controller_groups: tuple[tuple[str, int], ...], settings: Settings,
-               mjcf: dict[str, str]) -> None:
+    def _start(
+        self, layout: Layout, controller_groups: tuple[tuple[str, int], ...], settings: Settings, mjcf: dict[str, str]
+    ) -> None:
         self._writer = McapWriter(self._file, compression=COMPRESSION)
         self._writer.start(profile="", library=f"puma_contact {__version__}")
         self._layout = layout
@@ -146,7 +152,7 @@ class McapRecorder:
         if len(view) == 0:
             return
         pos, quat = self._poses(values["q"][view], values["deflection"][view])
-        for stamp, data in zip(stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view])):
+        for stamp, data in zip(stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view]), strict=False):
             self._writer.add_message(self._tf_channel, stamp, data, stamp)
 
     def write_block(self, rows: np.ndarray) -> None:
@@ -184,12 +190,12 @@ class McapRecorder:
         failed_before = self.write_error is not None
         try:
             message = {"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}
-            stamp = max(self._last_time, int(round(sim_time * 1e9)))
+            stamp = max(self._last_time, round(sim_time * 1e9))
             self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
             self._writer.finish()
         except OSError as exc:
             self.write_error = self.write_error or f"closing the recording failed ({describe(exc)})"
-        except Exception:  # noqa: BLE001 - the writer's state after a failed write is its own
+        except Exception:
             if not failed_before:
                 raise
         finally:

@@ -48,7 +48,7 @@ def replay_mcap(path: Path, targets: RerunTargets, force: bool = False) -> str:
         targets = dataclasses.replace(targets, save=str(tmp))
     try:
         line, warning = _log(path, rec, settings, targets)
-        if tmp is not None:
+        if tmp is not None and save is not None:
             if force:
                 os.replace(tmp, save)
             else:
@@ -67,9 +67,10 @@ def _log(path: Path, rec, settings: dict, targets: RerunTargets) -> tuple[str, s
 
     try:
         sink = RerunSink(targets, settings, rec.layout, rec.attachments_text(), recording_id=path.stem)
-    except Exception as exc:  # noqa: BLE001 - a damaged MJCF attachment fails in the MuJoCo parser
-        raise RecordingError(f"{path}: the recording's MJCF or layout cannot be shown "
-                             f"({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    except Exception as exc:
+        raise RecordingError(
+            f"{path}: the recording's MJCF or layout cannot be shown ({type(exc).__name__}: {exc})".splitlines()[0]
+        ) from None
     for start in range(0, len(rec.rows), REPLAY_BLOCK):
         sink(rec.rows[start : start + REPLAY_BLOCK])
     if rec.status is not None:

@@ -15,6 +15,7 @@ times are whole nanoseconds, as in the MCAP file.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -29,17 +30,20 @@ from puma_contact.tasks import make_task
 APP_ID = "puma_contact"
 TIMELINE = "sim_time"
 FORCE_ARROW_SCALE = 0.005  # m per N: 20 N is a 10 cm arrow
-TRAIL_EVERY = 50           # ticks between trail points (20 Hz)
+TRAIL_EVERY = 50  # ticks between trail points (20 Hz)
 # A stream that only goes to a file is sent in batches of this many ticks (30 s at 1 kHz):
 # fewer, larger chunks, which the viewer loads faster (`rerun rrd stats`). Live streams are
 # sent block by block so that the viewer follows the run.
 SAVE_BATCH_TICKS = 30_000
 TORQUE_SERIES = (
-    ("commanded", "tau{i} commanded", [230, 120, 30]), ("applied", "tau{i} applied", [30, 110, 220]),
-    ("limit_high", "+limit", [150, 150, 150]), ("limit_low", "-limit", [150, 150, 150]),
+    ("commanded", "tau{i} commanded", [230, 120, 30]),
+    ("applied", "tau{i} applied", [30, 110, 220]),
+    ("limit_high", "+limit", [150, 150, 150]),
+    ("limit_low", "-limit", [150, 150, 150]),
 )
 FORCE_SERIES = (
-    ("measured", "measured", [30, 110, 220]), ("model", "k_e deflection", [150, 150, 150]),
+    ("measured", "measured", [30, 110, 220]),
+    ("model", "k_e deflection", [150, 150, 150]),
     ("desired", "desired", [230, 230, 230]),
 )
 
@@ -57,17 +61,22 @@ def serve_until_stopped() -> None:
         _SERVING.pop().disconnect()
 
 
-def _ns(t: np.ndarray) -> np.ndarray:
-    """Seconds -> whole nanoseconds (rounded, like the MCAP log times)."""
+def _ns(t: Any) -> Any:
+    """Seconds (an array or a number) -> whole nanoseconds as timedelta64 (rounded, like the
+    MCAP log times)."""
     return np.round(np.asarray(t) * 1e9).astype("timedelta64[ns]")
 
 
 def blueprint(has_observer: bool) -> rrb.Blueprint:
-    plots = [
-        rrb.TimeSeriesView(name="joint errors q - q_d [rad]", origin="/signals",
-                           contents=[f"/signals/joint{i}/error" for i in (1, 2, 3)]),
-        rrb.Tabs(*(rrb.TimeSeriesView(name=f"torque {i} [N m]", origin=f"/signals/joint{i}/torque")
-                   for i in (1, 2, 3))),
+    plots: list[Any] = [
+        rrb.TimeSeriesView(
+            name="joint errors q - q_d [rad]",
+            origin="/signals",
+            contents=[f"/signals/joint{i}/error" for i in (1, 2, 3)],
+        ),
+        rrb.Tabs(
+            *(rrb.TimeSeriesView(name=f"torque {i} [N m]", origin=f"/signals/joint{i}/torque") for i in (1, 2, 3))
+        ),
         rrb.TimeSeriesView(name="interaction force [N]", origin="/signals/force"),
     ]
     if has_observer:
@@ -85,34 +94,62 @@ def _log_shape(rec: rr.RecordingStream, path: str, s: Shape) -> None:
     color = (np.clip(s.rgba, 0, 1) * 255).astype(np.uint8)
     quat = rr.Quaternion(xyzw=wxyz_to_xyzw(s.quat_wxyz))
     if s.kind == "box":
-        rec.log(path, rr.Boxes3D(half_sizes=[s.size], centers=[s.pos], quaternions=[quat], colors=[color],
-                                 fill_mode="solid"), static=True)
+        rec.log(
+            path,
+            rr.Boxes3D(half_sizes=[s.size], centers=[s.pos], quaternions=[quat], colors=[color], fill_mode="solid"),
+            static=True,
+        )
     elif s.kind == "sphere":
-        rec.log(path, rr.Ellipsoids3D(radii=[s.size[0]], centers=[s.pos], colors=[color], fill_mode="solid"),
-                static=True)
+        rec.log(
+            path, rr.Ellipsoids3D(radii=[s.size[0]], centers=[s.pos], colors=[color], fill_mode="solid"), static=True
+        )
     else:
         # MuJoCo's capsule and cylinder run along the geom's z axis, centred on its position.
         axis = s.axis()
         if s.kind == "capsule":
-            rec.log(path, rr.Capsules3D(lengths=[2 * s.size[1]], radii=[s.size[0]],
-                                        translations=[s.pos - s.size[1] * axis], quaternions=[quat], colors=[color]),
-                    static=True)
+            rec.log(
+                path,
+                rr.Capsules3D(
+                    lengths=[2 * s.size[1]],
+                    radii=[s.size[0]],
+                    translations=[s.pos - s.size[1] * axis],
+                    quaternions=[quat],
+                    colors=[color],
+                ),
+                static=True,
+            )
         else:
-            rec.log(path, rr.Cylinders3D(lengths=[2 * s.size[1]], radii=[s.size[0]], centers=[s.pos],
-                                         quaternions=[quat], colors=[color], fill_mode="solid"), static=True)
+            rec.log(
+                path,
+                rr.Cylinders3D(
+                    lengths=[2 * s.size[1]],
+                    radii=[s.size[0]],
+                    centers=[s.pos],
+                    quaternions=[quat],
+                    colors=[color],
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
 
 
 class RerunSink:
     """Logs blocks of recorded rows to a Rerun recording stream."""
 
-    def __init__(self, targets: RerunTargets, settings: Settings, layout: Layout, mjcf: dict[str, str],
-                 recording_id: str | None = None) -> None:
+    def __init__(
+        self,
+        targets: RerunTargets,
+        settings: Settings,
+        layout: Layout,
+        mjcf: dict[str, str],
+        recording_id: str | None = None,
+    ) -> None:
         self.settings, self.layout = settings, layout
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         self._serve_wait = targets.serve_wait and targets.serve_port is not None
         self._has_observer = "d_hat" in layout.slices
         bp = blueprint(self._has_observer)
-        sinks = []
+        sinks: list[Any] = []
         if targets.save:
             sinks.append(rr.FileSink(str(targets.save)))
         if targets.connect:
@@ -148,6 +185,7 @@ class RerunSink:
         times = np.arange(0.0, self.settings["duration"], 0.05)
         path = np.array([task.reference(t).tcp for t in times])
         rec.log("world/desired_path", rr.LineStrips3D([path], radii=0.002, colors=[[40, 160, 40]]), static=True)
+
         def series(path: str, name: str, color: list[int]) -> None:
             rec.log(path, rr.SeriesLines(names=name, colors=[color]), static=True)
 
@@ -184,12 +222,14 @@ class RerunSink:
             i = j + 1
             send(f"signals/joint{i}/error", e[:, j])
             lim = np.full(len(e), self._limits[j])
-            for (name, _, _), values in zip(TORQUE_SERIES, (a["tau_cmd"][:, j], a["tau"][:, j], lim, -lim)):
+            for (name, _, _), values in zip(
+                TORQUE_SERIES, (a["tau_cmd"][:, j], a["tau"][:, j], lim, -lim), strict=False
+            ):
                 send(f"signals/joint{i}/torque/{name}", values)
             if self._has_observer:
                 send(f"signals/d/joint{i}/d", a["d"][:, j])
                 send(f"signals/d/joint{i}/d_hat", a["d_hat"][:, j])
-        for (name, _, _), values in zip(FORCE_SERIES, (a["force"], a["force_model"], a["force_d"])):
+        for (name, _, _), values in zip(FORCE_SERIES, (a["force"], a["force_model"], a["force_d"]), strict=False):
             send(f"signals/force/{name}", values)
         self._log_scene(a)
 
@@ -202,16 +242,28 @@ class RerunSink:
             index = [rr.TimeColumn(TIMELINE, duration=_ns(t))]
             pos, quat = self._poses(a["q"][view], a["deflection"][view])
             for b, body in enumerate(self._poses.bodies):
-                rec.send_columns(f"world/{body}", indexes=index, columns=rr.Transform3D.columns(
-                    translation=pos[:, b], quaternion=wxyz_to_xyzw(quat[:, b])))
-            rec.send_columns("world/tcp", indexes=index, columns=rr.Points3D.columns(
-                positions=a["tcp"][view]).partition([1] * len(t)))
-            rec.send_columns("world/tcp_d", indexes=index, columns=rr.Points3D.columns(
-                positions=a["tcp_d"][view]).partition([1] * len(t)))
+                rec.send_columns(
+                    f"world/{body}",
+                    indexes=index,
+                    columns=rr.Transform3D.columns(translation=pos[:, b], quaternion=wxyz_to_xyzw(quat[:, b])),
+                )
+            rec.send_columns(
+                "world/tcp",
+                indexes=index,
+                columns=rr.Points3D.columns(positions=a["tcp"][view]).partition([1] * len(t)),
+            )
+            rec.send_columns(
+                "world/tcp_d",
+                indexes=index,
+                columns=rr.Points3D.columns(positions=a["tcp_d"][view]).partition([1] * len(t)),
+            )
             vectors = np.zeros((len(t), 3))
             vectors[:, 2] = -FORCE_ARROW_SCALE * a["force"][view]
-            rec.send_columns("world/contact_force", indexes=index, columns=rr.Arrows3D.columns(
-                origins=a["tcp"][view], vectors=vectors).partition([1] * len(t)))
+            rec.send_columns(
+                "world/contact_force",
+                indexes=index,
+                columns=rr.Arrows3D.columns(origins=a["tcp"][view], vectors=vectors).partition([1] * len(t)),
+            )
         # The trail grows once per block of ticks, in a batch as in a live stream.
         for start in range(0, len(ticks), self._trail_ticks):
             part = slice(start, start + self._trail_ticks)
@@ -219,8 +271,9 @@ class RerunSink:
             if trail.any():
                 self._trail.extend(a["tcp"][part][trail])
                 rec.set_time(TIMELINE, duration=_ns(a["t"][part][-1]))
-                rec.log("world/tcp_trail", rr.LineStrips3D([np.array(self._trail)], radii=0.003,
-                                                             colors=[[220, 40, 40]]))
+                rec.log(
+                    "world/tcp_trail", rr.LineStrips3D([np.array(self._trail)], radii=0.003, colors=[[220, 40, 40]])
+                )
 
     def close(self, status: str, reason: str, sim_time: float) -> str | None:
         """Log the final status and close the stream; returns a warning if it could not be delivered.

@@ -6,6 +6,7 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from puma_contact.loop import Experiment, RunResult
 from puma_contact.outputs import check_new_file, existing_ancestor, free_bytes, open_exclusive
@@ -88,7 +89,7 @@ def _rrd_problem(path: str) -> str | None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             found = RrdReader(path).recordings()
-    except Exception as exc:  # noqa: BLE001 - the reader raises several types for a cut file
+    except Exception as exc:
         return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     if any("no footer" in str(w.message) for w in caught):  # a file Rerun did not finish
         return "it was cut short: no footer"
@@ -96,8 +97,12 @@ def _rrd_problem(path: str) -> str | None:
 
 
 def run_recorded(
-    settings: Settings, path: Path, keep_rows: bool = False,
-    progress: Callable[[int], None] | None = None, rerun: RerunTargets | None = None, force: bool = False,
+    settings: Settings,
+    path: Path,
+    keep_rows: bool = False,
+    progress: Callable[[int], None] | None = None,
+    rerun: RerunTargets | None = None,
+    force: bool = False,
 ) -> RunResult:
     """Run one experiment and record it to `path` (and to Rerun if asked); every output is
     closed with the run's final status whatever happens. Without force an existing output is
@@ -108,9 +113,10 @@ def run_recorded(
     # The recording is claimed first (exclusively): a second writer stops here, before Rerun.
     recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, settings, mjcf, force)
     viewer, claimed = None, False
+    rrd = Path(rerun.save) if rerun is not None and rerun.save else None
     try:
-        if rerun is not None and rerun.save:
-            open_exclusive("--rerun-save", Path(rerun.save), force).close()
+        if rrd is not None:
+            open_exclusive("--rerun-save", rrd, force).close()
             claimed = True
         if rerun is not None and rerun.any:
             from puma_contact.rerun_log import RerunSink
@@ -119,8 +125,8 @@ def run_recorded(
     except BaseException:  # if Rerun cannot start, no recording is left behind
         recorder.close("error", "Rerun could not start", 0.0, 0)
         path.unlink(missing_ok=True)
-        if claimed:
-            Path(rerun.save).unlink(missing_ok=True)
+        if claimed and rrd is not None:
+            rrd.unlink(missing_ok=True)
         raise
     live = None
     if rerun is not None and rerun.foxglove_port is not None:
@@ -133,14 +139,15 @@ def run_recorded(
             path.unlink(missing_ok=True)
             if viewer is not None:
                 viewer.close("error", "Foxglove could not start", 0.0)
-            if claimed:
-                Path(rerun.save).unlink(missing_ok=True)
+            if claimed and rrd is not None:
+                rrd.unlink(missing_ok=True)
             raise
     sinks = [recorder.write_block] + [s for s in (viewer, live) if s is not None]
     result = None
     try:
         result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress)
     finally:
+        status: list[Any]
         if result is None:
             status = ["error", "the run stopped on an unexpected error", experiment.plant.time, recorder.ticks_written]
         else:
@@ -149,10 +156,10 @@ def run_recorded(
             status[:2] = ["fault", recorder.write_error]
         if viewer is not None:
             warning = viewer.close(*status[:3])
-            problem = _rrd_problem(rerun.save) if rerun.save else None
-            if problem is not None:  # never leave a cut .rrd behind a run that looks fine
-                Path(rerun.save).unlink(missing_ok=True)
-                warning = f"the Rerun recording {rerun.save} could not be written ({problem}); removed it"
+            problem = _rrd_problem(str(rrd)) if rrd is not None else None
+            if problem is not None and rrd is not None:  # never leave a cut .rrd behind a run that looks fine
+                rrd.unlink(missing_ok=True)
+                warning = f"the Rerun recording {rrd} could not be written ({problem}); removed it"
                 if status[0] == "completed":
                     status[:2] = ["fault", warning]
             if warning and result is not None:

@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.linalg import dot
-
 
 @njit(cache=True)
 def saturate(tau: np.ndarray, limit: np.ndarray) -> np.ndarray:
@@ -25,7 +23,11 @@ def _radius(b: np.ndarray, a: np.ndarray, gain: float) -> float:
 
 @njit(cache=True)
 def auxiliary_saturation_system(
-    theta: np.ndarray, x2_err: np.ndarray, delta_tau: np.ndarray, k0: np.ndarray, omega: float,
+    theta: np.ndarray,
+    x2_err: np.ndarray,
+    delta_tau: np.ndarray,
+    k0: np.ndarray,
+    omega: float,
     period: float,
 ) -> np.ndarray:
     """One control period of the ADS (26): theta[k+1] from theta[k] (deviation D19).
@@ -38,8 +40,9 @@ def auxiliary_saturation_system(
     ball |theta| < omega, E / |theta[k+1]|^2 outside it, and on the sphere |theta| = omega
     whatever in [0, E / omega^2] keeps it there. The first consistent case is taken: inside;
     else outside (the largest radius: a quadratic for one K0, a monotone fixed-point
-    iteration for per-joint K0); else on the sphere (bisection on g). So, as in continuous time, an excess |dtau| above about 2 omega
-    holds |theta| at omega: it cannot jump to T |dtau| and collapse again on the next tick.
+    iteration for per-joint K0); else on the sphere (closed form for one K0, else bisection
+    on g). So, as in continuous time, an excess |dtau| above about 2 omega holds |theta| at
+    omega: it cannot jump to T |dtau| and collapse again on the next tick.
     """
     b = theta + period * delta_tau
     a = 1.0 + period * k0

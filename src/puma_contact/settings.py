@@ -37,24 +37,56 @@ CHOICES: dict[str, tuple] = {
 SOURCES = ("default", "scenario", "preset", "config", "--set")
 # Values that must be > 0, or >= 0; a key ending in ".*" covers a whole table.
 POSITIVE = (
-    "duration", "dt", "control_period", "torque_limit", "wall.k_e", "pd.kp", "pd.kd",
-    "recording.block_ticks", "metrics.settle_band", "k_e_nominal", "arhfpc.k1", "arhfpc.k2",
-    "arhfpc.t0", "arhfpc.observer_gain", "arhfpc.rbf_nodes", "arhfpc.rbf_width",
-    "arhfpc.fuzzy_error_scale", "arhfpc.fuzzy_rate_scale", "arhfpc.omega", "arhfpc.rbf_input_range", "smc.*",
+    "duration",
+    "dt",
+    "control_period",
+    "torque_limit",
+    "wall.k_e",
+    "pd.kp",
+    "pd.kd",
+    "recording.block_ticks",
+    "metrics.settle_band",
+    "k_e_nominal",
+    "arhfpc.k1",
+    "arhfpc.k2",
+    "arhfpc.t0",
+    "arhfpc.observer_gain",
+    "arhfpc.rbf_nodes",
+    "arhfpc.rbf_width",
+    "arhfpc.fuzzy_error_scale",
+    "arhfpc.fuzzy_rate_scale",
+    "arhfpc.omega",
+    "arhfpc.rbf_input_range",
+    "smc.*",
     "backstepping.*",
 )
 NON_NEGATIVE = (
-    "d_scale", "tau_d_scale", "tau_d_amplitude", "lambda_d", "disturbance_seed", "wall.friction", "wall.damping_ratio",
+    "d_scale",
+    "tau_d_scale",
+    "tau_d_amplitude",
+    "lambda_d",
+    "disturbance_seed",
+    "wall.friction",
+    "wall.damping_ratio",
     "friction.*",
-    "force_pi.*", "metrics.transient", "metrics.settle_hold", "metrics.contact_grace", "faults.*",
-    "arhfpc.k0", "arhfpc.ka",
-    "arhfpc.adaptation_gain", "arhfpc.leakage", "arhfpc.kp0", "arhfpc.ki0", "arhfpc.dkp_step",
+    "force_pi.*",
+    "metrics.transient",
+    "metrics.settle_hold",
+    "metrics.contact_grace",
+    "faults.*",
+    "arhfpc.k0",
+    "arhfpc.ka",
+    "arhfpc.adaptation_gain",
+    "arhfpc.leakage",
+    "arhfpc.kp0",
+    "arhfpc.ki0",
+    "arhfpc.dkp_step",
     "arhfpc.dki_step",
 )
 OBSERVERS = ("mdo", "standard")
 REFERENCE_PRESET = "paper"
 MAX_DT = 0.001  # s: EXPERIMENT.md section 4
-MIN_DT = 1e-6   # s: a smaller physics step would take hours per simulated second
+MIN_DT = 1e-6  # s: a smaller physics step would take hours per simulated second
 MAX_TASK_AMPLITUDE = 1e3
 
 
@@ -208,9 +240,7 @@ def validate(settings: Settings) -> Settings:
         raise SettingsError(f"setting control_period={period!r}: must be <= 1 s")
     ratio = period / dt
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
-        raise SettingsError(
-            f"setting dt={dt!r}: must divide control_period={period!r} into whole steps"
-        )
+        raise SettingsError(f"setting dt={dt!r}: must divide control_period={period!r} into whole steps")
     if not 60.0 <= flat["recording.view_rate"] <= 1.0 / period:
         raise SettingsError(
             f"setting recording.view_rate={flat['recording.view_rate']!r}: allowed 60 to {1.0 / period:g} Hz"
@@ -250,12 +280,14 @@ def config_path(name: str, folder: Path | None = None) -> Path:
         if packaged.is_file():
             return packaged
     shipped = ", ".join(configs(folder))
-    raise SettingsError(f"config {name!r}: no such file, and no experiments/{Path(name).stem}.toml (shipped: {shipped})")
+    raise SettingsError(
+        f"config {name!r}: no such file, and no experiments/{Path(name).stem}.toml (shipped: {shipped})"
+    )
 
 
 def configs(folder: Path | None = None) -> list[str]:
     """Names of the experiment files shipped in experiments/ (not defaults or scenarios)."""
-    files = ((folder or experiments_dir())).glob("*.toml")
+    files = (folder or experiments_dir()).glob("*.toml")
     return sorted(p.stem for p in files if p.stem != "defaults" and not p.stem.startswith("scenario"))
 
 
@@ -334,7 +366,7 @@ def resolve_sources(
         except SettingsError as exc:
             raise SettingsError(f"config {path}: {exc}") from None
     settings = merge(settings, overrides, schema)
-    for label, layer in zip(SOURCES[1:], (scenario_values, preset_values, config_values, overrides)):
+    for label, layer in zip(SOURCES[1:], (scenario_values, preset_values, config_values, overrides), strict=False):
         sources.update(dict.fromkeys(layer, label))
     if overrides.get("config"):
         sources["config"] = "config"

@@ -11,13 +11,23 @@ import numpy as np
 # (group, size), in column order. Units: s, rad, rad/s, N m, N, m.
 BASE_GROUPS: tuple[tuple[str, int], ...] = (
     ("t", 1),
-    ("q", 3), ("qd", 3),                    # measured joints (encoder includes the slip)
-    ("q_d", 3), ("qd_d", 3), ("qdd_d", 3),  # desired joints
-    ("tau_cmd", 3), ("tau", 3),             # commanded and applied (saturated) torque
-    ("force", 1), ("force_model", 1), ("force_d", 1), ("deflection", 1),
-    ("tcp", 3), ("tcp_d", 3),
-    ("d", 3), ("tau_d", 3), ("friction", 3),  # plant ground truth, never seen by controllers
-    ("at_limit", 1),                          # joints at a range stop (plant truth)
+    ("q", 3),
+    ("qd", 3),  # measured joints (encoder includes the slip)
+    ("q_d", 3),
+    ("qd_d", 3),
+    ("qdd_d", 3),  # desired joints
+    ("tau_cmd", 3),
+    ("tau", 3),  # commanded and applied (saturated) torque
+    ("force", 1),
+    ("force_model", 1),
+    ("force_d", 1),
+    ("deflection", 1),
+    ("tcp", 3),
+    ("tcp_d", 3),
+    ("d", 3),
+    ("tau_d", 3),
+    ("friction", 3),  # plant ground truth, never seen by controllers
+    ("at_limit", 1),  # joints at a range stop (plant truth)
 )
 
 # MCAP topics and the groups each carries ("/controller/<name>" gets the controller's internals).

@@ -27,8 +27,13 @@ def smoke_cells(duration: float, folder: Path, config: str = "", force: bool = F
         for scenario in CHOICES["scenario"]:
             for controller in CHOICES["controller"]:
                 label = {"controller": controller, "scenario": scenario, "task": task}
-                overrides = {"controller": controller, "scenario": scenario, "task": task, "duration": duration,
-                             "config": config}
+                overrides = {
+                    "controller": controller,
+                    "scenario": scenario,
+                    "task": task,
+                    "duration": duration,
+                    "config": config,
+                }
                 cells.append(Cell(label, overrides, folder / f"{task}_s{scenario}_{controller}.mcap", force=force))
     return cells
 
@@ -61,8 +66,13 @@ def junit_xml(rows: list[dict[str, Any]]) -> str:
     failures = sum(not r["ok"] for r in rows)
     suite = ET.Element("testsuite", name="puma-contact smoke", tests=str(len(rows)), failures=str(failures))
     for r in rows:
-        case = ET.SubElement(suite, "testcase", classname=f"smoke.{r['task']}",
-                             name=f"{r['controller']}-scenario{r['scenario']}", time=f"{r['seconds']:.3f}")
+        case = ET.SubElement(
+            suite,
+            "testcase",
+            classname=f"smoke.{r['task']}",
+            name=f"{r['controller']}-scenario{r['scenario']}",
+            time=f"{r['seconds']:.3f}",
+        )
         if not r["ok"]:
             ET.SubElement(case, "failure", message=r["problems"])
     return ET.tostring(suite, encoding="unicode", xml_declaration=True)

@@ -39,8 +39,10 @@ class RerunTargets:
 def require_display(option: str) -> None:
     """A viewer window needs a display; without one the viewer dies and the stream hangs."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise SettingsError(f"{option}: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are unset); "
-                            "save an .rrd instead, or serve the stream and join from a machine with a display")
+        raise SettingsError(
+            f"{option}: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are unset); "
+            "save an .rrd instead, or serve the stream and join from a machine with a display"
+        )
 
 
 def require_reachable(option: str, url: str, timeout: float = CONNECT_TIMEOUT) -> None:

@@ -53,11 +53,11 @@ class ArmGeometry:
     The methods take scalars or arrays of the same shape (numpy broadcasting).
     """
 
-    shoulder_z: float   # d1
-    upper: float        # a2
-    elbow_x: float      # a3
-    lateral: float      # d3 (TCP at world y = -d3 when q1 = 0)
-    forearm: float      # d4 + probe length, along the flange z axis
+    shoulder_z: float  # d1
+    upper: float  # a2
+    elbow_x: float  # a3
+    lateral: float  # d3 (TCP at world y = -d3 when q1 = 0)
+    forearm: float  # d4 + probe length, along the flange z axis
 
     @classmethod
     def from_model(cls, m: mujoco.MjModel) -> ArmGeometry:
@@ -80,20 +80,20 @@ class ArmGeometry:
         """Angle of the elbow-TCP line from the forearm's x axis."""
         return float(np.arctan2(self.forearm, self.elbow_x))
 
-    def forward(self, q2, q3):  # type: ignore[no-untyped-def]
+    def forward(self, q2, q3):
         """TCP (x, z) of the planar arm."""
         phi = q2 + q3
         x = self.upper * np.cos(q2) + self.elbow_x * np.cos(phi) - self.forearm * np.sin(phi)
         z = self.shoulder_z + self.upper * np.sin(q2) + self.elbow_x * np.sin(phi) + self.forearm * np.cos(phi)
         return x, z
 
-    def world(self, q1, x, z):  # type: ignore[no-untyped-def]
+    def world(self, q1, x, z):
         """World TCP position(s) (n, 3) of the planar point (x, z) turned by the waist q1."""
         c, s = np.cos(q1), np.sin(q1)
         y = -self.lateral
         return np.stack(np.broadcast_arrays(c * x - s * y, s * x + c * y, z), axis=-1)
 
-    def inverse(self, x, z, branch: float = 1.0):  # type: ignore[no-untyped-def]
+    def inverse(self, x, z, branch: float = 1.0):
         """(q2, q3) reaching (x, z): branch +1 is elbow up (the branch through q = 0), -1 the
         other one (upper arm raised, forearm reaching down)."""
         reach = self.reach
@@ -101,15 +101,16 @@ class ArmGeometry:
         cos_elbow = (rx * rx + rz * rz - self.upper**2 - reach**2) / (2.0 * self.upper * reach)
         if np.any(np.abs(cos_elbow) > 1.0):
             bad = np.flatnonzero(np.abs(np.atleast_1d(cos_elbow)) > 1.0)[0]
-            bx, bz = np.broadcast_to(x, np.shape(cos_elbow)), np.broadcast_to(z, np.shape(cos_elbow))
-            bx, bz = float(np.atleast_1d(bx)[bad]), float(np.atleast_1d(bz)[bad])
+            shape = np.shape(cos_elbow)
+            bx = float(np.atleast_1d(np.broadcast_to(x, shape))[bad])
+            bz = float(np.atleast_1d(np.broadcast_to(z, shape))[bad])
             raise SettingsError(f"the TCP cannot reach x={bx:.4f} m, z={bz:.4f} m (wall.x_e or task)")
         elbow = branch * np.arccos(cos_elbow)
         q3 = elbow - self.beta
         q2 = np.arctan2(rz, rx) - np.arctan2(reach * np.sin(elbow), self.upper + reach * np.cos(elbow))
         return q2, q3
 
-    def rates(self, q2, q3, xd, zd, xdd, zdd):  # type: ignore[no-untyped-def]
+    def rates(self, q2, q3, xd, zd, xdd, zdd):
         """Joint rates ((q2', q3'), (q2'', q3'')) for a TCP moving with (x', z'), (x'', z'')."""
         reach = self.reach
         # p = a2 u(p1) + R u(p2), u(p) = (cos p, sin p), p1 = q2, p2 = q2 + q3 + beta.
@@ -136,6 +137,9 @@ class Task:
 
     cartesian: bool
     force: float
+
+    def __init__(self, settings: Settings) -> None:
+        raise NotImplementedError
 
     def initial_q(self) -> np.ndarray:
         raise NotImplementedError
@@ -195,8 +199,10 @@ class PlateSweep(Task):
         q2, q3 = self.arm.inverse(x, self.height, self.into)
         (q2d, q3d), (q2dd, q3dd) = self.arm.rates(q2, q3, xd, 0.0, xdd, 0.0)
         return ReferenceBlock(
-            np.stack([q1, q2, q3], axis=-1), np.stack([q1d, q2d, q3d], axis=-1),
-            np.stack([q1dd, q2dd, q3dd], axis=-1), self.arm.world(q1, x, self.height),
+            np.stack([q1, q2, q3], axis=-1),
+            np.stack([q1d, q2d, q3d], axis=-1),
+            np.stack([q1dd, q2dd, q3dd], axis=-1),
+            self.arm.world(q1, x, self.height),
             np.full(t.shape, self.force),
         )
 
@@ -221,7 +227,10 @@ class PaperJoint(Task):
         q = A * np.sin(wt)
         x, z = self.arm.forward(q[:, 1], q[:, 2])
         return ReferenceBlock(
-            q, A * w * np.cos(wt), -A * w * w * np.sin(wt), self.arm.world(q[:, 0], x, z),
+            q,
+            A * w * np.cos(wt),
+            -A * w * w * np.sin(wt),
+            self.arm.world(q[:, 0], x, z),
             np.full(q.shape[0], self.force),
         )
 

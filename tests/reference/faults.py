@@ -9,8 +9,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from reference.plant import Plant
 from puma_contact.settings import Settings
+from reference.plant import Plant
 
 # MuJoCo warnings that mean the physics is no longer trustworthy.
 FATAL_WARNINGS = {

@@ -48,7 +48,11 @@ def memberships(x: float, scale: float) -> np.ndarray:
 
 
 def fuzzy_gains(
-    error: float, error_rate: float, error_scale: float, rate_scale: float, dkp_step: float,
+    error: float,
+    error_rate: float,
+    error_scale: float,
+    rate_scale: float,
+    dkp_step: float,
     dki_step: float,
 ) -> tuple[float, float]:
     """(dKp, dKi) of (42): singleton fuzzification, product inference, centre average."""
@@ -63,8 +67,16 @@ def fuzzy_gains(
 class FuzzyPIForceLoop(PIForceLoop):
     """PI force loop with fuzzy-scheduled gains (42)-(44): K = K0 + dK(e, e')."""
 
-    def __init__(self, kp0: float, ki0: float, period: float, error_scale: float, rate_scale: float,
-                 dkp_step: float, dki_step: float) -> None:
+    def __init__(
+        self,
+        kp0: float,
+        ki0: float,
+        period: float,
+        error_scale: float,
+        rate_scale: float,
+        dkp_step: float,
+        dki_step: float,
+    ) -> None:
         super().__init__(kp0, ki0, period)
         self.kp0, self.ki0 = kp0, ki0
         self._scales = (error_scale, rate_scale, dkp_step, dki_step)
@@ -79,7 +91,7 @@ class FuzzyPIForceLoop(PIForceLoop):
         error = force - force_d
         rate = 0.0 if self._prev_error is None else (error - self._prev_error) / self.period
         dkp, dki = fuzzy_gains(error, rate, *self._scales)
-        self.kp, self.ki = self.kp0 + dkp, self.ki0 + dki   # (43)
+        self.kp, self.ki = self.kp0 + dkp, self.ki0 + dki  # (43)
         return super().command(force, force_d)
 
     def advance(self) -> None:

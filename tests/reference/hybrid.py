@@ -14,8 +14,13 @@ S1 = np.eye(3) - S2
 
 
 def position_error(
-    mode: str, cartesian: bool, q: np.ndarray, q_d: np.ndarray, tcp: np.ndarray,
-    tcp_d: np.ndarray, jac: np.ndarray,
+    mode: str,
+    cartesian: bool,
+    q: np.ndarray,
+    q_d: np.ndarray,
+    tcp: np.ndarray,
+    tcp_d: np.ndarray,
+    jac: np.ndarray,
 ) -> np.ndarray:
     """The joint-space position error x1~ (14) that the position loop acts on.
 

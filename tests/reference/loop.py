@@ -19,14 +19,14 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from reference.controllers import make_controller
-from reference.faults import FaultMonitor, RunFault
 from puma_contact.metrics import MetricsAccumulator
-from reference.plant import Plant
-from reference.saturation import saturate
 from puma_contact.settings import Settings
 from puma_contact.signals import BASE_GROUPS, Layout
 from puma_contact.tasks import make_task
+from reference.controllers import make_controller
+from reference.faults import FaultMonitor, RunFault
+from reference.plant import Plant
+from reference.saturation import saturate
 
 BlockSink = Callable[[np.ndarray], None]
 
@@ -94,7 +94,9 @@ class Experiment:
         self.ticks = round(settings["duration"] / settings["control_period"])
 
     def simulate(
-        self, sinks: tuple[BlockSink, ...] = (), keep_rows: bool = True,
+        self,
+        sinks: tuple[BlockSink, ...] = (),
+        keep_rows: bool = True,
         progress: Callable[[int], None] | None = None,
     ) -> RunResult:
         s, plant, task, ctrl, L = self.settings, self.plant, self.task, self.controller, self.layout
@@ -116,10 +118,42 @@ class Experiment:
             state["row"] = 0
 
         # Column slices looked up once: the tick below runs 1000 times per simulated second.
-        (c_t, c_q, c_qd, c_qdes, c_qddes, c_qdddes, c_cmd, c_tau, c_force, c_model, c_force_d, c_defl, c_tcp,
-         c_tcp_d, c_limit) = (L[name] for name in ("t", "q", "qd", "q_d", "qd_d", "qdd_d", "tau_cmd", "tau", "force",
-                                                   "force_model", "force_d", "deflection", "tcp", "tcp_d",
-                                                   "at_limit"))
+        (
+            c_t,
+            c_q,
+            c_qd,
+            c_qdes,
+            c_qddes,
+            c_qdddes,
+            c_cmd,
+            c_tau,
+            c_force,
+            c_model,
+            c_force_d,
+            c_defl,
+            c_tcp,
+            c_tcp_d,
+            c_limit,
+        ) = (
+            L[name]
+            for name in (
+                "t",
+                "q",
+                "qd",
+                "q_d",
+                "qd_d",
+                "qdd_d",
+                "tau_cmd",
+                "tau",
+                "force",
+                "force_model",
+                "force_d",
+                "deflection",
+                "tcp",
+                "tcp_d",
+                "at_limit",
+            )
+        )
         c_truth = slice(L["d"].start, L["friction"].stop)  # d, tau_d, friction are adjacent
         c_internals = slice(L.width - ctrl.internals_size, L.width)
 

@@ -13,9 +13,9 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from puma_contact.settings import Settings
 from reference import disturbances
 from reference.model import N_JOINTS, load_scene_model
-from puma_contact.settings import Settings
 
 
 class Measurement(NamedTuple):

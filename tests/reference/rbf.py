@@ -21,7 +21,8 @@ def rbf_features(z: np.ndarray, centres: np.ndarray, width: float) -> np.ndarray
     return np.exp(-dist2 / (width * width))
 
 
-def adaptive_law(weights: np.ndarray, features: np.ndarray, x2_err: np.ndarray, gain: float,
-                 leakage: float) -> np.ndarray:
+def adaptive_law(
+    weights: np.ndarray, features: np.ndarray, x2_err: np.ndarray, gain: float, leakage: float
+) -> np.ndarray:
     """W_i' = -P (S(Z) x2~_i + sigma W_i), paper (25); weights is (n_joints, l)."""
     return -gain * (np.outer(x2_err, features) + leakage * weights)

@@ -11,7 +11,11 @@ def saturate(tau: np.ndarray, limit: np.ndarray) -> np.ndarray:
 
 
 def auxiliary_saturation_system(
-    theta: np.ndarray, x2_err: np.ndarray, delta_tau: np.ndarray, k0: np.ndarray, omega: float,
+    theta: np.ndarray,
+    x2_err: np.ndarray,
+    delta_tau: np.ndarray,
+    k0: np.ndarray,
+    omega: float,
     period: float,
 ) -> np.ndarray:
     """One control period of the ADS (26), backward Euler of the switched law (D19).
@@ -36,7 +40,10 @@ def auxiliary_saturation_system(
 
     # outside: the largest r >= omega with r = radius(T E / r^2)
     high = float(np.linalg.norm(b) / a.min())
-    fixed = lambda r: radius(te / (r * r)) - r  # noqa: E731
+
+    def fixed(r: float) -> float:
+        return radius(te / (r * r)) - r
+
     grid = np.geomspace(omega, high, 400)
     values = [fixed(r) for r in grid]
     for k in range(len(grid) - 1, 0, -1):

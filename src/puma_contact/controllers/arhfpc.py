@@ -23,8 +23,18 @@ from puma_contact.rbf import adaptive_law, rbf_features
 from puma_contact.saturation import auxiliary_saturation_system
 
 INTERNALS = (
-    ("x1_err", 3), ("x2_err", 3), ("v", 3), ("d_hat", 3), ("theta", 3), ("w_norm", 3),
-    ("kp", 1), ("ki", 1), ("force_cmd", 1), ("tau_a", 3), ("network", 3), ("basis_max", 1),
+    ("x1_err", 3),
+    ("x2_err", 3),
+    ("v", 3),
+    ("d_hat", 3),
+    ("theta", 3),
+    ("w_norm", 3),
+    ("kp", 1),
+    ("ki", 1),
+    ("force_cmd", 1),
+    ("tau_a", 3),
+    ("network", 3),
+    ("basis_max", 1),
 )
 
 
@@ -36,8 +46,13 @@ def virtual_control(x1_err: np.ndarray, qd_d: np.ndarray, d_hat: np.ndarray, k1:
 
 @njit(cache=True)
 def position_law(
-    coriolis_v: np.ndarray, gravity: np.ndarray, inertia_vdot: np.ndarray, x1_err: np.ndarray,
-    x2_err: np.ndarray, k2: np.ndarray, network: np.ndarray,
+    coriolis_v: np.ndarray,
+    gravity: np.ndarray,
+    inertia_vdot: np.ndarray,
+    x1_err: np.ndarray,
+    x2_err: np.ndarray,
+    k2: np.ndarray,
+    network: np.ndarray,
 ) -> np.ndarray:
     """tau_s = C0 v + G0 + M0 v' - x1~ - K2 x2~ + W^T S(Z), paper (24)."""
     return coriolis_v + gravity + inertia_vdot - x1_err - k2 * x2_err + network
@@ -45,8 +60,14 @@ def position_law(
 
 @njit(cache=True, inline="always")
 def arhfpc_position_law(
-    fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
-    qd: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray,
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
 ) -> np.ndarray:
     """tau_c = tau_s + Ka theta (24), (27) of this tick, from x1~ and x1~' already in `st`."""
     signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate)
@@ -60,21 +81,31 @@ def arhfpc_position_law(
         st.flags[FILTER_STARTED] = 1.0
     st.v[:] = st.v_state
     v_dot = filter_rate(st.v, st.alpha, par.t0)
-    st.x2_err[:] = qd - st.v                                      # (19)
-    z = np.concatenate((q, qd, st.v, v_dot)) * par.rbf_scale       # (23), scaled if normalised (D20)
+    st.x2_err[:] = qd - st.v  # (19)
+    z = np.concatenate((q, qd, st.v, v_dot)) * par.rbf_scale  # (23), scaled if normalised (D20)
     st.features[:] = rbf_features(z, par.centres, par.rbf_width)
     st.network[:] = matvec(st.weights, st.features)
     tau_s = position_law(
-        nominal_coriolis(fns, nom, st.v), nom.G, matvec(nom.M, v_dot), st.x1_err, st.x2_err, par.k2, st.network,
+        nominal_coriolis(fns, nom, st.v),
+        nom.G,
+        matvec(nom.M, v_dot),
+        st.x1_err,
+        st.x2_err,
+        par.k2,
+        st.network,
     )
     st.qd[:] = qd
     st.qdd_d[:] = qdd_d
-    return tau_s + par.ka * st.theta                              # (27)
+    return tau_s + par.ka * st.theta  # (27)
 
 
 @njit(cache=True, inline="always")
 def arhfpc_advance(
-    fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, applied: np.ndarray,
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    applied: np.ndarray,
 ) -> None:
     """Step the ADS (26), the weights (25), the observer (31) and the filter (18)."""
     # The hybrid torque is outside tau_c, so the saturation excess of (26) is measured

@@ -26,11 +26,11 @@ from puma_contact.plant import Measurement
 from puma_contact.settings import Settings
 from puma_contact.tasks import Reference, wall_direction
 
+
 def nominal_model(settings: Settings) -> NominalModel:
     """The controller's own model of the robot, with scenario 3's uncertainty (7)."""
     u = settings["uncertainty"]
     return NominalModel(u["dM"], u["dC"], u["dG"], motor_inertia=settings["robot"]["motor_inertia"])
-
 
 
 class HybridController:
@@ -45,7 +45,10 @@ class HybridController:
     name = "base"
     # (label, size) of the values `internals()` returns, in order.
     internal_groups: tuple[tuple[str, int], ...] = (
-        ("x1_err", 3), ("x1_err_rate", 3), ("force_cmd", 1), ("force_integral", 1),
+        ("x1_err", 3),
+        ("x1_err_rate", 3),
+        ("force_cmd", 1),
+        ("force_integral", 1),
     )
 
     @property
@@ -105,8 +108,9 @@ class HybridController:
         self._q_prev = self.q
         self._first = False
         hold = bool(np.any(applied != self._commanded)) or self._force <= 0.0
-        self.force_integral = integrate_error(self.force_integral, self._force_error, self.period,
-                                              self.anti_windup, self.integral_limit, hold)
+        self.force_integral = integrate_error(
+            self.force_integral, self._force_error, self.period, self.anti_windup, self.integral_limit, hold
+        )
 
     def internals(self) -> np.ndarray:
         """This tick's internal values, in the order of `internal_groups`."""
@@ -131,8 +135,18 @@ class CompiledController(HybridController):
     def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
         nom = self.nominal
         return controller_compute(
-            nom.fns, nom.arrays, self.params, self.state, meas.q, meas.qd, meas.force,
-            ref.q, ref.qd, ref.qdd, ref.tcp, ref.force,
+            nom.fns,
+            nom.arrays,
+            self.params,
+            self.state,
+            meas.q,
+            meas.qd,
+            meas.force,
+            ref.q,
+            ref.qd,
+            ref.qdd,
+            ref.tcp,
+            ref.force,
         )
 
     def advance(self, applied: np.ndarray) -> None:

@@ -17,8 +17,20 @@ from puma_contact.controllers.backstepping import backstepping_law
 from puma_contact.controllers.pd import pd_law
 from puma_contact.controllers.smc import sliding_surface, smc_law
 from puma_contact.controllers.state import (
-    ARHFPC_KIND, ERROR, FIRST, FORCE_CMD, HAS_PREV_ERROR, INTEGRAL, KI, KP, MEASURED, PD_KIND, PREV_ERROR, SMC_KIND,
-    ControllerParams, ControllerState,
+    ARHFPC_KIND,
+    ERROR,
+    FIRST,
+    FORCE_CMD,
+    HAS_PREV_ERROR,
+    INTEGRAL,
+    KI,
+    KP,
+    MEASURED,
+    PD_KIND,
+    PREV_ERROR,
+    SMC_KIND,
+    ControllerParams,
+    ControllerState,
 )
 from puma_contact.force import fuzzy_gains, integrate_error, pi_force
 from puma_contact.hybrid import force_torque, position_error
@@ -33,7 +45,7 @@ def force_command(par: ControllerParams, st: ControllerState, force: float, forc
     if par.fuzzy:
         rate = (error - st.force[PREV_ERROR]) / par.period if st.flags[HAS_PREV_ERROR] else 0.0
         dkp, dki = fuzzy_gains(error, rate, par.error_scale, par.rate_scale, par.dkp_step, par.dki_step)
-        st.force[KP], st.force[KI] = par.kp0 + dkp, par.ki0 + dki   # (43)
+        st.force[KP], st.force[KI] = par.kp0 + dkp, par.ki0 + dki  # (43)
     st.force[ERROR] = error
     return pi_force(error, st.force[INTEGRAL], st.force[KP], st.force[KI])
 
@@ -45,14 +57,24 @@ def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -
     st.force[PREV_ERROR] = st.force[ERROR]
     st.flags[HAS_PREV_ERROR] = 1.0
     hold = saturated or st.force[MEASURED] <= 0.0
-    st.force[INTEGRAL] = integrate_error(st.force[INTEGRAL], st.force[ERROR], par.period, par.anti_windup,
-                                         par.integral_limit, hold)
+    st.force[INTEGRAL] = integrate_error(
+        st.force[INTEGRAL], st.force[ERROR], par.period, par.anti_windup, par.integral_limit, hold
+    )
 
 
 @njit(cache=True, inline="always")
 def controller_compute(
-    fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, q: np.ndarray,
-    qd: np.ndarray, force: float, q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray, tcp_d: np.ndarray,
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    force: float,
+    q_d: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+    tcp_d: np.ndarray,
     force_d: float,
 ) -> np.ndarray:
     """The commanded torque of this tick (before saturation)."""
@@ -73,18 +95,24 @@ def controller_compute(
         tau = pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd)
     elif par.kind == SMC_KIND:
         st.s[:] = sliding_surface(st.x1_err, st.x1_err_rate, par.ks1)
-        tau = smc_law(nom.M, nominal_coriolis(fns, nom, qd - st.s), nom.G, qdd_d, st.x1_err_rate, st.s,
-                      par.ks1, par.ks2)
+        tau = smc_law(
+            nom.M, nominal_coriolis(fns, nom, qd - st.s), nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2
+        )
     else:
-        tau = backstepping_law(nom.M, nominal_coriolis_qd(fns, nom), nom.G, st.x1_err, qd, qd_d, qdd_d,
-                               par.kb1, par.kb2)
+        tau = backstepping_law(
+            nom.M, nominal_coriolis_qd(fns, nom), nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2
+        )
     st.tau_cmd[:] = tau
     return tau + st.force_torque  # (46)
 
 
 @njit(cache=True, inline="always")
 def controller_advance(
-    fns: MjFunctions, nom: NominalArrays, par: ControllerParams, st: ControllerState, applied: np.ndarray,
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    applied: np.ndarray,
 ) -> None:
     """Step the states over one control period, told the saturated torque."""
     if par.kind == ARHFPC_KIND:

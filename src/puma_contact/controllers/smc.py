@@ -18,8 +18,14 @@ def sliding_surface(x1_err: np.ndarray, x1_err_rate: np.ndarray, ks1: np.ndarray
 
 @njit(cache=True)
 def smc_law(
-    inertia: np.ndarray, coriolis_x2_minus_s: np.ndarray, gravity: np.ndarray, qdd_d: np.ndarray,
-    x1_err_rate: np.ndarray, s: np.ndarray, ks1: np.ndarray, ks2: np.ndarray,
+    inertia: np.ndarray,
+    coriolis_x2_minus_s: np.ndarray,
+    gravity: np.ndarray,
+    qdd_d: np.ndarray,
+    x1_err_rate: np.ndarray,
+    s: np.ndarray,
+    ks1: np.ndarray,
+    ks2: np.ndarray,
 ) -> np.ndarray:
     """tau = M0 (x_d'' - ks1 x1~') + C0 (x2 - s) + G0 - ks2 sgn(s), (62) read with ks1 (D5)."""
     return matvec(inertia, qdd_d - ks1 * x1_err_rate) + coriolis_x2_minus_s + gravity - ks2 * np.sign(s)

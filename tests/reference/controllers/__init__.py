@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from puma_contact.settings import Settings
 from reference.controllers.arhfpc import ARHFPC
 from reference.controllers.backstepping import BacksteppingController
 from reference.controllers.base import HybridController
 from reference.controllers.pd import PDController
 from reference.controllers.smc import SMCController
-from puma_contact.settings import Settings
 
 CONTROLLERS: dict[str, type[HybridController]] = {
     "arhfpc": ARHFPC,

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from puma_contact.settings import Settings
+from puma_contact.tasks import Reference
 from reference.controllers.base import HybridController
 from reference.filters import LowPassFilter
 from reference.force import FuzzyPIForceLoop
@@ -18,8 +20,6 @@ from reference.observers import DisturbanceObserver
 from reference.plant import Measurement
 from reference.rbf import adaptive_law, diagonal_centres, rbf_features
 from reference.saturation import auxiliary_saturation_system
-from puma_contact.settings import Settings
-from puma_contact.tasks import Reference
 
 
 def virtual_control(x1_err: np.ndarray, qd_d: np.ndarray, d_hat: np.ndarray, k1: np.ndarray) -> np.ndarray:
@@ -28,8 +28,13 @@ def virtual_control(x1_err: np.ndarray, qd_d: np.ndarray, d_hat: np.ndarray, k1:
 
 
 def position_law(
-    coriolis_v: np.ndarray, gravity: np.ndarray, inertia_vdot: np.ndarray, x1_err: np.ndarray,
-    x2_err: np.ndarray, k2: np.ndarray, network: np.ndarray,
+    coriolis_v: np.ndarray,
+    gravity: np.ndarray,
+    inertia_vdot: np.ndarray,
+    x1_err: np.ndarray,
+    x2_err: np.ndarray,
+    k2: np.ndarray,
+    network: np.ndarray,
 ) -> np.ndarray:
     """tau_s = C0 v + G0 + M0 v' - x1~ - K2 x2~ + W^T S(Z), paper (24)."""
     return coriolis_v + gravity + inertia_vdot - x1_err - k2 * x2_err + network
@@ -38,8 +43,16 @@ def position_law(
 class ARHFPC(HybridController):
     name = "arhfpc"
     internal_groups = (
-        ("x1_err", 3), ("x2_err", 3), ("v", 3), ("d_hat", 3), ("theta", 3), ("w_norm", 3),
-        ("kp", 1), ("ki", 1), ("force_cmd", 1), ("tau_a", 3),
+        ("x1_err", 3),
+        ("x2_err", 3),
+        ("v", 3),
+        ("d_hat", 3),
+        ("theta", 3),
+        ("w_norm", 3),
+        ("kp", 1),
+        ("ki", 1),
+        ("force_cmd", 1),
+        ("tau_a", 3),
     )
 
     def __init__(self, settings: Settings) -> None:
@@ -57,8 +70,13 @@ class ARHFPC(HybridController):
     def _make_force_loop(self, settings: Settings) -> FuzzyPIForceLoop:
         p = settings["arhfpc"]
         return FuzzyPIForceLoop(
-            p["kp0"], p["ki0"], self.period, p["fuzzy_error_scale"], p["fuzzy_rate_scale"],
-            p["dkp_step"], p["dki_step"],
+            p["kp0"],
+            p["ki0"],
+            self.period,
+            p["fuzzy_error_scale"],
+            p["fuzzy_rate_scale"],
+            p["dkp_step"],
+            p["dki_step"],
         )
 
     def _reset_states(self) -> None:
@@ -80,15 +98,20 @@ class ARHFPC(HybridController):
         d_hat = self.observer.disturbance_observer(meas.q, self.x1_err_rate)
         self.alpha = virtual_control(self.x1_err, ref.qd, d_hat, self.k1)
         self.v, v_dot = self.filter.output(self.alpha)
-        self.x2_err = meas.qd - self.v                                   # (19)
-        z = np.concatenate([meas.q, meas.qd, self.v, v_dot])             # (23)
+        self.x2_err = meas.qd - self.v  # (19)
+        z = np.concatenate([meas.q, meas.qd, self.v, v_dot])  # (23)
         self.features = rbf_features(z, self.centres, self.p["rbf_width"])
         tau_s = position_law(
-            nom.coriolis(self.v), nom.G, nom.M @ v_dot, self.x1_err, self.x2_err, self.k2,
+            nom.coriolis(self.v),
+            nom.G,
+            nom.M @ v_dot,
+            self.x1_err,
+            self.x2_err,
+            self.k2,
             self.weights @ self.features,
         )
         self.qd, self.qdd_d, self.force = meas.qd, ref.qdd, meas.force
-        self.tau_cmd = tau_s + self.ka * self.theta                      # (27)
+        self.tau_cmd = tau_s + self.ka * self.theta  # (27)
         return self.tau_cmd
 
     def advance(self, applied: np.ndarray) -> None:
@@ -97,9 +120,7 @@ class ARHFPC(HybridController):
         # against the whole commanded torque: dtau = sat(tau) - tau.
         commanded = self.tau_cmd + self.force_torque
         delta_tau = applied - commanded
-        self.theta = auxiliary_saturation_system(
-            self.theta, self.x2_err, delta_tau, self.k0, p["omega"], self.period
-        )
+        self.theta = auxiliary_saturation_system(self.theta, self.x2_err, delta_tau, self.k0, p["omega"], self.period)
         self.weights += self.period * adaptive_law(
             self.weights, self.features, self.x2_err, p["adaptation_gain"], p["leakage"]
         )
@@ -116,6 +137,14 @@ class ARHFPC(HybridController):
         w_norm = np.linalg.norm(self.weights, axis=1)
         fl = self.force_loop
         return np.concatenate(
-            [self.x1_err, self.x2_err, self.v, self.observer.estimate, self.theta, w_norm,
-             [fl.kp, fl.ki, self.force_cmd], self.ka * self.theta]
+            [
+                self.x1_err,
+                self.x2_err,
+                self.v,
+                self.observer.estimate,
+                self.theta,
+                w_norm,
+                [fl.kp, fl.ki, self.force_cmd],
+                self.ka * self.theta,
+            ]
         )

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from reference.controllers.base import HybridController
-from reference.plant import Measurement
 from puma_contact.settings import Settings
 from puma_contact.tasks import Reference
+from reference.controllers.base import HybridController
+from reference.plant import Measurement
 
 
 class BacksteppingController(HybridController):
@@ -27,6 +27,12 @@ class BacksteppingController(HybridController):
         nom, kb1, kb2 = self.nominal, self.kb1, self.kb2
         x2, qd_d = meas.qd, ref.qd
         return (
-            nom.M @ ref.qdd + nom.coriolis_qd() - kb2 * x2 - nom.M @ (kb1 * x2) + nom.G
-            - (kb1 * kb2 + 1.0) * self.x1_err + nom.M @ (kb1 * qd_d) + kb2 * qd_d
+            nom.M @ ref.qdd
+            + nom.coriolis_qd()
+            - kb2 * x2
+            - nom.M @ (kb1 * x2)
+            + nom.G
+            - (kb1 * kb2 + 1.0) * self.x1_err
+            + nom.M @ (kb1 * qd_d)
+            + kb2 * qd_d
         )

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from puma_contact.settings import Settings
+from puma_contact.tasks import Reference
 from reference.force import PIForceLoop
 from reference.hybrid import force_torque, position_error
 from reference.model import N_JOINTS, NominalModel
 from reference.plant import Measurement
-from puma_contact.settings import Settings
-from puma_contact.tasks import Reference
 
 
 class HybridController:
@@ -23,7 +23,10 @@ class HybridController:
     name = "base"
     # (label, size) of the values `internals()` returns, in order.
     internal_groups: tuple[tuple[str, int], ...] = (
-        ("x1_err", 3), ("x1_err_rate", 3), ("force_cmd", 1), ("force_integral", 1),
+        ("x1_err", 3),
+        ("x1_err_rate", 3),
+        ("force_cmd", 1),
+        ("force_integral", 1),
     )
 
     @property
@@ -78,6 +81,4 @@ class HybridController:
         self.force_loop.advance()
 
     def internals(self) -> np.ndarray:
-        return np.concatenate(
-            [self.x1_err, self.x1_err_rate, [self.force_cmd, self.force_loop.integral]]
-        )
+        return np.concatenate([self.x1_err, self.x1_err_rate, [self.force_cmd, self.force_loop.integral]])

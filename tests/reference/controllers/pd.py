@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from reference.controllers.base import HybridController
-from reference.plant import Measurement
 from puma_contact.settings import Settings
 from puma_contact.tasks import Reference
+from reference.controllers.base import HybridController
+from reference.plant import Measurement
 
 
 def pd_law(x1_err: np.ndarray, x1_err_rate: np.ndarray, kp: float, kd: float) -> np.ndarray:

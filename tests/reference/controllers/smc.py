@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from reference.controllers.base import HybridController
-from reference.plant import Measurement
 from puma_contact.settings import Settings
 from puma_contact.tasks import Reference
+from reference.controllers.base import HybridController
+from reference.plant import Measurement
 
 
 def sliding_surface(x1_err: np.ndarray, x1_err_rate: np.ndarray, ks1: np.ndarray) -> np.ndarray:
@@ -31,7 +31,9 @@ class SMCController(HybridController):
         self.s = sliding_surface(self.x1_err, self.x1_err_rate, self.ks1)
         return (
             nom.M @ (ref.qdd - self.ks1 * self.x1_err_rate)
-            + nom.coriolis(meas.qd - self.s) + nom.G - self.ks2 * np.sign(self.s)
+            + nom.coriolis(meas.qd - self.s)
+            + nom.G
+            - self.ks2 * np.sign(self.s)
         )
 
     def internals(self) -> np.ndarray:
