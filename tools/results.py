@@ -109,8 +109,10 @@ def largest_step(folder: Path, controller: str) -> float:
 def claim_continuous(d1: Path, d0: Path) -> str:
     at1, at0 = largest_step(d1, "arhfpc"), largest_step(d0, "arhfpc")
     verdict = "holds" if at1 <= 0.1 else "refuted"
-    return (f"{verdict}: largest 1 ms step of the applied torque {100 * at1:.0f} % of its limit "
-            f"(SMC {100 * largest_step(d1, 'smc'):.0f} %; at d_scale 0: {100 * at0:.0f} %)")
+    return (
+        f"{verdict}: largest 1 ms step of the applied torque {100 * at1:.0f} % of its limit "
+        f"(SMC {100 * largest_step(d1, 'smc'):.0f} %; at d_scale 0: {100 * at0:.0f} %)"
+    )
 
 
 def claim_network(on: dict, off: dict, folder: Path) -> str:
@@ -126,7 +128,9 @@ def claim_bounded(rows: list[dict]) -> str:
     faults = [r for r in mine if r["status"] != "completed"]
     worst = max(max(num(r, f"max_tau{i}") for i in (1, 2, 3)) for r in mine)
     verdict = "holds" if not faults and worst <= 500.0 else "refuted"
-    return f"{verdict}: max \\|tau_cmd\\| {worst:.3g} N m" + (f"; {len(faults)} of 3 runs ended in a fault" if faults else "")
+    return f"{verdict}: max \\|tau_cmd\\| {worst:.3g} N m" + (
+        f"; {len(faults)} of 3 runs ended in a fault" if faults else ""
+    )
 
 
 def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
@@ -137,15 +141,24 @@ def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
 
 
 CLAIMS = [
-    ("ARHFPC has the smallest I_RSE in scenarios 1, 2 and 3 (Table 4)",
-     "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1"),
+    (
+        "ARHFPC has the smallest I_RSE in scenarios 1, 2 and 3 (Table 4)",
+        "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1",
+    ),
     ("The MDO tracks d quickly (Fig. 2)", "RMS of d - d^ after 1 s at most 20 % of RMS d, scenario 1, d_scale 1"),
-    ("ARHFPC's control input is continuous (Figs. 5 and 10)",
-     "no 1 ms step of the applied torque larger than 10 % of the joint's limit, scenario 1, d_scale 1"),
-    ("The network's compensation helps under large disturbances (V.B)",
-     "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`)"),
+    (
+        "ARHFPC's control input is continuous (Figs. 5 and 10)",
+        "no 1 ms step of the applied torque larger than 10 % of the joint's limit, scenario 1, d_scale 1",
+    ),
+    (
+        "The network's compensation helps under large disturbances (V.B)",
+        "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`)",
+    ),
     ("All signals stay bounded (IV)", "all three ARHFPC runs complete without a fault, max |tau_cmd| <= 500 N m"),
-    ("The force follows lambda_d", "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss"),
+    (
+        "The force follows lambda_d",
+        "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss",
+    ),
 ]
 
 
@@ -155,7 +168,10 @@ CLAIMS = [
 def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: int, log: list[str]) -> dict:
     base = work / name
     common = ["--duration", f"{duration:g}", "--jobs", str(jobs), *extra]
-    sh(["feasibility", "--scenario", "1", "--duration", f"{duration:g}", *extra, "--out", str(base / "feasibility")], log)
+    sh(
+        ["feasibility", "--scenario", "1", "--duration", f"{duration:g}", *extra, "--out", str(base / "feasibility")],
+        log,
+    )
     feasibility = json.loads((base / "feasibility" / "feasibility.json").read_text())
     out = {"feasibility": feasibility, "folders": {}}
     for label, more in (("d1", []), ("d0", ["--set", "d_scale=0"])):
@@ -163,8 +179,21 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
         sh(["compare", *common, *more, "--out", str(folder)], log)
         out["folders"][label] = folder
     off = base / "network_off"
-    sh(["compare", "--controllers", "arhfpc", "--scenarios", "2", *common, "--set", "arhfpc.adaptation_gain=0",
-        "--out", str(off)], log)
+    sh(
+        [
+            "compare",
+            "--controllers",
+            "arhfpc",
+            "--scenarios",
+            "2",
+            *common,
+            "--set",
+            "arhfpc.adaptation_gain=0",
+            "--out",
+            str(off),
+        ],
+        log,
+    )
     out["folders"]["off"] = off
     values = list(SWEEP)
     d_max = feasibility["d_max"]
@@ -172,8 +201,21 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
         values += [round(d_max * f, 3) for f in (0.5, 0.9, 1.1, 1.5)]
     values = sorted(set(values))
     sweep = base / "sweep"
-    sh(["sweep", "--param", "d_scale", "--values", ",".join(f"{v:g}" for v in values), "--scenario", "1",
-        *common, "--out", str(sweep)], log)
+    sh(
+        [
+            "sweep",
+            "--param",
+            "d_scale",
+            "--values",
+            ",".join(f"{v:g}" for v in values),
+            "--scenario",
+            "1",
+            *common,
+            "--out",
+            str(sweep),
+        ],
+        log,
+    )
     out["folders"]["sweep"] = sweep
     return out
 
@@ -192,8 +234,22 @@ def run_variants(work: Path, duration: float, jobs: int, log: list[str]) -> dict
     for name, _, extra in VARIANTS:
         for label, more in (("d1", []), ("d0", ["--set", "d_scale=0"])):
             folder = work / "variants" / f"{name}_{label}"
-            sh(["compare", "--scenarios", "1", "--duration", f"{duration:g}", "--jobs", str(jobs), *extra, *more,
-                "--out", str(folder)], log)
+            sh(
+                [
+                    "compare",
+                    "--scenarios",
+                    "1",
+                    "--duration",
+                    f"{duration:g}",
+                    "--jobs",
+                    str(jobs),
+                    *extra,
+                    *more,
+                    "--out",
+                    str(folder),
+                ],
+                log,
+            )
             out[(name, label)] = folder
     return out
 
@@ -237,13 +293,19 @@ def claims(results: dict) -> list[list[str]]:
             elif title.startswith("ARHFPC's control input"):
                 cell = claim_continuous(d1, r["folders"]["d0"])
             elif title.startswith("The network"):
-                cell = claim_network(pick(rows, controller="arhfpc", scenario=2),
-                                     pick(rows_of(r["folders"]["off"]), controller="arhfpc", scenario=2), d1)
+                cell = claim_network(
+                    pick(rows, controller="arhfpc", scenario=2),
+                    pick(rows_of(r["folders"]["off"]), controller="arhfpc", scenario=2),
+                    d1,
+                )
             elif title.startswith("All signals"):
                 cell = claim_bounded(rows)
             else:
-                cell = claim_force(pick(rows, controller="arhfpc", scenario=1),
-                                   pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1), name == "paper_sim")
+                cell = claim_force(
+                    pick(rows, controller="arhfpc", scenario=1),
+                    pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1),
+                    name == "paper_sim",
+                )
             row.append(cell)
         row.append(rule)
         table.append(row)
@@ -283,7 +345,8 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         markdown_table(["claim (paper)", *[SETTINGS[n][0] for n in SETTINGS], "rule"], claims(results)),
         "",
         "d_max (the largest d_scale with every joint's torque within its limit along the path, scenario 1): "
-        + ", ".join(f"{SETTINGS[n][0]}: {results[n]['feasibility']['d_max']:.3g}" for n in SETTINGS) + ".",
+        + ", ".join(f"{SETTINGS[n][0]}: {results[n]['feasibility']['d_max']:.3g}" for n in SETTINGS)
+        + ".",
         "",
         "## What the runs show",
         "",
@@ -295,9 +358,16 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         f = r["feasibility"]
         parts += [f"## {title[0].upper()}{title[1:]}", ""]
         parts += ["Commands:", "", "```sh", *logs[name], "```", ""]
-        parts += [f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
-                  + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"])) + ".", ""]
-        for label, text in (("d1", "d_scale = 1 (the paper's disturbance)"), ("d0", "d_scale = 0 (no mismatched disturbance)")):
+        parts += [
+            f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
+            + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"]))
+            + ".",
+            "",
+        ]
+        for label, text in (
+            ("d1", "d_scale = 1 (the paper's disturbance)"),
+            ("d0", "d_scale = 0 (no mismatched disturbance)"),
+        ):
             table = (r["folders"][label] / "table.md").read_text().replace(f"{ROOT}/", "")
             parts += [f"### Compare at {text}", "", table.strip(), ""]
         sweep = r["folders"]["sweep"]
@@ -309,7 +379,14 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         parts += [markdown_table(keys, [[row.get(k, "") for k in keys] for row in data]), ""]
         for png in copy_figures(sweep, f"{name}_sweep"):
             parts += [f"![{png}](figures/results/{png})", ""]
-    parts += ["## Variants of the printed forms (the plate above, scenario 1)", "", "```sh", *logs["variants"], "```", ""]
+    parts += [
+        "## Variants of the printed forms (the plate above, scenario 1)",
+        "",
+        "```sh",
+        *logs["variants"],
+        "```",
+        "",
+    ]
     for name, title, _ in VARIANTS:
         for label, text in (("d1", "d_scale = 1"), ("d0", "d_scale = 0")):
             table = (results["variants"][(name, label)] / "table.md").read_text().replace(f"{ROOT}/", "")
@@ -323,7 +400,9 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--work", type=Path, default=ROOT / "recordings" / "results")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
-    parser.add_argument("--reuse", action="store_true", help="keep the outputs already in --work (only rewrite the document)")
+    parser.add_argument(
+        "--reuse", action="store_true", help="keep the outputs already in --work (only rewrite the document)"
+    )
     args = parser.parse_args()
     global REUSE
     REUSE = args.reuse
