@@ -264,8 +264,8 @@ def findings(results: dict) -> list[str]:
     pd = read_recording(d1 / "s1_pd.mcap").arrays()
     lost = pd["force"] <= 0
     return [
-        f"- ADS (26), D19: in the default run (scenario 1, d_scale 1) ARHFPC's commanded torque exceeds "
-        f"a limit on {100 * np.mean(excess > 0):.0f} % of the ticks, by a median {np.median(excess[excess > 0]):.3g} N m; "
+        f"- ADS (26), D19: in the default run (scenario 1, d_scale 1) ARHFPC's commanded torque exceeds a limit "
+        f"on {100 * np.mean(excess > 0):.0f} % of the ticks, by a median {np.median(excess[excess > 0]):.3g} N m; "
         f"|theta| never exceeds {theta.max():.3g} (omega = 0.01), so tau_a = Ka theta stays within "
         f"{np.abs(a1['tau_a']).max():.3g} N m: the auxiliary system cannot take the excess away.",
         f"- The network (10)-(12) with the printed inputs: its largest basis value has a median of "
@@ -360,7 +360,7 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         parts += ["Commands:", "", "```sh", *logs[name], "```", ""]
         parts += [
             f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
-            + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"]))
+            + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"], strict=False))
             + ".",
             "",
         ]
