@@ -59,7 +59,7 @@ def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
         "--param",
         "duration",
         "--values",
-        "0.3,40",
+        "0.3,600",  # the long run outlasts the kill
         "--controllers",
         "pd",
         "--backend",
