@@ -231,18 +231,22 @@ def compiled_loop_is_cached() -> bool:
     return Path(run_ticks._cache._cache_file._index_path).exists()  # type: ignore[attr-defined]  # numba's
 
 
-def compile_notice() -> None:
-    """Say so before the one-time compilation, which takes tens of seconds."""
-    if not compiled_loop_is_cached():
-        print(
-            "puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
-            file=sys.stderr,
-            flush=True,
-        )
+def compile_notice() -> bool:
+    """Say so before the one-time compilation, which takes tens of seconds; True if it is due."""
+    if compiled_loop_is_cached():
+        return False
+    print(
+        "puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
+        file=sys.stderr,
+        flush=True,
+    )
+    return True
 
 
 def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
     """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way."""
+    if n == 0:
+        return np.zeros(0)
     steps = np.full(n * substeps, dt)
     steps[0] = t0
     return np.add.accumulate(steps)[::substeps]
@@ -289,7 +293,12 @@ class Experiment:
 
         compiled = isinstance(self.controller, CompiledController)
         if compiled:
-            compile_notice()
+            # Compile (once per install) or load the compiled loop before the clock starts,
+            # so that the run's speed is the loop's own.
+            compiling, begin = compile_notice(), time.perf_counter()
+            self._compiled_chunk(block, 0, 0)
+            if compiling:
+                print(f"puma-contact: compiled in {time.perf_counter() - begin:.0f} s", file=sys.stderr, flush=True)
         run_chunk = self._compiled_chunk if compiled else self._python_chunk
         start = time.perf_counter()
         status, reason = "completed", ""
