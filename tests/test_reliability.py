@@ -675,13 +675,16 @@ def _processes_naming(text: str) -> list[int]:
 
 @pytest.fixture(scope="module")
 def interrupted_compare(tmp_path_factory):
-    """`compare --duration 60 --jobs 2` on 2 x 2 cells, SIGTERM once both first runs are recording."""
+    """`compare --duration 600 --jobs 2` on 2 x 2 cells, SIGTERM once both first runs are
+    recording (long, steady runs at d_scale 0, so that the signal comes first)."""
     cwd = tmp_path_factory.mktemp("cmp_int")
     out = cwd / "grid"
     proc = start_cli(
         "compare",
+        "--set",
+        "d_scale=0",
         "--duration",
-        "60",
+        "600",
         "--jobs",
         "2",
         "--controllers",
@@ -722,7 +725,7 @@ def test_sigterm_stops_a_compare_without_tables_or_workers(interrupted_compare):
         rec = read_recording(out / name)
         assert rec.complete and rec.status["status"] == "interrupted", name
         assert rec.status["reason"].startswith("SIGTERM at t="), rec.status
-        assert 1000 <= len(rec.rows) < 60_000
+        assert 1000 <= len(rec.rows) < 600_000
     # No worker outlives the command.
     for worker in r["workers"]:
         gone = not psutil.pid_exists(worker.pid)

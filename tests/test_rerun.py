@@ -379,7 +379,7 @@ def test_killed_run_is_recovered_in_whole_blocks(work):
     is copied and read, so the copy is exactly what the kill leaves behind."""
     path, copy = work / "K.mcap", work / "K_copy.mcap"
     proc = subprocess.Popen(
-        cli_args("run", "--controller", "pd", "--duration", "60", "--out", "K.mcap"),
+        cli_args("run", "--controller", "pd", "--set", "d_scale=0", "--duration", "600", "--out", "K.mcap"),
         cwd=work,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

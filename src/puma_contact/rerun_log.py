@@ -14,6 +14,7 @@ times are whole nanoseconds, as in the MCAP file.
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any
 
@@ -59,6 +60,16 @@ def serve_until_stopped() -> None:
         time.sleep(0.2)
     while _SERVING:
         _SERVING.pop().disconnect()
+
+
+def _disconnect(rec: rr.RecordingStream, timeout: float = 10.0) -> None:
+    """Close the stream's sinks, but never wait forever: rerun-sdk 0.41 can block in
+    disconnect() once its file writer has died (a full disk), so the closing runs in a
+    daemon thread that the run does not wait for beyond `timeout` (the caller then finds the
+    .rrd cut and removes it)."""
+    closing = threading.Thread(target=rec.disconnect, daemon=True)
+    closing.start()
+    closing.join(timeout)
 
 
 def _ns(t: Any) -> Any:
@@ -293,4 +304,4 @@ class RerunSink:
             if self._serve_wait:
                 _SERVING.append(self.rec)
             else:
-                self.rec.disconnect()
+                _disconnect(self.rec)
