@@ -662,6 +662,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    code = _main(argv)
+    rerun_log = sys.modules.get("puma_contact.rerun_log")
+    if rerun_log is not None and rerun_log.STUCK_STREAMS:  # every file of ours is closed by now
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     # SIGINT/SIGTERM stop runs at their next tick; a signal during the imports counts too.
     install_stop_handlers()
     if _EARLY_SIGNALS:

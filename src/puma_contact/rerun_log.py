@@ -70,6 +70,13 @@ def _disconnect(rec: rr.RecordingStream, timeout: float = 10.0) -> None:
     closing = threading.Thread(target=rec.disconnect, daemon=True)
     closing.start()
     closing.join(timeout)
+    if closing.is_alive():
+        STUCK_STREAMS.append(rec)  # rerun's own exit handler would wait on it forever too
+
+
+# Streams whose closing did not return (see _disconnect): the CLI then exits without
+# running the interpreter's exit handlers, once its own files are closed.
+STUCK_STREAMS: list[rr.RecordingStream] = []
 
 
 def _ns(t: Any) -> Any:
