@@ -113,7 +113,7 @@ def record_spans(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     while offset < buf.size:
         if offset + 9 > buf.size:
             raise ValueError("a chunk record runs past its chunk")
-        length = 0
+        length = np.int64(0)
         for k in range(8):
             length |= np.int64(buf[offset + 1 + k]) << (8 * k)
         if length < 0 or offset + 9 + length > buf.size:
