@@ -109,7 +109,7 @@ def record_spans(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ops = np.empty(capacity, np.uint8)
     starts = np.empty(capacity, np.int64)
     lengths = np.empty(capacity, np.int64)
-    offset, count = 0, 0
+    offset, count = np.int64(0), 0
     while offset < buf.size:
         if offset + 9 > buf.size:
             raise ValueError("a chunk record runs past its chunk")
