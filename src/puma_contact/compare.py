@@ -13,7 +13,16 @@ import numpy as np
 from puma_contact import settings as settings_mod
 from puma_contact.feasibility import d_max_for
 from puma_contact.figures import scenario_figures, sweep_figures
-from puma_contact.grid import Cell, ResultsLog, check_stop, fmt, rows_to_csv, run_grid, write_atomic
+from puma_contact.grid import (
+    Cell,
+    ResultsLog,
+    check_stop,
+    fmt,
+    map_in_processes,
+    rows_to_csv,
+    run_grid,
+    write_atomic,
+)
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
@@ -167,16 +176,18 @@ def run_compare(
         results=folder / RESULTS_CSV,
         resume=options.resume,
     )
-    figures = []
+    work = []
     for scenario in scenarios:
-        check_stop()  # a signal in this phase stops the command too; the tables come last
         # The figures show one run per controller: the first repeat.
         recs: dict[str, Any] = {}
         for r in rows:
             if r["scenario"] == scenario and r["status"] != "lost":
                 recs.setdefault(r["controller"], folder / r["recording"])
         if recs:  # every run of the scenario lost: no figure
-            figures += scenario_figures(recs, scenario, folder, command, options.figure_format)
+            work.append((recs, scenario, folder, command, options.figure_format))
+    # A scenario's figures per worker process (drawing is most of a short compare's time);
+    # a signal in this phase stops the command too, and the tables come last.
+    figures = [path for paths in map_in_processes(scenario_figures, work, options.jobs) for path in paths]
     check_stop()
     table = compare_table(rows, command)
     write_atomic(folder / "table.csv", rows_to_csv(rows))

@@ -140,6 +140,32 @@ def _outcome(cell: Cell, future) -> dict[str, Any] | None:
         return lost_row(cell, f"{type(exc).__name__}: {exc}".splitlines()[0])
 
 
+def map_in_processes(fn: Callable[..., Any], items: list[tuple], jobs: int) -> list[Any]:
+    """[fn(*item) for item in items], in up to `jobs` worker processes (here for jobs = 1);
+    a SIGINT or SIGTERM stops the workers and raises GridInterrupted."""
+    if jobs <= 1 or len(items) <= 1:
+        results = []
+        for item in items:
+            check_stop()
+            results.append(fn(*item))
+        return results
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
+    futures = [pool.submit(fn, *item) for item in items]
+    try:
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            check_stop()
+    except GridInterrupted:
+        for process in list(getattr(pool, "_processes", {}).values()):
+            if process.is_alive():
+                os.kill(process.pid, signal.SIGTERM)
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return [future.result() for future in futures]
+
+
 def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, dict[str, Any]]]:
     """(index, row) as runs finish, in `jobs` processes (in this process for jobs = 1)."""
     if jobs <= 1:
