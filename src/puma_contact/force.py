@@ -42,10 +42,16 @@ DKI_RULES = np.array([[-1.0, -1.0, 0.0], [1.0, 1.0, 1.0], [0.0, -1.0, -1.0]])
 
 
 @njit(cache=True)
-def memberships(x: float, scale: float) -> np.ndarray:
+def grades(x: float, scale: float) -> tuple[float, float, float]:
     """Triangular fuzzy sets N, Z, P on x / scale, saturated at +-1 (they sum to 1)."""
     u = min(max(x / scale, -1.0), 1.0)
-    return np.array([max(-u, 0.0), 1.0 - abs(u), max(u, 0.0)])
+    return max(-u, 0.0), 1.0 - abs(u), max(u, 0.0)
+
+
+@njit(cache=True)
+def memberships(x: float, scale: float) -> np.ndarray:
+    """The grades of `grades` as an array (N, Z, P)."""
+    return np.array(grades(x, scale))
 
 
 @njit(cache=True)
@@ -58,9 +64,12 @@ def fuzzy_gains(
     dki_step: float,
 ) -> tuple[float, float]:
     """(dKp, dKi) of (42): singleton fuzzification, product inference, centre average."""
-    weights = np.outer(memberships(error, error_scale), memberships(error_rate, rate_scale))
-    total = weights.sum()
-    return (
-        dkp_step * np.sum(weights * DKP_RULES) / total,
-        dki_step * np.sum(weights * DKI_RULES) / total,
-    )
+    of_error, of_rate = grades(error, error_scale), grades(error_rate, rate_scale)
+    total, kp, ki = 0.0, 0.0, 0.0
+    for i in range(3):
+        for j in range(3):
+            weight = of_error[i] * of_rate[j]
+            total += weight
+            kp += weight * DKP_RULES[i, j]
+            ki += weight * DKI_RULES[i, j]
+    return dkp_step * kp / total, dki_step * ki / total

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.linalg import matvec, solve3
+from puma_contact.linalg import solve3
 
 HYBRID_MODES = {"projected": False, "literal": True}  # name -> literal flag
 
@@ -24,21 +24,31 @@ def position_error(
     tcp: np.ndarray,
     tcp_d: np.ndarray,
     jac: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """The joint-space position error x1~ (14) that the position loop acts on.
 
     projected, Cartesian task: J^-1 S1 (p(q) - p_d); projected, joint task: J^-1 S1 J (q - q_d);
     literal: q - q_d.
     """
+    if out is None:
+        out = np.empty(3)
+    d0, d1, d2 = q[0] - q_d[0], q[1] - q_d[1], q[2] - q_d[2]
     if literal:
-        return q - q_d
-    task_error = tcp - tcp_d if cartesian else matvec(jac, q - q_d)
-    task_error[2] = 0.0  # S1 removes the constrained direction z
-    return solve3(jac, task_error)
+        out[0], out[1], out[2] = d0, d1, d2
+        return out
+    for i in range(2):
+        out[i] = tcp[i] - tcp_d[i] if cartesian else jac[i, 0] * d0 + jac[i, 1] * d1 + jac[i, 2] * d2
+    out[2] = 0.0  # S1 removes the constrained direction z
+    return solve3(jac, out, out)
 
 
 @njit(cache=True)
-def force_torque(jac: np.ndarray, force_in: float, into: float) -> np.ndarray:
+def force_torque(jac: np.ndarray, force_in: float, into: float, out: np.ndarray | None = None) -> np.ndarray:
     """tau_lambda = J^T S2 F (45) for a force F_in pushed into the wall: F = (0, 0, into F_in),
     into = +1 for a wall above (pressed upward), -1 for a table below."""
-    return into * force_in * jac[2]
+    if out is None:
+        out = np.empty(3)
+    for i in range(3):
+        out[i] = into * force_in * jac[2, i]
+    return out

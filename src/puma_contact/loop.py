@@ -39,6 +39,7 @@ from puma_contact.controllers.base import CompiledController
 from puma_contact.controllers.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.controllers.state import ControllerParams, ControllerState
 from puma_contact.faults import NO_FAULT, NON_FINITE, FaultChecks, RunFault, check_faults, describe, fault_checks
+from puma_contact.linalg import all_finite
 from puma_contact.metrics import MetricsAccumulator
 from puma_contact.mjc import MjFunctions, ccall
 from puma_contact.model import N_JOINTS, NominalArrays
@@ -180,6 +181,9 @@ def run_ticks(
     not completed: its row is not counted and its physics step is not finished.
     """
     n = ref_t.size
+    tau_cmd, tau = np.empty(N_JOINTS), np.empty(N_JOINTS)
+    # Views: the state does not change between mj_step1 and mj_step2.
+    q, qd = pl.qpos[:N_JOINTS], pl.qvel[:N_JOINTS]
     for i in range(n):
         for k in range(substeps):
             apply_disturbances(pl)
@@ -188,13 +192,14 @@ def run_ticks(
                 t = pl.scalars[TIME]
                 if t != ref_t[i]:
                     return i, CLOCK_MISMATCH, 0, t
-                q = pl.qpos[:N_JOINTS].copy()
-                qd = pl.qvel[:N_JOINTS].copy()
                 force = pl.scalars[FORCE]
-                tau_cmd = controller_compute(
-                    fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i], ref_tcp[i], ref_force[i]
+                controller_compute(
+                    fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i], ref_tcp[i], ref_force[i], tau_cmd
                 )
-                tau = scale_to_limits(tau_cmd, limit) if scaled else saturate(tau_cmd, limit)
+                if scaled:
+                    scale_to_limits(tau_cmd, limit, tau)
+                else:
+                    saturate(tau_cmd, limit, tau)
                 pl.ctrl[:N_JOINTS] = tau
                 controller_advance(fns, nom, par, st, tau)
                 row = rows[row0 + i]
@@ -215,7 +220,7 @@ def run_ticks(
                 row[cols.truth : cols.truth + 9] = pl.truth
                 row[cols.at_limit] = joints_at_limit(fc)
                 controller_internals(par, st, row[cols.internals :])
-                if not np.all(np.isfinite(row)):
+                if not all_finite(row):
                     return i, NON_FINITE, 0, 0.0
                 code, index, value = check_faults(fc, t, force)
                 if code != NO_FAULT:
@@ -326,7 +331,7 @@ class Experiment:
                             progress(state["ticks"])
         except RunFault as exc:
             status, reason = "fault", str(exc)
-        except (np.linalg.LinAlgError, FloatingPointError) as exc:
+        except (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
             status, reason = "fault", f"{type(exc).__name__} at t={plant.time:.3f} s: {exc}"
         except KeyboardInterrupt:
             by = StopRequest.signal_name or "SIGINT"

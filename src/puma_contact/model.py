@@ -46,6 +46,7 @@ class NominalArrays(NamedTuple):
     full_m: np.ndarray  # (nv, nv) work buffer
     jacp: np.ndarray  # (3, nv) work buffer
     bias: np.ndarray  # (nv,) work buffer
+    plus: np.ndarray  # (nv,) work buffer
     qd: np.ndarray  # the measured q' of the last update
     gravity: np.ndarray  # G(q), unscaled
     M: np.ndarray  # M0(q)
@@ -64,41 +65,56 @@ def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.n
     ccall(fns.com_pos, (nom.m, nom.d))
     ccall(fns.crb, (nom.m, nom.d))
     ccall(fns.full_m, (nom.m, nom.d, nom.full_m.ctypes.data))
-    nom.M[:] = nom.scales[0] * nom.full_m
     # With q' = 0 the bias force is gravity alone.
     ccall(fns.com_vel, (nom.m, nom.d))
     ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
-    nom.gravity[:] = nom.bias
-    nom.G[:] = nom.scales[2] * nom.bias
-    nom.tcp[:] = nom.site_xpos[nom.tcp_site]
     ccall(fns.jac_site, (nom.m, nom.d, nom.jacp.ctypes.data, np.int64(0), nom.tcp_site))
-    nom.jac[:] = nom.jacp
+    for i in range(N_JOINTS):
+        for j in range(N_JOINTS):
+            nom.M[i, j] = nom.scales[0] * nom.full_m[i, j]
+            nom.jac[i, j] = nom.jacp[i, j]
+        nom.gravity[i] = nom.bias[i]
+        nom.G[i] = nom.scales[2] * nom.bias[i]
+        nom.tcp[i] = nom.site_xpos[nom.tcp_site, i]
 
 
 @njit(cache=True, inline="always")
-def nominal_bias_at(fns: MjFunctions, nom: NominalArrays, x: np.ndarray) -> np.ndarray:
-    """MuJoCo's bias force (C(q, x) x + G) at velocity x, unscaled."""
-    nom.qvel[:] = x
+def nominal_bias(fns: MjFunctions, nom: NominalArrays) -> None:
+    """MuJoCo's bias force (C(q, x) x + G) at the velocity in nom.qvel, unscaled, into nom.bias."""
     ccall(fns.com_vel, (nom.m, nom.d))
     ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
-    return nom.bias.copy()
 
 
-@njit(cache=True, inline="always")
-def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """C0(q, q') v in Christoffel form: [h(q' + v) - h(q' - v)] / 4.
 
     h(x) = C(q, x) x is quadratic in x, so the difference is exact; gravity cancels in it.
     """
-    plus = nominal_bias_at(fns, nom, nom.qd + v)
-    minus = nominal_bias_at(fns, nom, nom.qd - v)
-    return nom.scales[1] * 0.25 * (plus - minus)
+    if out is None:
+        out = np.empty(N_JOINTS)
+    for i in range(N_JOINTS):
+        nom.qvel[i] = nom.qd[i] + v[i]
+    nominal_bias(fns, nom)
+    nom.plus[:] = nom.bias
+    for i in range(N_JOINTS):
+        nom.qvel[i] = nom.qd[i] - v[i]
+    nominal_bias(fns, nom)
+    for i in range(N_JOINTS):
+        out[i] = nom.scales[1] * 0.25 * (nom.plus[i] - nom.bias[i])
+    return out
 
 
-@njit(cache=True, inline="always")
-def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays) -> np.ndarray:
+@njit(cache=True)
+def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays, out: np.ndarray | None = None) -> np.ndarray:
     """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
-    return nom.scales[1] * (nominal_bias_at(fns, nom, nom.qd) - nom.gravity)
+    if out is None:
+        out = np.empty(N_JOINTS)
+    nom.qvel[:] = nom.qd
+    nominal_bias(fns, nom)
+    for i in range(N_JOINTS):
+        out[i] = nom.scales[1] * (nom.bias[i] - nom.gravity[i])
+    return out
 
 
 class NominalModel:
@@ -126,6 +142,7 @@ class NominalModel:
             np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
             np.zeros((nv, nv)),
             np.zeros((3, nv)),
+            np.zeros(nv),
             np.zeros(nv),
             np.zeros(N_JOINTS),
             np.zeros(N_JOINTS),

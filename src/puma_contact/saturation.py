@@ -7,9 +7,13 @@ from numba import njit
 
 
 @njit(cache=True)
-def saturate(tau: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Input saturation (9): each joint's torque clipped to [-limit, limit]."""
-    return np.minimum(np.maximum(tau, -limit), limit)
+def saturate(tau: np.ndarray, limit: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Input saturation (9): each joint's torque clipped to [-limit, limit] (NaN stays NaN)."""
+    if out is None:
+        out = np.empty(tau.size)
+    for i in range(tau.size):
+        out[i] = np.minimum(np.maximum(tau[i], -limit[i]), limit[i])
+    return out
 
 
 @njit(cache=True)
@@ -88,14 +92,18 @@ def auxiliary_saturation_system(
 
 
 @njit(cache=True)
-def scale_to_limits(tau: np.ndarray, limit: np.ndarray) -> np.ndarray:
+def scale_to_limits(tau: np.ndarray, limit: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """The `scaled` variant of (9): the whole vector shrunk uniformly until every joint is
     within its limit, so its direction is kept (not the paper's; `saturation = scaled`)."""
     ratio = 1.0
     for i in range(tau.size):
         if abs(tau[i]) > limit[i]:
             ratio = min(ratio, limit[i] / abs(tau[i]))
-    return tau * ratio
+    if out is None:
+        out = np.empty(tau.size)
+    for i in range(tau.size):
+        out[i] = tau[i] * ratio
+    return out
 
 
 SATURATION_MODES = {"per_joint": False, "scaled": True}  # name -> scaled flag

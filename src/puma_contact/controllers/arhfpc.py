@@ -39,9 +39,15 @@ INTERNALS = (
 
 
 @njit(cache=True)
-def virtual_control(x1_err: np.ndarray, qd_d: np.ndarray, d_hat: np.ndarray, k1: np.ndarray) -> np.ndarray:
+def virtual_control(
+    x1_err: np.ndarray, qd_d: np.ndarray, d_hat: np.ndarray, k1: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
     """alpha = -K1 x1~ + x_d' - d^, paper (16)."""
-    return -k1 * x1_err + qd_d - d_hat
+    if out is None:
+        out = np.empty(x1_err.size)
+    for i in range(x1_err.size):
+        out[i] = -k1[i] * x1_err[i] + qd_d[i] - d_hat[i]
+    return out
 
 
 @njit(cache=True)
@@ -53,9 +59,19 @@ def position_law(
     x2_err: np.ndarray,
     k2: np.ndarray,
     network: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """tau_s = C0 v + G0 + M0 v' - x1~ - K2 x2~ + W^T S(Z), paper (24)."""
-    return coriolis_v + gravity + inertia_vdot - x1_err - k2 * x2_err + network
+    if out is None:
+        out = np.empty(x1_err.size)
+    for i in range(x1_err.size):
+        out[i] = coriolis_v[i] + gravity[i] + inertia_vdot[i] - x1_err[i] - k2[i] * x2_err[i] + network[i]
+    return out
+
+
+# Rows of ControllerState.work in the ARHFPC tick.
+SIGNAL, V_DOT, CORIOLIS_V, INERTIA_V_DOT, TAU_S = range(5)
+DELTA_TAU, GAMMA, PSI_TAU, RATE = range(4)
 
 
 @njit(cache=True, inline="always")
@@ -68,35 +84,45 @@ def arhfpc_position_law(
     qd: np.ndarray,
     qd_d: np.ndarray,
     qdd_d: np.ndarray,
-) -> np.ndarray:
-    """tau_c = tau_s + Ka theta (24), (27) of this tick, from x1~ and x1~' already in `st`."""
-    signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate)
+) -> None:
+    """tau_c = tau_s + Ka theta (24), (27) of this tick into st.tau_cmd, from x1~ and x1~'
+    already in `st`."""
+    w = st.work
+    signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate, w[SIGNAL])
     if st.flags[OBSERVER_STARTED] == 0.0:
-        st.delta[:] = -signal
+        for i in range(3):
+            st.delta[i] = -signal[i]
         st.flags[OBSERVER_STARTED] = 1.0
-    st.d_hat[:] = disturbance_observer(st.delta, signal)
-    st.alpha[:] = virtual_control(st.x1_err, qd_d, st.d_hat, par.k1)
+    disturbance_observer(st.delta, signal, st.d_hat)
+    virtual_control(st.x1_err, qd_d, st.d_hat, par.k1, st.alpha)
     if st.flags[FILTER_STARTED] == 0.0:
         st.v_state[:] = st.alpha
         st.flags[FILTER_STARTED] = 1.0
     st.v[:] = st.v_state
-    v_dot = filter_rate(st.v, st.alpha, par.t0)
-    st.x2_err[:] = qd - st.v  # (19)
-    z = np.concatenate((q, qd, st.v, v_dot)) * par.rbf_scale  # (23), scaled if normalised (D20)
-    st.features[:] = rbf_features(z, par.centres, par.rbf_width)
-    st.network[:] = matvec(st.weights, st.features)
+    v_dot = filter_rate(st.v, st.alpha, par.t0, w[V_DOT])
+    for i in range(3):
+        st.x2_err[i] = qd[i] - st.v[i]  # (19)
+    for i in range(3):  # (23), scaled if normalised (D20)
+        st.z[i] = q[i] * par.rbf_scale[i]
+        st.z[3 + i] = qd[i] * par.rbf_scale[3 + i]
+        st.z[6 + i] = st.v[i] * par.rbf_scale[6 + i]
+        st.z[9 + i] = v_dot[i] * par.rbf_scale[9 + i]
+    rbf_features(st.z, par.centres, par.rbf_width, st.features)
+    matvec(st.weights, st.features, st.network)
     tau_s = position_law(
-        nominal_coriolis(fns, nom, st.v),
+        nominal_coriolis(fns, nom, st.v, w[CORIOLIS_V]),
         nom.G,
-        matvec(nom.M, v_dot),
+        matvec(nom.M, v_dot, w[INERTIA_V_DOT]),
         st.x1_err,
         st.x2_err,
         par.k2,
         st.network,
+        w[TAU_S],
     )
     st.qd[:] = qd
     st.qdd_d[:] = qdd_d
-    return tau_s + par.ka * st.theta  # (27)
+    for i in range(3):
+        st.tau_cmd[i] = tau_s[i] + par.ka[i] * st.theta[i]  # (27)
 
 
 @njit(cache=True, inline="always")
@@ -108,18 +134,33 @@ def arhfpc_advance(
     applied: np.ndarray,
 ) -> None:
     """Step the ADS (26), the weights (25), the observer (31) and the filter (18)."""
+    w = st.work
     # The hybrid torque is outside tau_c, so the saturation excess of (26) is measured
     # against the whole commanded torque: dtau = sat(tau) - tau.
-    delta_tau = applied - (st.tau_cmd + st.force_torque)
+    delta_tau = w[DELTA_TAU]
+    for i in range(3):
+        delta_tau[i] = applied[i] - (st.tau_cmd[i] + st.force_torque[i])
     st.theta[:] = auxiliary_saturation_system(st.theta, st.x2_err, delta_tau, par.k0, par.omega, par.period)
-    st.weights[:, :] += par.period * adaptive_law(st.weights, st.features, st.x2_err, par.adaptation_gain, par.leakage)
+    adaptive_law(st.weights, st.features, st.x2_err, par.adaptation_gain, par.leakage, st.weight_rate)
+    for i in range(st.weights.shape[0]):
+        for j in range(st.weights.shape[1]):
+            st.weights[i, j] += par.period * st.weight_rate[i, j]
     # Observer model term (D8): Gamma = -M0^-1 (C0 q' + G0) - x_d'', Psi tau with the
     # applied torque plus the measured wall reaction's joint torque J^T (0, 0, -into lambda).
+    rate = w[RATE]
     if par.observer == MDO:
-        gamma = -solve3(nom.M, nominal_coriolis_qd(fns, nom) + nom.G) - st.qdd_d
-        psi_tau = solve3(nom.M, applied - par.into * st.force[MEASURED] * nom.jac[2])
-        rate = mdo_rate(par.observer_gain, gamma, psi_tau, st.d_hat)
+        gamma = nominal_coriolis_qd(fns, nom, w[GAMMA])
+        psi_tau = w[PSI_TAU]
+        for i in range(3):
+            gamma[i] += nom.G[i]
+            psi_tau[i] = applied[i] - par.into * st.force[MEASURED] * nom.jac[2, i]
+        solve3(nom.M, gamma, gamma)
+        solve3(nom.M, psi_tau, psi_tau)
+        for i in range(3):
+            gamma[i] = -gamma[i] - st.qdd_d[i]
+        mdo_rate(par.observer_gain, gamma, psi_tau, st.d_hat, rate)
     else:
-        rate = standard_rate(par.observer_gain, st.qd, st.d_hat)
-    st.delta[:] = st.delta + par.period * rate
-    st.v_state[:] = low_pass_filter(st.v_state, st.alpha, par.decay)
+        standard_rate(par.observer_gain, st.qd, st.d_hat, rate)
+    for i in range(3):
+        st.delta[i] += par.period * rate[i]
+    low_pass_filter(st.v_state, st.alpha, par.decay, st.v_state)

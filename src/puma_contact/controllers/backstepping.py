@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.linalg import matvec
-
 
 @njit(cache=True)
 def backstepping_law(
@@ -19,18 +17,28 @@ def backstepping_law(
     qdd_d: np.ndarray,
     kb1: np.ndarray,
     kb2: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """tau = M x_d'' + (C - kb2 - M kb1) x2 + G - (kb1 kb2 + I) x1~ + (M kb1 + kb2) x_d', (63).
 
     M, C, G from the nominal model; x2 is the measured joint rate, as printed.
     """
-    return (
-        matvec(inertia, qdd_d)
-        + coriolis_x2
-        - kb2 * x2
-        - matvec(inertia, kb1 * x2)
-        + gravity
-        - (kb1 * kb2 + 1.0) * x1_err
-        + matvec(inertia, kb1 * qd_d)
-        + kb2 * qd_d
-    )
+    if out is None:
+        out = np.empty(x2.size)
+    for i in range(3):
+        m_qdd = m_x2 = m_qd = 0.0
+        for j in range(3):
+            m_qdd += inertia[i, j] * qdd_d[j]
+            m_x2 += inertia[i, j] * (kb1[j] * x2[j])
+            m_qd += inertia[i, j] * (kb1[j] * qd_d[j])
+        out[i] = (
+            m_qdd
+            + coriolis_x2[i]
+            - kb2[i] * x2[i]
+            - m_x2
+            + gravity[i]
+            - (kb1[i] * kb2[i] + 1.0) * x1_err[i]
+            + m_qd
+            + kb2[i] * qd_d[i]
+        )
+    return out

@@ -147,6 +147,7 @@ class CompiledController(HybridController):
             ref.qdd,
             ref.tcp,
             ref.force,
+            np.empty(N_JOINTS),
         )
 
     def advance(self, applied: np.ndarray) -> None:

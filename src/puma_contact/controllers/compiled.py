@@ -76,34 +76,38 @@ def controller_compute(
     qdd_d: np.ndarray,
     tcp_d: np.ndarray,
     force_d: float,
+    out: np.ndarray,
 ) -> np.ndarray:
-    """The commanded torque of this tick (before saturation)."""
+    """The commanded torque of this tick (before saturation), into `out`."""
     nominal_update(fns, nom, q, qd)
-    st.x1_err[:] = position_error(par.literal, par.cartesian, q, q_d, nom.tcp, tcp_d, nom.jac)
+    position_error(par.literal, par.cartesian, q, q_d, nom.tcp, tcp_d, nom.jac, st.x1_err)
     # x1~' from the measured position's rate (slip included); on the first tick, from q'.
-    if st.flags[FIRST]:
-        st.x1_err_rate[:] = qd - qd_d
-    else:
-        st.x1_err_rate[:] = (q - st.q_prev) / par.period - qd_d
+    for i in range(3):
+        if st.flags[FIRST]:
+            st.x1_err_rate[i] = qd[i] - qd_d[i]
+        else:
+            st.x1_err_rate[i] = (q[i] - st.q_prev[i]) / par.period - qd_d[i]
     st.q_prev[:] = q
     st.force[MEASURED] = force
     st.force[FORCE_CMD] = force_command(par, st, force, force_d)
-    st.force_torque[:] = force_torque(nom.jac, st.force[FORCE_CMD], par.into)
+    force_torque(nom.jac, st.force[FORCE_CMD], par.into, st.force_torque)
     if par.kind == ARHFPC_KIND:
-        tau = arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
+        arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
     elif par.kind == PD_KIND:
-        tau = pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd)
+        pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd, st.tau_cmd)
     elif par.kind == SMC_KIND:
-        st.s[:] = sliding_surface(st.x1_err, st.x1_err_rate, par.ks1)
-        tau = smc_law(
-            nom.M, nominal_coriolis(fns, nom, qd - st.s), nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2
-        )
+        sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
+        x2_minus_s = st.work[0]
+        for i in range(3):
+            x2_minus_s[i] = qd[i] - st.s[i]
+        coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[1])
+        smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
     else:
-        tau = backstepping_law(
-            nom.M, nominal_coriolis_qd(fns, nom), nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2
-        )
-    st.tau_cmd[:] = tau
-    return tau + st.force_torque  # (46)
+        coriolis = nominal_coriolis_qd(fns, nom, st.work[0])
+        backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
+    for i in range(3):
+        out[i] = st.tau_cmd[i] + st.force_torque[i]  # (46)
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -141,7 +145,8 @@ def controller_internals(par: ControllerParams, st: ControllerState, out: np.nda
         out[18] = st.force[KP]
         out[19] = st.force[KI]
         out[20] = st.force[FORCE_CMD]
-        out[21:24] = par.ka * st.theta  # tau_a of (27), for the next tick
+        for i in range(3):
+            out[21 + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
         out[24:27] = st.network
         out[27] = st.features.max()
     else:

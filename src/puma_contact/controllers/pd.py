@@ -7,6 +7,12 @@ from numba import njit
 
 
 @njit(cache=True)
-def pd_law(x1_err: np.ndarray, x1_err_rate: np.ndarray, kp: float, kd: float) -> np.ndarray:
+def pd_law(
+    x1_err: np.ndarray, x1_err_rate: np.ndarray, kp: float, kd: float, out: np.ndarray | None = None
+) -> np.ndarray:
     """tau = -kp x1~ - kd x1~' (61); no gravity compensation, as printed."""
-    return -kp * x1_err - kd * x1_err_rate
+    if out is None:
+        out = np.empty(x1_err.size)
+    for i in range(x1_err.size):
+        out[i] = -kp * x1_err[i] - kd * x1_err_rate[i]
+    return out

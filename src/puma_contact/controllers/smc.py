@@ -5,15 +5,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.linalg import matvec
-
 INTERNALS = (("s", 3),)  # beyond the shared ones
 
 
 @njit(cache=True)
-def sliding_surface(x1_err: np.ndarray, x1_err_rate: np.ndarray, ks1: np.ndarray) -> np.ndarray:
+def sliding_surface(
+    x1_err: np.ndarray, x1_err_rate: np.ndarray, ks1: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
     """s = x1~' + ks1 x1~, paper (62)."""
-    return x1_err_rate + ks1 * x1_err
+    if out is None:
+        out = np.empty(x1_err.size)
+    for i in range(x1_err.size):
+        out[i] = x1_err_rate[i] + ks1[i] * x1_err[i]
+    return out
 
 
 @njit(cache=True)
@@ -26,6 +30,17 @@ def smc_law(
     s: np.ndarray,
     ks1: np.ndarray,
     ks2: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """tau = M0 (x_d'' - ks1 x1~') + C0 (x2 - s) + G0 - ks2 sgn(s), (62) read with ks1 (D5)."""
-    return matvec(inertia, qdd_d - ks1 * x1_err_rate) + coriolis_x2_minus_s + gravity - ks2 * np.sign(s)
+    if out is None:
+        out = np.empty(s.size)
+    a0, a1, a2 = (
+        qdd_d[0] - ks1[0] * x1_err_rate[0],
+        qdd_d[1] - ks1[1] * x1_err_rate[1],
+        qdd_d[2] - ks1[2] * x1_err_rate[2],
+    )
+    for i in range(3):
+        inertial = inertia[i, 0] * a0 + inertia[i, 1] * a1 + inertia[i, 2] * a2
+        out[i] = inertial + coriolis_x2_minus_s[i] + gravity[i] - ks2[i] * np.sign(s[i])
+    return out

@@ -22,6 +22,8 @@ from puma_contact.tasks import wall_direction
 # Controller kinds of the compiled path.
 ARHFPC_KIND, PD_KIND, SMC_KIND, BACKSTEPPING_KIND = 0, 1, 2, 3
 
+WORK_ROWS = 6  # rows of ControllerState.work
+
 # Slots of ControllerState.flags (1.0 = true).
 FIRST, FILTER_STARTED, OBSERVER_STARTED, HAS_PREV_ERROR = range(4)
 # Slots of ControllerState.force.
@@ -90,6 +92,9 @@ class ControllerState(NamedTuple):
     weights: np.ndarray  # (3, l) RBF weights (25)
     features: np.ndarray  # (l,) S(Z) of this tick
     network: np.ndarray  # W^T S(Z) of this tick
+    z: np.ndarray  # (12,) the network's input Z of this tick
+    weight_rate: np.ndarray  # (3, l) W' of (25)
+    work: np.ndarray  # (WORK_ROWS, 3) the tick's intermediate vectors (no meaning between ticks)
 
 
 def new_state(nodes: int) -> ControllerState:
@@ -99,6 +104,9 @@ def new_state(nodes: int) -> ControllerState:
     fields["force"] = np.zeros(7)
     fields["weights"] = np.zeros((N_JOINTS, nodes))
     fields["features"] = np.zeros(nodes)
+    fields["z"] = np.zeros(4 * N_JOINTS)
+    fields["weight_rate"] = np.zeros((N_JOINTS, nodes))
+    fields["work"] = np.zeros((WORK_ROWS, N_JOINTS))
     return ControllerState(**fields)
 
 
