@@ -4,7 +4,8 @@ Per physics step the plant applies its disturbances and steps; the control tick 
 every n-th step (n = control_period / dt) and otherwise leaves the torque as it is
 (zero-order hold). The commanded torque is saturated (9) before it reaches the motors and
 the controller is told the applied torque. Each control tick writes one row of the record
-(signals.py); full blocks go to the sinks (recorder, metrics, in-memory copy).
+(signals.py); full blocks go to the metrics, the in-memory copy and the sinks (recorders,
+viewers), which write in a thread of their own while the loop goes on (sinks.py).
 
 Two paths run the same step:
 - compiled (the built-in controllers): `run_ticks` steps the plant, evaluates the
@@ -57,10 +58,10 @@ from puma_contact.plant import (
 from puma_contact.saturation import SATURATION_MODES, saturate, scale_to_limits
 from puma_contact.settings import Settings
 from puma_contact.signals import BASE_GROUPS, Layout
+from puma_contact.sinks import BackgroundSinks, BlockSink
 from puma_contact.tasks import ReferenceBlock, make_task
 
-BlockSink = Callable[[np.ndarray], None]
-CHUNK_TICKS = 250  # ticks per compiled call: a stop request waits at most this long
+CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
 CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
 
 
@@ -154,7 +155,7 @@ def joints_at_limit(fc: FaultChecks) -> int:
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # the sinks' thread writes while it runs
 def run_ticks(
     fns: MjFunctions,
     pl: PlantArrays,
@@ -286,15 +287,16 @@ class Experiment:
         metrics = MetricsAccumulator(L, s)
         kept: list[np.ndarray] = []
         state = {"row": 0, "ticks": 0}
+        writer = BackgroundSinks(sinks) if sinks else None
 
-        def flush() -> None:
+        def flush(last: bool = False) -> None:
             rows = block[: state["row"]]
+            state["row"] = 0
             metrics.update(rows)
-            for sink in sinks:
-                sink(rows)
             if keep_rows:
                 kept.append(rows.copy())
-            state["row"] = 0
+            if writer is not None:
+                writer.submit(rows, last)
 
         compiled = isinstance(self.controller, CompiledController)
         if compiled:
@@ -337,7 +339,13 @@ class Experiment:
             by = StopRequest.signal_name or "SIGINT"
             status, reason = "interrupted", f"{by} at t={plant.time:.3f} s"
         finally:
-            flush()
+            flush(last=True)
+            error = writer.close() if writer is not None else None
+        if isinstance(error, RunFault):  # the last full blocks could not be written
+            if status == "completed":
+                status, reason = "fault", str(error)
+        elif error is not None:
+            raise error
         wall = time.perf_counter() - start
         rows = np.concatenate(kept) if keep_rows and kept else None
         return RunResult(

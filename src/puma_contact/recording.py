@@ -10,6 +10,7 @@ file is then closed as far as the disk allows, and everything flushed before sta
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import platform
@@ -47,14 +48,20 @@ STATUS_SCHEMA = {
 }
 
 
-def library_versions() -> dict[str, str]:
+@functools.cache  # reading the packages' metadata costs about 10 ms
+def _library_versions() -> tuple[tuple[str, str], ...]:
     out = {"puma_contact": __version__, "python": platform.python_version()}
     for name in ("mujoco", "numpy", "mcap", "protobuf", "rerun-sdk"):
         try:
             out[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
             out[name] = "not installed"
-    return out
+    return tuple(out.items())
+
+
+def library_versions() -> dict[str, str]:
+    """The versions of Python, puma_contact and the libraries a recording depends on."""
+    return dict(_library_versions())
 
 
 def settings_hash(settings: Settings) -> str:

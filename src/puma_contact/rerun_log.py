@@ -32,10 +32,12 @@ APP_ID = "puma_contact"
 TIMELINE = "sim_time"
 FORCE_ARROW_SCALE = 0.005  # m per N: 20 N is a 10 cm arrow
 TRAIL_EVERY = 50  # ticks between trail points (20 Hz)
-# A stream that only goes to a file is sent in batches of this many ticks (30 s at 1 kHz):
-# fewer, larger chunks, which the viewer loads faster (`rerun rrd stats`). Live streams are
-# sent block by block so that the viewer follows the run.
-SAVE_BATCH_TICKS = 30_000
+# A stream that only goes to a file is sent in batches of this many ticks (5 s at 1 kHz):
+# larger chunks than block by block, which the viewer loads faster (`rerun rrd stats`: 207
+# chunks for 30 s against a lower bound of 36), while most batches are still sent from the
+# sinks' thread during the run (one 30 s batch was all sent at the end, after the loop).
+# Live streams are sent block by block so that the viewer follows the run.
+SAVE_BATCH_TICKS = 5_000
 TORQUE_SERIES = (
     ("commanded", "tau{i} commanded", [230, 120, 30]),
     ("applied", "tau{i} applied", [30, 110, 220]),
@@ -200,8 +202,7 @@ class RerunSink:
             base = "world" if s.body == "world" else f"world/{s.body}"
             _log_shape(rec, f"{base}/{s.name}", s)
         task = make_task(self.settings)
-        times = np.arange(0.0, self.settings["duration"], 0.05)
-        path = np.array([task.reference(t).tcp for t in times])
+        path = task.reference_block(np.arange(0.0, self.settings["duration"], 0.05)).tcp
         rec.log("world/desired_path", rr.LineStrips3D([path], radii=0.002, colors=[[40, 160, 40]]), static=True)
 
         def series(path: str, name: str, color: list[int]) -> None:
