@@ -11,6 +11,7 @@ from puma_contact import runner
 from puma_contact.controllers import CONTROLLERS
 from puma_contact.controllers.base import HybridController
 from puma_contact.controllers.pd import pd_law
+from puma_contact.faults import RunFault
 from puma_contact.loop import Experiment, StopRequest
 from puma_contact.model import load_scene_model
 from puma_contact.readback import read_recording
@@ -249,12 +250,57 @@ def test_keyboard_interrupt_ends_the_run_as_interrupted():
 def test_a_stop_request_ends_the_compiled_run_at_the_next_chunk():
     exp = Experiment(pd_settings(duration=0.5, **{"recording.block_ticks": 150}))
     try:
-        result = exp.simulate(sinks=(lambda rows: StopRequest.request("SIGTERM"),))
+        # progress is called in the loop's thread after each block (sinks run in their own)
+        result = exp.simulate(progress=lambda ticks: StopRequest.request("SIGTERM"))
     finally:
         StopRequest.signal_name = None
     assert result.status == "interrupted"
     assert result.reason.startswith("SIGTERM at t=0.150")
     assert result.ticks == 150
+
+
+def test_the_sinks_thread_gets_every_block_in_order_as_a_copy():
+    exp = Experiment(pd_settings(duration=0.5, **{"recording.block_ticks": 120}))
+    got = []
+    result = exp.simulate(sinks=(got.append,))
+    assert [len(b) for b in got] == [120, 120, 120, 120, 20]
+    np.testing.assert_array_equal(np.concatenate(got), result.rows)  # the loop's buffer is reused
+
+
+def test_a_sink_that_fails_ends_the_run_as_a_fault_one_block_later():
+    exp = Experiment(pd_settings(duration=0.5, **{"recording.block_ticks": 100}))
+    calls = []
+
+    def full_disk(rows):
+        calls.append(len(rows))
+        if len(calls) == 2:
+            raise RunFault("writing the recording failed at t=0.100 s (no space left)")
+
+    result = exp.simulate(sinks=(full_disk,))
+    assert result.status == "fault"
+    assert result.reason == "writing the recording failed at t=0.100 s (no space left)"
+    assert 200 <= result.ticks < 500  # raised at a block after the failed one, not at the end
+
+
+def test_a_sink_that_fails_at_the_last_block_still_makes_the_run_a_fault():
+    exp = Experiment(pd_settings(duration=0.3, **{"recording.block_ticks": 100}))
+
+    def full_disk(rows):
+        if rows[0, exp.layout["t"]][0] >= 0.2 - 1e-9:
+            raise RunFault("writing the recording failed at t=0.200 s")
+
+    result = exp.simulate(sinks=(full_disk,))
+    assert (result.status, result.ticks) == ("fault", 300)
+
+
+def test_a_sink_bug_is_raised_from_simulate():
+    exp = Experiment(pd_settings(duration=0.3, **{"recording.block_ticks": 100}))
+
+    def broken(rows):
+        raise ValueError("a bug in a sink")
+
+    with pytest.raises(ValueError, match="a bug in a sink"):
+        exp.simulate(sinks=(broken,))
 
 
 # --------------------------------------------------------------------------- zero-order hold

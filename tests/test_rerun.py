@@ -423,7 +423,7 @@ def test_killed_run_is_recovered_in_whole_blocks(work):
     m = re.search(r"recovered (\d+) ticks \(([\d.]+) s simulated\) from a truncated recording", out.stdout)
     assert m, out.stdout
     assert int(m.group(1)) == n
-    assert float(m.group(2)) == pytest.approx((n - 1) * 1e-3, abs=1e-3)
+    assert float(m.group(2)) == pytest.approx(n * 1e-3, abs=5e-4)  # the end of the last tick's period
     kr = Rrd(work / "K.rrd")
     t, e = kr.scalars("/signals/joint1/error")
     assert len(t) == n
