@@ -85,7 +85,11 @@ class TorqueTerms:
     def tau(self, s: float) -> np.ndarray:
         """tau*(t) at d_scale s (N x 3), N m."""
         rate = self.qd - s * self.d
-        return self.base + s * self.lin + s * s * self.quad + disturbances.joint_friction(rate, **self.friction)
+        f = self.friction
+        friction = disturbances.joint_friction(
+            rate.ravel(), f["phi1"], f["gamma1"], f["phi2"], f["gamma2"], f["phi3"], f["gamma3"]
+        ).reshape(rate.shape)
+        return self.base + s * self.lin + s * s * self.quad + friction
 
     def margin(self, s: float) -> np.ndarray:
         """limit_i - |tau*_i(t)| (N x 3), N m."""

@@ -86,12 +86,13 @@ def apply_disturbances(pl: PlantArrays) -> None:
     """Before the step: the matched disturbance and friction as -(tau_d + F_f), (1)-(2)."""
     t0 = pl.scalars[TIME]
     f = pl.friction
-    friction = disturbances.joint_friction(pl.qvel[:N_JOINTS], f[0], f[1], f[2], f[3], f[4], f[5])
-    tau_d = disturbances.matched_disturbance(t0 + pl.shift_tau, pl.tau_d_amplitude)
-    pl.qfrc_applied[:N_JOINTS] = -(tau_d + friction)
-    pl.truth[:3] = pl.d_scale * disturbances.mismatched_disturbance(t0 + pl.shift_d)
-    pl.truth[3:6] = tau_d
-    pl.truth[6:] = friction
+    d, tau_d, friction = pl.truth[:3], pl.truth[3:6], pl.truth[6:]
+    disturbances.joint_friction(pl.qvel[:N_JOINTS], f[0], f[1], f[2], f[3], f[4], f[5], friction)
+    disturbances.matched_disturbance(t0 + pl.shift_tau, pl.tau_d_amplitude, tau_d)
+    disturbances.mismatched_disturbance(t0 + pl.shift_d, d)
+    for i in range(N_JOINTS):
+        pl.qfrc_applied[i] = -(tau_d[i] + friction[i])
+        d[i] = pl.d_scale * d[i]
 
 
 @njit(cache=True, inline="always")
@@ -135,10 +136,14 @@ def after_step(pl: PlantArrays) -> None:
     if pl.d_scale != 0.0:
         td = t0 + pl.shift_d
         # The antiderivative at the step's end is the next step's start: keep it.
-        start = pl.slip_start.copy() if pl.scalars[SLIP_TIME] == td else disturbances.mismatched_integral(td)
+        if pl.scalars[SLIP_TIME] != td:
+            disturbances.mismatched_integral(td, pl.slip_start)
+        start0, start1, start2 = pl.slip_start[0], pl.slip_start[1], pl.slip_start[2]
         pl.scalars[SLIP_TIME] = t1 + pl.shift_d
-        pl.slip_start[:] = disturbances.mismatched_integral(pl.scalars[SLIP_TIME])
-        pl.qpos[:N_JOINTS] += pl.d_scale * (pl.slip_start - start)
+        end = disturbances.mismatched_integral(pl.scalars[SLIP_TIME], pl.slip_start)
+        pl.qpos[0] += pl.d_scale * (end[0] - start0)
+        pl.qpos[1] += pl.d_scale * (end[1] - start1)
+        pl.qpos[2] += pl.d_scale * (end[2] - start2)
     if pl.spring:
         pl.scalars[FORCE] = pl.scalars[WALL_FORCE]
     else:
