@@ -11,6 +11,7 @@ disk. Pointers to MjModel/MjData are their `_address`; pointers to arrays are
 from __future__ import annotations
 
 import ctypes
+import functools
 from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple, cast
@@ -45,6 +46,7 @@ class MjFunctions(NamedTuple):
     contact_force: int  # mj_contactForce(m, d, id, result)
 
 
+@functools.cache  # one library per process
 def mj_functions() -> MjFunctions:
     lib = _library()
     names = (

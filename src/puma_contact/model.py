@@ -11,6 +11,8 @@ them directly, and `NominalModel` calls the same functions from Python.
 
 from __future__ import annotations
 
+import copy
+import functools
 from typing import NamedTuple
 
 import mujoco
@@ -23,14 +25,19 @@ from puma_contact.resources import assets_dir
 N_JOINTS = 3
 
 
+@functools.cache  # compiling the MJCF costs about 3 ms, a copy of the model 0.3 ms
+def _compiled(name: str) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(assets_dir() / name))
+
+
 def load_robot_model() -> mujoco.MjModel:
-    """The PUMA 560 of assets/puma560.xml, without the wall."""
-    return mujoco.MjModel.from_xml_path(str(assets_dir() / "puma560.xml"))
+    """The PUMA 560 of assets/puma560.xml, without the wall (a copy of its own)."""
+    return copy.copy(_compiled("puma560.xml"))
 
 
 def load_scene_model() -> mujoco.MjModel:
-    """The experiment scene of assets/scene.xml: robot, plate wall and their contact pair."""
-    return mujoco.MjModel.from_xml_path(str(assets_dir() / "scene.xml"))
+    """The experiment scene of assets/scene.xml: robot, plate wall and their contact pair (a copy of its own)."""
+    return copy.copy(_compiled("scene.xml"))
 
 
 class NominalArrays(NamedTuple):
