@@ -46,15 +46,15 @@ from pathlib import Path
 
 import mujoco
 
-from puma_contact import recording
-from puma_contact.compare import GridOptions, run_compare
-from puma_contact.controllers.base import HybridController
-from puma_contact.controllers.pd import pd_law
-from puma_contact.loop import Experiment
-from puma_contact.model import load_scene_model
-from puma_contact.runner import run_recorded
+from puma_contact.control.base import HybridController
+from puma_contact.control.pd import pd_law
+from puma_contact.experiment.loop import Experiment
+from puma_contact.experiment.runner import run_recorded
+from puma_contact.grid.compare import GridOptions, run_compare
+from puma_contact.recording import recorder as recording
+from puma_contact.recording.targets import RerunTargets
+from puma_contact.robot.model import load_scene_model
 from puma_contact.settings import CHOICES, parse_override, resolve
-from puma_contact.targets import RerunTargets
 
 CONTROLLERS = tuple(CHOICES["controller"])  # arhfpc, pd, smc, backstepping
 SCENARIOS = tuple(CHOICES["scenario"])

@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from puma_contact.runner import check_disk_space, run_recorded
+from puma_contact.experiment.runner import check_disk_space, run_recorded
 from puma_contact.settings import parse_override, resolve
 
 

@@ -7,7 +7,7 @@ nominal model, the hybrid position error x1~, the PI force loop lambda_c) and ad
 nominal gravity torque G^(q) to the PD law (61); kp and kd are the PD baseline's settings
 (`--set pd.kp=...`). Use it in either of two ways:
 
-- Installed as a plugin (entry point group `puma_contact.controllers`, see pyproject.toml
+- Installed as a plugin (entry point group `puma_contact.control`, see pyproject.toml
   beside this file): `pip install ./examples`, then
       puma-contact run --controller gravity_pd --set d_scale=0
       puma-contact compare --controllers gravity_pd,pd --scenarios 1 --duration 10
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from puma_contact.controllers.base import HybridController
+from puma_contact.control.base import HybridController
 
 
 class GravityPD(HybridController):

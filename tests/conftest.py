@@ -8,7 +8,7 @@ import pytest
 
 @pytest.fixture(scope="session", autouse=True)
 def compiled_loop() -> None:
-    from puma_contact.loop import Experiment
+    from puma_contact.experiment.loop import Experiment
     from puma_contact.settings import resolve
 
     Experiment(resolve(overrides={"duration": 0.001})).simulate()

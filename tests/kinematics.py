@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from puma_contact.model import load_robot_model
+from puma_contact.robot.model import load_robot_model
 
 
 class Kinematics:

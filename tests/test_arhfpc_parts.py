@@ -21,21 +21,29 @@ import numpy as np
 import pytest
 from kinematics import Kinematics
 
-import puma_contact.controllers as controllers_pkg
-from puma_contact import plant as plant_module
-from puma_contact.controllers import make_controller
-from puma_contact.controllers.arhfpc import position_law as arhfpc_position_law
-from puma_contact.controllers.compiled import force_advance, force_command
-from puma_contact.controllers.state import INTEGRAL, KI, KP
-from puma_contact.filters import filter_decay, filter_rate, low_pass_filter
-from puma_contact.force import DKI_RULES, DKP_RULES, fuzzy_gains, memberships
-from puma_contact.model import NominalModel
-from puma_contact.observers import MDO, STANDARD, disturbance_observer, mdo_rate, observer_signal, standard_rate
-from puma_contact.plant import Measurement
-from puma_contact.rbf import adaptive_law, diagonal_centres, rbf_features
-from puma_contact.saturation import auxiliary_saturation_system, saturate
+import puma_contact.control as controllers_pkg
+import puma_contact.robot.model as nominal_module
+from puma_contact.control import make_controller
+from puma_contact.control.arhfpc import position_law as arhfpc_position_law
+from puma_contact.control.compiled import force_advance, force_command
+from puma_contact.control.parts.filters import filter_decay, filter_rate, low_pass_filter
+from puma_contact.control.parts.force import DKI_RULES, DKP_RULES, fuzzy_gains, memberships
+from puma_contact.control.parts.observers import (
+    MDO,
+    STANDARD,
+    disturbance_observer,
+    mdo_rate,
+    observer_signal,
+    standard_rate,
+)
+from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_features
+from puma_contact.control.parts.saturation import auxiliary_saturation_system, saturate
+from puma_contact.control.state import INTEGRAL, KI, KP
+from puma_contact.interfaces import Measurement
+from puma_contact.plant import plant as plant_module
+from puma_contact.robot.model import NominalModel
 from puma_contact.settings import resolve
-from puma_contact.tasks import Reference
+from puma_contact.tasks.tasks import Reference
 
 PERIOD = 1e-3  # s, the control period of the defaults
 LIMIT = np.array([50.0, 50.0, 30.0])  # N m, saturation (9)
@@ -673,29 +681,25 @@ def test_controllers_run_from_measurement_and_reference_only(case, kinematics, n
 
 
 def controller_sources() -> list[Path]:
-    return sorted(Path(controllers_pkg.__file__).parent.glob("*.py"))
+    return sorted(Path(controllers_pkg.__file__).parent.rglob("*.py"))
 
 
 def test_controller_sources_do_not_touch_the_plant():
-    files = controller_sources() + [Path(plant_module.__file__).parent / "model.py"]
-    assert len(files) >= 6
+    files = controller_sources() + [Path(nominal_module.__file__)]
+    assert len(files) >= 14
     for path in files:
         text = path.read_text()
         assert "Plant(" not in text, path
         assert ".data." not in text, path
         assert "truth" not in text, path
         for node in ast.walk(ast.parse(text)):
+            names = []
             if isinstance(node, ast.Import):
-                assert all(not a.name.startswith("puma_contact.plant") for a in node.names), path
-                assert all(a.name not in ("puma_contact.loop", "puma_contact.runner") for a in node.names), path
-            if isinstance(node, ast.ImportFrom) and node.module:
-                if node.module == "puma_contact.plant":
-                    assert [a.name for a in node.names] == ["Measurement"], path
-                assert node.module not in ("puma_contact.loop", "puma_contact.runner", "puma_contact.disturbances"), (
-                    path
-                )
-                if node.module == "puma_contact":
-                    assert all(a.name not in ("plant", "loop", "disturbances") for a in node.names), path
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            for name in names:
+                assert not name.startswith(("puma_contact.plant", "puma_contact.experiment")), (path, name)
 
 
 # --------------------------------------------------------------------------- 8. reset()

@@ -14,11 +14,11 @@ import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
-from puma_contact.model import NominalModel
-from puma_contact.readback import read_recording
-from puma_contact.resources import assets_dir
+from puma_contact.recording.readback import read_recording
+from puma_contact.robot.model import NominalModel
+from puma_contact.robot.resources import assets_dir
 from puma_contact.settings import flatten, resolve
-from puma_contact.tasks import make_task
+from puma_contact.tasks.tasks import make_task
 
 PROTOBUF_TOPICS = ("/joint_states", "/desired", "/force", "/tcp", "/plant/truth", "/controller/pd")
 TOPICS = PROTOBUF_TOPICS + ("/run/status", "/tf", "/scene")

@@ -15,7 +15,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from puma_contact.compare import GridOptions, run_sweep
+from puma_contact.grid.compare import GridOptions, run_sweep
 
 VOLATILE = {"wall_time"}
 

@@ -9,9 +9,9 @@ import sys
 
 import pytest
 
-from puma_contact.compare import GridOptions, run_compare, run_sweep
-from puma_contact.metrics import compute_metrics
-from puma_contact.readback import read_recording
+from puma_contact.experiment.metrics import compute_metrics
+from puma_contact.grid.compare import GridOptions, run_compare, run_sweep
+from puma_contact.recording.readback import read_recording
 from puma_contact.settings import CHOICES, resolve
 
 CONTROLLERS = list(CHOICES["controller"])

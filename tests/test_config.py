@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from puma_contact.readback import read_recording
+from puma_contact.recording.readback import read_recording
 from puma_contact.settings import SettingsError, resolve, resolve_sources
 
 
@@ -164,8 +164,8 @@ def test_settings_command_prints_toml_with_sources(tmp_path):
 
 
 def test_grid_cells_carry_the_config(tmp_path):
-    from puma_contact.compare import GridOptions, compare_cells
-    from puma_contact.smoke import smoke_cells
+    from puma_contact.grid.compare import GridOptions, compare_cells
+    from puma_contact.grid.smoke import smoke_cells
 
     cells = smoke_cells(0.1, tmp_path, "table") + compare_cells(
         ["pd"], [1, 2], {"config": "table"}, tmp_path, GridOptions(jobs=1)

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.controllers import ARHFPC
-from puma_contact.force import pi_force
-from puma_contact.hybrid import position_error
-from puma_contact.loop import Experiment
-from puma_contact.model import NominalModel
-from puma_contact.plant import Measurement
+from puma_contact.control import ARHFPC
+from puma_contact.control.parts.force import pi_force
+from puma_contact.control.parts.hybrid import position_error
+from puma_contact.experiment.loop import Experiment
+from puma_contact.interfaces import Measurement
+from puma_contact.robot.model import NominalModel
 from puma_contact.settings import resolve
-from puma_contact.tasks import Reference
+from puma_contact.tasks.tasks import Reference
 
 QUIET = {"d_scale": 0.0, "tau_d_scale": 0.0, "duration": 4.0, "controller": "pd"}
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from puma_contact import disturbances
-from puma_contact.plant import Plant
+from puma_contact.plant import disturbances
+from puma_contact.plant.plant import Plant
 from puma_contact.settings import resolve
 
 PAPER_FRICTION = dict(phi1=0.2, gamma1=1.0, phi2=0.5, gamma2=0.5, phi3=0.5, gamma3=0.5)

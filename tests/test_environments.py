@@ -7,12 +7,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from puma_contact import runner
-from puma_contact.loop import Experiment
-from puma_contact.plant import Plant
-from puma_contact.readback import read_recording
+from puma_contact.experiment import runner
+from puma_contact.experiment.loop import Experiment
+from puma_contact.plant.plant import Plant
+from puma_contact.recording.readback import read_recording
 from puma_contact.settings import resolve
-from puma_contact.tasks import make_task
+from puma_contact.tasks.tasks import make_task
 
 SPRING = {"wall.model": "spring", "controller": "pd", "duration": 0.5}
 
@@ -117,7 +117,7 @@ def test_motor_inertia_and_joint_limits_can_be_removed():
     assert (plant.model.jnt_limited[:3] == 0).all()
     default = Plant(resolve())
     np.testing.assert_allclose(default.model.dof_armature[:3], [0.784030, 2.324815, 0.576873])
-    from puma_contact.controllers import make_controller
+    from puma_contact.control import make_controller
 
     nominal = make_controller(s).nominal
     nominal.update(np.zeros(3), np.zeros(3))

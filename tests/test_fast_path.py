@@ -21,11 +21,11 @@ import pytest
 from reference.loop import Experiment as ReferenceExperiment
 from reference.plant import Plant as ReferencePlant
 
-from puma_contact.controllers import make_controller
-from puma_contact.controllers.state import ControllerParams
-from puma_contact.filters import filter_decay
-from puma_contact.loop import Experiment
-from puma_contact.plant import FORCE, SLIP_TIME, TIME, Plant, PlantArrays
+from puma_contact.control import make_controller
+from puma_contact.control.parts.filters import filter_decay
+from puma_contact.control.state import ControllerParams
+from puma_contact.experiment.loop import Experiment
+from puma_contact.plant.plant import FORCE, SLIP_TIME, TIME, Plant, PlantArrays
 from puma_contact.settings import resolve
 
 CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
@@ -47,8 +47,8 @@ def reference_run(controller: str, scenario: int, task: str, duration: float = 5
 def replay_ticks(controller, arrays: dict, layout) -> tuple[np.ndarray, np.ndarray]:
     """Drive a fresh compiled controller with the recorded per-tick inputs; return its
     commanded torques and internals, tick by tick."""
-    from puma_contact.plant import Measurement
-    from puma_contact.tasks import Reference
+    from puma_contact.interfaces import Measurement
+    from puma_contact.tasks.tasks import Reference
 
     n = len(arrays["t"])
     tau_cmd = np.empty((n, 3))
@@ -226,7 +226,7 @@ def plant_steps(overrides: dict, steps: int = 1500, every: int = 7):
     from reference.controllers import make_controller as make_reference_controller
     from reference.saturation import saturate
 
-    from puma_contact.tasks import make_task
+    from puma_contact.tasks.tasks import make_task
 
     s = resolve(overrides={"controller": "pd", **overrides})
     plant, task, ctrl = ReferencePlant(s), make_task(s), make_reference_controller(s)

@@ -18,8 +18,7 @@ import dh_reference as ref
 import numpy as np
 import pytest
 
-from puma_contact import disturbances
-from puma_contact.feasibility import (
+from puma_contact.grid.feasibility import (
     D_SCALE_BOUND,
     analyse,
     d_max_for,
@@ -28,8 +27,9 @@ from puma_contact.feasibility import (
     search_d_max,
     torque_terms,
 )
+from puma_contact.plant import disturbances
 from puma_contact.settings import resolve
-from puma_contact.tasks import make_task
+from puma_contact.tasks.tasks import make_task
 
 FIXED_INERTIA = ref.INERTIA_DIAG.copy()
 FIXED_INERTIA[0] = [0.175, 0.35, 0.175]
@@ -222,7 +222,7 @@ def test_d_scale_sweep_figures_draw_d_max(tmp_path):
         timeout=300,
     )
     assert done.returncode == 0, done.stderr
-    from puma_contact.feasibility import d_max_for
+    from puma_contact.grid.feasibility import d_max_for
     from puma_contact.settings import resolve
 
     d_max = d_max_for(resolve(overrides={"config": "table", "duration": 0.3}))

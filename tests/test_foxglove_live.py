@@ -16,7 +16,7 @@ import pytest
 import websockets
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-from puma_contact.readback import read_recording
+from puma_contact.recording.readback import read_recording
 
 
 def free_port() -> int:

@@ -7,14 +7,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from puma_contact import runner
-from puma_contact.controllers import CONTROLLERS
-from puma_contact.controllers.base import HybridController
-from puma_contact.controllers.pd import pd_law
-from puma_contact.faults import RunFault
-from puma_contact.loop import Experiment, StopRequest
-from puma_contact.model import load_scene_model
-from puma_contact.readback import read_recording
+from puma_contact.control import CONTROLLERS
+from puma_contact.control.base import HybridController
+from puma_contact.control.pd import pd_law
+from puma_contact.experiment import runner
+from puma_contact.experiment.loop import Experiment, StopRequest
+from puma_contact.interfaces import RunFault
+from puma_contact.recording.readback import read_recording
+from puma_contact.robot.model import load_scene_model
 from puma_contact.settings import resolve
 
 PD_RUN = {"scenario": 1, "controller": "pd", "d_scale": 1.0, "duration": 0.5}
@@ -381,9 +381,9 @@ def test_recorded_and_unrecorded_runs_agree(recorded):
 
 def test_contact_loss_fault_fires_after_exactly_the_allowed_time():
     """max_contact_loss = 0.05 s at 1 kHz: 50 ticks without contact pass, the 51st is a fault."""
-    from puma_contact.faults import CONTACT_LOST, NO_FAULT, check_faults, fault_checks
-    from puma_contact.plant import Plant
-    from puma_contact.tasks import make_task
+    from puma_contact.experiment.faults import CONTACT_LOST, NO_FAULT, check_faults, fault_checks
+    from puma_contact.plant.plant import Plant
+    from puma_contact.tasks.tasks import make_task
 
     s = pd_settings()
     s["faults"]["max_contact_loss"] = 0.05

@@ -12,9 +12,9 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from mcap.reader import NonSeekingReader, make_reader
 
-from puma_contact.foxglove import WORLD_FRAME, FrameTransformsEncoder
-from puma_contact.mcap_writer import McapWriter
-from puma_contact.protobuf_schema import FixedEncoder
+from puma_contact.recording.foxglove import WORLD_FRAME, FrameTransformsEncoder
+from puma_contact.recording.mcap_writer import McapWriter
+from puma_contact.recording.protobuf_schema import FixedEncoder
 
 
 def protobuf_frame_transforms(bodies, pos, quat_wxyz, t_ns: int) -> FrameTransforms:

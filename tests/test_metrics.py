@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from puma_contact.metrics import MetricsAccumulator, compute_metrics, force_window_note
+from puma_contact.experiment.metrics import MetricsAccumulator, compute_metrics, force_window_note
+from puma_contact.recording.signals import BASE_GROUPS, Layout
 from puma_contact.settings import resolve
-from puma_contact.signals import BASE_GROUPS, Layout
 
 LAYOUT = Layout(BASE_GROUPS + (("d_hat", 3),))
 PERIOD = 0.5  # s between the hand-made rows

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from puma_contact.model import NominalModel, load_robot_model, load_scene_model
+from puma_contact.robot.model import NominalModel, load_robot_model, load_scene_model
 
 N_CONFIGS = 60
 SEED = 20240560

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.loop import Experiment
-from puma_contact.plant import Plant
+from puma_contact.experiment.loop import Experiment
+from puma_contact.plant.plant import Plant
 from puma_contact.settings import resolve
 
 COMMON_PERIOD = 4 * np.pi  # 2.5, 3.5 and 4.5 rad/s repeat together every 2 pi / 0.5 s

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import puma_contact
-from puma_contact.readback import read_recording
+from puma_contact.recording.readback import read_recording
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_controller.py"
 
@@ -27,7 +27,7 @@ def plugin_env(tmp_path_factory) -> dict:
     info = site / "my_controller-0.1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-controller\nVersion: 0.1.0\n")
-    (info / "entry_points.txt").write_text("[puma_contact.controllers]\ngravity_pd = my_controller:GravityPD\n")
+    (info / "entry_points.txt").write_text("[puma_contact.control]\ngravity_pd = my_controller:GravityPD\n")
     return dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
 
 
@@ -57,7 +57,7 @@ def test_the_example_runs_through_run_as_a_plugin(tmp_path, plugin_env):
     assert "/controller/gravity_pd" in rec.messages
     a = rec.arrays()
     # The recorded gravity term is the nominal G(q) at the recorded q: the plugin really ran.
-    from puma_contact.model import NominalModel
+    from puma_contact.robot.model import NominalModel
 
     nominal = NominalModel()
     nominal.update(a["q"][100], a["qd"][100])

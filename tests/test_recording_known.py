@@ -11,8 +11,8 @@ import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from mcap.reader import make_reader
 
-from puma_contact.readback import read_recording
-from puma_contact.runner import run_recorded
+from puma_contact.experiment.runner import run_recorded
+from puma_contact.recording.readback import read_recording
 from puma_contact.settings import resolve
 
 FRAMES = ["link1", "link2", "link3", "link4", "link5", "link6", "plate", "tcp"]

@@ -30,10 +30,10 @@ from hypothesis import HealthCheck, given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
-from puma_contact.grid import write_atomic
-from puma_contact.readback import read_recording
-from puma_contact.resources import experiments_dir
-from puma_contact.runner import run_recorded
+from puma_contact.experiment.runner import run_recorded
+from puma_contact.grid.backends import write_atomic
+from puma_contact.recording.readback import read_recording
+from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import (
     CHOICES,
     MAX_DT,

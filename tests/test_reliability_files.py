@@ -21,7 +21,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from puma_contact.readback import RecordingError, read_recording
+from puma_contact.recording.readback import RecordingError, read_recording
 from puma_contact.settings import resolve
 
 EXIT_USAGE, EXIT_FAULT = 2, 3
@@ -251,8 +251,8 @@ def test_resume_never_trusts_a_row_whose_recording_was_replaced(tmp_path, grid_c
 
 
 def test_the_recording_itself_is_claimed_exclusively(tmp_path):
-    from puma_contact.outputs import OutputError
-    from puma_contact.runner import run_recorded
+    from puma_contact.experiment.runner import run_recorded
+    from puma_contact.recording.outputs import OutputError
 
     path = tmp_path / "x.mcap"
     path.write_bytes(b"another writer's file")  # created after every check had passed
@@ -287,7 +287,7 @@ def test_results_file_without_settings_hash_is_one_line(tmp_path, grid_copy):
 
 
 def test_space_estimate_covers_view_rate_and_the_rrd(tmp_path):
-    from puma_contact.runner import recording_bytes
+    from puma_contact.experiment.runner import recording_bytes
 
     procs = all_at_once(
         [
@@ -585,7 +585,7 @@ def test_sweep_refuses_a_parameter_the_grid_already_sets(tmp_path, args, needle)
 
 def test_settings_hash_is_stored_in_the_recording(recording):
     rec = read_recording(recording)
-    from puma_contact.recording import settings_hash
+    from puma_contact.recording.recorder import settings_hash
     from puma_contact.settings import unflatten
 
     assert rec.metadata["run"]["settings_hash"] == settings_hash(unflatten(rec.settings))

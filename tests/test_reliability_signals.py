@@ -13,7 +13,7 @@ import psutil
 import pytest
 from test_reliability_files import EXIT_FAULT, cli, finish, one_error_line, rejected, start, wait_for
 
-from puma_contact.readback import read_recording
+from puma_contact.recording.readback import read_recording
 
 GRID = (
     "compare",
@@ -78,7 +78,7 @@ def test_a_killed_client_takes_its_workers_along_and_the_folder_stays_locked_mea
         rec = read_recording(out / name)
         assert rec.complete and rec.status["status"] == "interrupted", (name, rec.status)
         assert len(rec.rows) < 600_000
-    from puma_contact.outputs import FolderLock
+    from puma_contact.recording.outputs import FolderLock
 
     FolderLock(out)  # with every worker gone the lock is free
 

@@ -19,9 +19,9 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from rerun_helpers import RERUN_EXE, HeadlessServer, Rrd, cli, cli_args, free_port, wait_for_port, wait_until_stable
 
-from puma_contact.readback import read_recording
-from puma_contact.rerun_log import FORCE_SERIES, TORQUE_SERIES
-from puma_contact.resources import assets_dir
+from puma_contact.recording.readback import read_recording
+from puma_contact.recording.rerun_log import FORCE_SERIES, TORQUE_SERIES
+from puma_contact.robot.resources import assets_dir
 
 BODIES = ("link1", "link2", "link3", "link4", "link5", "link6", "plate")
 MS = 1_000_000  # ns
@@ -469,9 +469,9 @@ def test_recording_cut_inside_a_message_index_is_still_read(background, work):
 
 
 def test_recording_killed_before_its_first_block(work):
-    from puma_contact.loop import Experiment
-    from puma_contact.recording import McapRecorder
-    from puma_contact.runner import mjcf_files
+    from puma_contact.experiment.loop import Experiment
+    from puma_contact.experiment.runner import mjcf_files
+    from puma_contact.recording.recorder import McapRecorder
     from puma_contact.settings import resolve
 
     s = resolve(overrides={"duration": 1.0, "controller": "pd"})

@@ -298,7 +298,7 @@ def test_compare_figures_in_svg_carry_provenance_and_paper_numbers(svg_compare):
 
 
 def test_one_colour_per_controller_in_compare_and_sweep(svg_compare, faulting_sweep):
-    from puma_contact.figures import COLORS
+    from puma_contact.grid.figures import COLORS
 
     force = (svg_compare / "force_s1.svg").read_text()
     assert f"stroke: {COLORS['pd']}" in force and f"stroke: {COLORS['backstepping']}" in force
@@ -316,7 +316,7 @@ def test_faulted_runs_are_marked_on_sweep_figures(faulting_sweep):
 
 
 def test_torque_panels_draw_the_limits_and_force_panels_the_fault(svg_compare):
-    from puma_contact import figures
+    from puma_contact.grid import figures
 
     runs = {c: figures._load(svg_compare / f"s1_{c}.mcap") for c in ("pd", "backstepping")}
     limits = [50.0, 50.0, 30.0]

@@ -11,7 +11,7 @@ import shutil
 
 import pytest
 
-from puma_contact.resources import experiments_dir
+from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError, _matches, flatten, merge, parse_override, resolve, unflatten
 
 # EXPERIMENT.md section 9 and issue 11: force metrics after the first 2 s, settling to +-1 N,

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.model import NominalModel
+from puma_contact.robot.model import NominalModel
 from puma_contact.settings import resolve
-from puma_contact.tasks import make_task, static_holding_torque
+from puma_contact.tasks.tasks import make_task, static_holding_torque
 
 
 def test_holding_20_n_at_full_reach_needs_a_little_more_than_joint_2_can_give():

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from kinematics import Kinematics
 
-from puma_contact import tasks
-from puma_contact.model import load_robot_model
-from puma_contact.plant import Plant
+from puma_contact.plant.plant import Plant
+from puma_contact.robot.model import load_robot_model
 from puma_contact.settings import SettingsError, resolve
+from puma_contact.tasks import tasks
 
 TIMES = np.concatenate([np.linspace(0.0, 31.4, 157), [0.5, np.pi, 2 * np.pi, 10 * np.pi]])
 H = 1e-5

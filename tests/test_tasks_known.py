@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from puma_contact.model import NominalModel, load_robot_model
+from puma_contact.robot.model import NominalModel, load_robot_model
 from puma_contact.settings import SettingsError, resolve
-from puma_contact.tasks import make_task, static_holding_torque
+from puma_contact.tasks.tasks import make_task, static_holding_torque
 
 
 def test_a_point_just_out_of_reach_is_refused():

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.controllers.state import rbf_input_scale
-from puma_contact.force import CLAMP, CONDITIONAL, NO_ANTI_WINDUP, integrate_error
-from puma_contact.loop import Experiment
-from puma_contact.saturation import scale_to_limits
+from puma_contact.control.parts.force import CLAMP, CONDITIONAL, NO_ANTI_WINDUP, integrate_error
+from puma_contact.control.parts.saturation import scale_to_limits
+from puma_contact.control.state import rbf_input_scale
+from puma_contact.experiment.loop import Experiment
 from puma_contact.settings import resolve
 
 LIMIT = np.array([50.0, 50.0, 30.0])

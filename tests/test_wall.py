@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from kinematics import Kinematics
 
-from puma_contact.model import NominalModel, load_robot_model
-from puma_contact.plant import Plant
+from puma_contact.plant.plant import Plant
+from puma_contact.robot.model import NominalModel, load_robot_model
 from puma_contact.settings import resolve
-from puma_contact.tasks import ArmGeometry
+from puma_contact.tasks.tasks import ArmGeometry
 
 QUIET = {"d_scale": 0.0, "tau_d_scale": 0.0}
 REACH = 0.4521

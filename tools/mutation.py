@@ -49,8 +49,23 @@ DEFAULT = ("metrics", "settings", "disturbances", "tasks")
 COPY = ("src", "tests", "experiments", "assets", "pyproject.toml", "README.md")
 
 
+# Where each module's file is (the package's subfolders).
+MODULE_FILES = {
+    "metrics": "experiment/metrics",
+    "settings": "settings",
+    "disturbances": "plant/disturbances",
+    "tasks": "tasks/tasks",
+    "filters": "control/parts/filters",
+    "rbf": "control/parts/rbf",
+    "observers": "control/parts/observers",
+    "force": "control/parts/force",
+    "hybrid": "control/parts/hybrid",
+    "saturation": "control/parts/saturation",
+}
+
+
 def _module_path(module: str) -> str:
-    path = f"src/puma_contact/{module.replace('.', '/')}.py"
+    path = f"src/puma_contact/{MODULE_FILES.get(module, module.replace('.', '/'))}.py"
     if not (ROOT / path).is_file():
         sys.exit(f"mutation: no module {path}")
     return path

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from puma_contact.readback import read_recording
+from puma_contact.recording.readback import read_recording
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTINGS = {  # name: (title, extra command-line options)

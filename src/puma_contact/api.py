@@ -15,12 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from puma_contact import settings as settings_mod
-from puma_contact.compare import GridOptions, run_compare, run_sweep
-from puma_contact.loop import Experiment, RunResult
+from puma_contact.experiment.loop import Experiment, RunResult
+from puma_contact.experiment.runner import check_output, run_recorded
+from puma_contact.grid.compare import GridOptions, run_compare, run_sweep
 from puma_contact.plugins import register_controller
-from puma_contact.readback import Recording, read_recording
-from puma_contact.runner import check_output, run_recorded
-from puma_contact.targets import RerunTargets
+from puma_contact.recording.readback import Recording, read_recording
+from puma_contact.recording.targets import RerunTargets
 
 
 def resolved_settings(overrides: dict[str, Any] | None = None, **kwargs: Any) -> dict[str, Any]:

@@ -25,13 +25,13 @@ from typing import Any, NoReturn
 import numpy as np
 
 from puma_contact import settings as settings_mod
-from puma_contact.grid import GridInterrupted
-from puma_contact.loop import EXIT_CODES, StopRequest, install_stop_handlers
-from puma_contact.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
+from puma_contact.experiment.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.grid.backends import GridInterrupted
 from puma_contact.plugins import controller_names
-from puma_contact.resources import experiments_dir
+from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
+from puma_contact.recording.targets import RerunTargets, require_display, require_reachable
+from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError
-from puma_contact.targets import RerunTargets, require_display, require_reachable
 
 for _sig, _handler in _PREVIOUS_HANDLERS.items():  # importers other than main() keep their own
     signal.signal(_sig, _handler)
@@ -161,7 +161,7 @@ def _stopped_before_start() -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from puma_contact.runner import (
+    from puma_contact.experiment.runner import (
         check_output,
         check_sizes,
         check_space,
@@ -169,8 +169,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         recording_bytes,
         run_recorded,
     )
-    from puma_contact.summary import provenance, run_summary
-    from puma_contact.tasks import make_task
+    from puma_contact.experiment.summary import provenance, run_summary
+    from puma_contact.tasks.tasks import make_task
 
     overrides = _overrides(args)
     s = settings_mod.resolve(overrides=overrides)
@@ -209,7 +209,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if targets.save:
         print(f"rerun recording: {targets.save}")
     if targets.serve_wait and result.status != "interrupted":
-        from puma_contact.rerun_log import serve_until_stopped
+        from puma_contact.recording.rerun_log import serve_until_stopped
 
         print(f"still serving at {targets.serve_url}; Ctrl-C to stop", flush=True)
         serve_until_stopped()
@@ -222,8 +222,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_smoke(args: argparse.Namespace) -> int:
     import tempfile
 
-    from puma_contact.grid import write_atomic
-    from puma_contact.smoke import junit_xml, run_smoke, smoke_cells
+    from puma_contact.grid.backends import write_atomic
+    from puma_contact.grid.smoke import junit_xml, run_smoke, smoke_cells
 
     if not args.duration > 0:
         raise SettingsError(f"--duration {args.duration}: must be > 0")
@@ -263,7 +263,7 @@ def cmd_smoke(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from puma_contact.replay import replay_mcap, replay_rrd
+    from puma_contact.recording.replay import replay_mcap, replay_rrd
 
     path = Path(args.file)
     if not path.is_file():
@@ -296,8 +296,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_info(args: argparse.Namespace) -> int:
     import mujoco
 
-    from puma_contact.model import NominalModel, load_scene_model
-    from puma_contact.tasks import make_task
+    from puma_contact.robot.model import NominalModel, load_scene_model
+    from puma_contact.tasks.tasks import make_task
 
     s = settings_mod.resolve(overrides=_overrides(args))
     m = load_scene_model()
@@ -320,7 +320,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"G(q0) = {nominal.G} N m")
     w = s["wall"]
     print(f"wall: plate face at x_e = {w['x_e']} m, k_e = {w['k_e']} N/m, friction {w['friction']}")
-    from puma_contact.tasks import PlateSweep, static_holding_torque
+    from puma_contact.tasks.tasks import PlateSweep, static_holding_torque
 
     if isinstance(task, PlateSweep):
         for label, reach in (("nearest", task.min_reach), ("farthest", task.max_reach)):
@@ -368,9 +368,9 @@ def _open_grid_folder(folder: Path) -> FolderLock:
 
 
 def _grid_options(args: argparse.Namespace):
-    from puma_contact.compare import GridOptions
-    from puma_contact.figures import FORMATS
-    from puma_contact.grid import BACKENDS
+    from puma_contact.grid.backends import BACKENDS
+    from puma_contact.grid.compare import GridOptions
+    from puma_contact.grid.figures import FORMATS
 
     if args.backend not in BACKENDS:
         raise SettingsError(f"--backend {args.backend}: allowed values are {', '.join(BACKENDS)}")
@@ -401,9 +401,9 @@ def _grid_options(args: argparse.Namespace):
 def _check_grid(cells: list, folder: Path, option: str) -> None:
     """Validate every cell's settings, its task's reach, distinct cells and the disk space
     before any run starts."""
-    from puma_contact.recording import settings_hash
-    from puma_contact.runner import check_sizes, check_space, recording_bytes
-    from puma_contact.tasks import make_task
+    from puma_contact.experiment.runner import check_sizes, check_space, recording_bytes
+    from puma_contact.recording.recorder import settings_hash
+    from puma_contact.tasks.tasks import make_task
 
     total = 0.0
     seen: dict[Any, dict] = {}
@@ -434,7 +434,7 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
 
     A fault is a result (it stands in the table): exit 0 unless a run crashed or was lost,
     or `strict` is set and a run faulted."""
-    from puma_contact.compare import resumable
+    from puma_contact.grid.compare import resumable
 
     total = len(cells)
     skipped = resumable(cells, folder) if resume else 0
@@ -465,7 +465,7 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from puma_contact.compare import compare_cells, run_compare
+    from puma_contact.grid.compare import compare_cells, run_compare
 
     controllers = _list(args.controllers, "--controllers", controller_names())
     scenarios = _list(args.scenarios, "--scenarios", settings_mod.CHOICES["scenario"])
@@ -486,7 +486,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from puma_contact.compare import run_sweep, sweep_cells, sweep_table
+    from puma_contact.grid.compare import run_sweep, sweep_cells, sweep_table
 
     controllers = _list(args.controllers, "--controllers", controller_names())
     values = [settings_mod.parse_override(f"v={item}")[1] for item in args.values.split(",") if item.strip()]
@@ -524,7 +524,7 @@ def _check_sweep_param(param: str, overrides: dict[str, Any], options) -> None:
 
 
 def _add_grid_options(p: argparse.ArgumentParser) -> None:
-    from puma_contact.grid import default_jobs
+    from puma_contact.grid.backends import default_jobs
 
     p.add_argument("--controllers", default="arhfpc,pd,smc,backstepping", help="comma-separated list")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time of every run")
@@ -560,7 +560,7 @@ def cmd_settings(args: argparse.Namespace) -> int:
 def cmd_feasibility(args: argparse.Namespace) -> int:
     import time
 
-    from puma_contact import feasibility
+    from puma_contact.grid import feasibility
 
     s = settings_mod.resolve(overrides=_overrides(args))
     folder = Path(args.out) if args.out else Path("recordings") / f"feasibility_{time.strftime('%Y%m%d-%H%M%S')}"
@@ -634,7 +634,7 @@ def build_parser() -> argparse.ArgumentParser:
     smoke.add_argument("--out", metavar="FOLDER", help="keep the recordings here (default: a temporary folder)")
     _add_config_option(smoke)
     smoke.add_argument("--force", action="store_true", help="overwrite --junit and the recordings in --out")
-    from puma_contact.grid import default_jobs
+    from puma_contact.grid.backends import default_jobs
 
     smoke.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")
     smoke.set_defaults(func=cmd_smoke)
@@ -663,7 +663,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     code = _main(argv)
-    rerun_log = sys.modules.get("puma_contact.rerun_log")
+    rerun_log = sys.modules.get("puma_contact.recording.rerun_log")
     if rerun_log is not None and rerun_log.STUCK_STREAMS:  # every file of ours is closed by now
         sys.stdout.flush()
         sys.stderr.flush()

@@ -1,7 +1,7 @@
 """Controllers from outside the package: the `puma_contact.controllers` entry point group,
 and classes handed to the Python API (`puma_contact.run(controller=MyClass)`).
 
-A plugin is a class with the interface of `controllers.base.HybridController`: built with
+A plugin is a class with the interface of `control.base.HybridController`: built with
 the resolved settings; `reset()`, `compute(meas, ref) -> torque` (N m, 3), `advance(applied)`,
 `internals()` and `internal_groups` (label, size) in the order of `internals()`. The loop
 runs such classes on its Python path.

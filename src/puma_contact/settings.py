@@ -18,7 +18,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from puma_contact.resources import experiments_dir
+from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]
 

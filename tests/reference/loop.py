@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from puma_contact.metrics import MetricsAccumulator
+from puma_contact.experiment.metrics import MetricsAccumulator
+from puma_contact.recording.signals import BASE_GROUPS, Layout
 from puma_contact.settings import Settings
-from puma_contact.signals import BASE_GROUPS, Layout
-from puma_contact.tasks import make_task
+from puma_contact.tasks.tasks import make_task
 from reference.controllers import make_controller
 from reference.faults import FaultMonitor, RunFault
 from reference.plant import Plant

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from puma_contact.resources import assets_dir
+from puma_contact.robot.resources import assets_dir
 
 N_JOINTS = 3
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from puma_contact.settings import Settings
-from puma_contact.tasks import Reference
+from puma_contact.tasks.tasks import Reference
 from reference.force import PIForceLoop
 from reference.hybrid import force_torque, position_error
 from reference.model import N_JOINTS, NominalModel

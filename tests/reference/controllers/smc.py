@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from puma_contact.settings import Settings
-from puma_contact.tasks import Reference
+from puma_contact.tasks.tasks import Reference
 from reference.controllers.base import HybridController
 from reference.plant import Measurement
 

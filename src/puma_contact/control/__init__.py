@@ -1,0 +1,51 @@
+"""Controllers: each sees a Measurement, a Reference and its own nominal model, nothing else."""
+
+from __future__ import annotations
+
+from puma_contact.control import arhfpc, smc
+from puma_contact.control.base import CompiledController, HybridController
+from puma_contact.control.state import ARHFPC_KIND, BACKSTEPPING_KIND, PD_KIND, SMC_KIND
+from puma_contact.settings import Settings
+
+
+class ARHFPC(CompiledController):
+    """The paper's adaptive robust hybrid force/position controller (controllers/arhfpc.py)."""
+
+    name, kind = "arhfpc", ARHFPC_KIND
+    internal_groups = arhfpc.INTERNALS
+
+
+class PDController(CompiledController):
+    """The PD baseline (61) (controllers/pd.py)."""
+
+    name, kind = "pd", PD_KIND
+
+
+class SMCController(CompiledController):
+    """The sliding-mode baseline (62) (controllers/smc.py)."""
+
+    name, kind = "smc", SMC_KIND
+    internal_groups = HybridController.internal_groups + smc.INTERNALS
+
+
+class BacksteppingController(CompiledController):
+    """The backstepping baseline (63) (controllers/backstepping.py)."""
+
+    name, kind = "backstepping", BACKSTEPPING_KIND
+
+
+CONTROLLERS: dict[str, type[HybridController]] = {
+    "arhfpc": ARHFPC,
+    "pd": PDController,
+    "smc": SMCController,
+    "backstepping": BacksteppingController,
+}
+
+
+def make_controller(settings: Settings) -> HybridController:
+    name = settings["controller"]
+    if name not in CONTROLLERS:  # a plugin: entry point or a class given to the Python API
+        from puma_contact.plugins import find_controller
+
+        return find_controller(name)(settings)
+    return CONTROLLERS[name](settings)

@@ -1,0 +1,166 @@
+"""ARHFPC, the paper's adaptive robust hybrid force/position controller (section III).
+
+Per tick (EXPERIMENT.md section 7): x1~ (14), virtual control (16), command filter (18),
+x2~ (19), RBF network (10)-(12), position law (24), ADS (26)-(27), observer (31), fuzzy PI
+force loop (42)-(45), hybrid sum (46). States advance once per tick after the saturated
+torque is known: the filter exactly, the ADS linearly implicitly, the rest by forward Euler.
+The tick itself is `arhfpc_position_law` and `arhfpc_advance`, called by
+controllers/compiled.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from puma_contact.control.parts.filters import filter_rate, low_pass_filter
+from puma_contact.control.parts.linalg import matvec, solve3
+from puma_contact.control.parts.observers import MDO, disturbance_observer, mdo_rate, observer_signal, standard_rate
+from puma_contact.control.parts.rbf import adaptive_law, rbf_features
+from puma_contact.control.parts.saturation import auxiliary_saturation_system
+from puma_contact.control.state import FILTER_STARTED, MEASURED, OBSERVER_STARTED, ControllerParams, ControllerState
+from puma_contact.robot.mjc import MjFunctions
+from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd
+
+INTERNALS = (
+    ("x1_err", 3),
+    ("x2_err", 3),
+    ("v", 3),
+    ("d_hat", 3),
+    ("theta", 3),
+    ("w_norm", 3),
+    ("kp", 1),
+    ("ki", 1),
+    ("force_cmd", 1),
+    ("tau_a", 3),
+    ("network", 3),
+    ("basis_max", 1),
+)
+
+
+@njit(cache=True)
+def virtual_control(
+    x1_err: np.ndarray, qd_d: np.ndarray, d_hat: np.ndarray, k1: np.ndarray, out: np.ndarray | None = None
+) -> np.ndarray:
+    """alpha = -K1 x1~ + x_d' - d^, paper (16)."""
+    if out is None:
+        out = np.empty(x1_err.size)
+    for i in range(x1_err.size):
+        out[i] = -k1[i] * x1_err[i] + qd_d[i] - d_hat[i]
+    return out
+
+
+@njit(cache=True)
+def position_law(
+    coriolis_v: np.ndarray,
+    gravity: np.ndarray,
+    inertia_vdot: np.ndarray,
+    x1_err: np.ndarray,
+    x2_err: np.ndarray,
+    k2: np.ndarray,
+    network: np.ndarray,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """tau_s = C0 v + G0 + M0 v' - x1~ - K2 x2~ + W^T S(Z), paper (24)."""
+    if out is None:
+        out = np.empty(x1_err.size)
+    for i in range(x1_err.size):
+        out[i] = coriolis_v[i] + gravity[i] + inertia_vdot[i] - x1_err[i] - k2[i] * x2_err[i] + network[i]
+    return out
+
+
+# Rows of ControllerState.work in the ARHFPC tick.
+SIGNAL, V_DOT, CORIOLIS_V, INERTIA_V_DOT, TAU_S = range(5)
+DELTA_TAU, GAMMA, PSI_TAU, RATE = range(4)
+
+
+@njit(cache=True, inline="always")
+def arhfpc_position_law(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+) -> None:
+    """tau_c = tau_s + Ka theta (24), (27) of this tick into st.tau_cmd, from x1~ and x1~'
+    already in `st`."""
+    w = st.work
+    signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate, w[SIGNAL])
+    if st.flags[OBSERVER_STARTED] == 0.0:
+        for i in range(3):
+            st.delta[i] = -signal[i]
+        st.flags[OBSERVER_STARTED] = 1.0
+    disturbance_observer(st.delta, signal, st.d_hat)
+    virtual_control(st.x1_err, qd_d, st.d_hat, par.k1, st.alpha)
+    if st.flags[FILTER_STARTED] == 0.0:
+        st.v_state[:] = st.alpha
+        st.flags[FILTER_STARTED] = 1.0
+    st.v[:] = st.v_state
+    v_dot = filter_rate(st.v, st.alpha, par.t0, w[V_DOT])
+    for i in range(3):
+        st.x2_err[i] = qd[i] - st.v[i]  # (19)
+    for i in range(3):  # (23), scaled if normalised (D20)
+        st.z[i] = q[i] * par.rbf_scale[i]
+        st.z[3 + i] = qd[i] * par.rbf_scale[3 + i]
+        st.z[6 + i] = st.v[i] * par.rbf_scale[6 + i]
+        st.z[9 + i] = v_dot[i] * par.rbf_scale[9 + i]
+    rbf_features(st.z, par.centres, par.rbf_width, st.features)
+    matvec(st.weights, st.features, st.network)
+    tau_s = position_law(
+        nominal_coriolis(fns, nom, st.v, w[CORIOLIS_V]),
+        nom.G,
+        matvec(nom.M, v_dot, w[INERTIA_V_DOT]),
+        st.x1_err,
+        st.x2_err,
+        par.k2,
+        st.network,
+        w[TAU_S],
+    )
+    st.qd[:] = qd
+    st.qdd_d[:] = qdd_d
+    for i in range(3):
+        st.tau_cmd[i] = tau_s[i] + par.ka[i] * st.theta[i]  # (27)
+
+
+@njit(cache=True, inline="always")
+def arhfpc_advance(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    applied: np.ndarray,
+) -> None:
+    """Step the ADS (26), the weights (25), the observer (31) and the filter (18)."""
+    w = st.work
+    # The hybrid torque is outside tau_c, so the saturation excess of (26) is measured
+    # against the whole commanded torque: dtau = sat(tau) - tau.
+    delta_tau = w[DELTA_TAU]
+    for i in range(3):
+        delta_tau[i] = applied[i] - (st.tau_cmd[i] + st.force_torque[i])
+    st.theta[:] = auxiliary_saturation_system(st.theta, st.x2_err, delta_tau, par.k0, par.omega, par.period)
+    adaptive_law(st.weights, st.features, st.x2_err, par.adaptation_gain, par.leakage, st.weight_rate)
+    for i in range(st.weights.shape[0]):
+        for j in range(st.weights.shape[1]):
+            st.weights[i, j] += par.period * st.weight_rate[i, j]
+    # Observer model term (D8): Gamma = -M0^-1 (C0 q' + G0) - x_d'', Psi tau with the
+    # applied torque plus the measured wall reaction's joint torque J^T (0, 0, -into lambda).
+    rate = w[RATE]
+    if par.observer == MDO:
+        gamma = nominal_coriolis_qd(fns, nom, w[GAMMA])
+        psi_tau = w[PSI_TAU]
+        for i in range(3):
+            gamma[i] += nom.G[i]
+            psi_tau[i] = applied[i] - par.into * st.force[MEASURED] * nom.jac[2, i]
+        solve3(nom.M, gamma, gamma)
+        solve3(nom.M, psi_tau, psi_tau)
+        for i in range(3):
+            gamma[i] = -gamma[i] - st.qdd_d[i]
+        mdo_rate(par.observer_gain, gamma, psi_tau, st.d_hat, rate)
+    else:
+        standard_rate(par.observer_gain, st.qd, st.d_hat, rate)
+    for i in range(3):
+        st.delta[i] += par.period * rate[i]
+    low_pass_filter(st.v_state, st.alpha, par.decay, st.v_state)

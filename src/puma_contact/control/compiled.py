@@ -1,0 +1,158 @@
+"""One tick of a built-in controller, compiled: what `CompiledController` and the compiled
+loop (loop.py) both call.
+
+`controller_compute` is the shared part of every hybrid controller (nominal model at the
+measured state, position error (14), x1~' from the measured position's rate, force loop
+(41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
+the states once the saturated torque is known.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from puma_contact.control.arhfpc import arhfpc_advance, arhfpc_position_law
+from puma_contact.control.backstepping import backstepping_law
+from puma_contact.control.parts.force import fuzzy_gains, integrate_error, pi_force
+from puma_contact.control.parts.hybrid import force_torque, position_error
+from puma_contact.control.pd import pd_law
+from puma_contact.control.smc import sliding_surface, smc_law
+from puma_contact.control.state import (
+    ARHFPC_KIND,
+    ERROR,
+    FIRST,
+    FORCE_CMD,
+    HAS_PREV_ERROR,
+    INTEGRAL,
+    KI,
+    KP,
+    MEASURED,
+    PD_KIND,
+    PREV_ERROR,
+    SMC_KIND,
+    ControllerParams,
+    ControllerState,
+)
+from puma_contact.robot.mjc import MjFunctions
+from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
+
+
+@njit(cache=True, inline="always")
+def force_command(par: ControllerParams, st: ControllerState, force: float, force_d: float) -> float:
+    """F_z of the PI force loop (41), with fuzzy-scheduled gains (42)-(43) for ARHFPC."""
+    error = force - force_d
+    if par.fuzzy:
+        rate = (error - st.force[PREV_ERROR]) / par.period if st.flags[HAS_PREV_ERROR] else 0.0
+        dkp, dki = fuzzy_gains(error, rate, par.error_scale, par.rate_scale, par.dkp_step, par.dki_step)
+        st.force[KP], st.force[KI] = par.kp0 + dkp, par.ki0 + dki  # (43)
+    st.force[ERROR] = error
+    return pi_force(error, st.force[INTEGRAL], st.force[KP], st.force[KI])
+
+
+@njit(cache=True, inline="always")
+def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -> None:
+    """Step the force loop: the integral of (41) (with its anti-windup), the error kept for
+    its rate."""
+    st.force[PREV_ERROR] = st.force[ERROR]
+    st.flags[HAS_PREV_ERROR] = 1.0
+    hold = saturated or st.force[MEASURED] <= 0.0
+    st.force[INTEGRAL] = integrate_error(
+        st.force[INTEGRAL], st.force[ERROR], par.period, par.anti_windup, par.integral_limit, hold
+    )
+
+
+@njit(cache=True, inline="always")
+def controller_compute(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    force: float,
+    q_d: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+    tcp_d: np.ndarray,
+    force_d: float,
+    out: np.ndarray,
+) -> np.ndarray:
+    """The commanded torque of this tick (before saturation), into `out`."""
+    nominal_update(fns, nom, q, qd)
+    position_error(par.literal, par.cartesian, q, q_d, nom.tcp, tcp_d, nom.jac, st.x1_err)
+    # x1~' from the measured position's rate (slip included); on the first tick, from q'.
+    for i in range(3):
+        if st.flags[FIRST]:
+            st.x1_err_rate[i] = qd[i] - qd_d[i]
+        else:
+            st.x1_err_rate[i] = (q[i] - st.q_prev[i]) / par.period - qd_d[i]
+    st.q_prev[:] = q
+    st.force[MEASURED] = force
+    st.force[FORCE_CMD] = force_command(par, st, force, force_d)
+    force_torque(nom.jac, st.force[FORCE_CMD], par.into, st.force_torque)
+    if par.kind == ARHFPC_KIND:
+        arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
+    elif par.kind == PD_KIND:
+        pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd, st.tau_cmd)
+    elif par.kind == SMC_KIND:
+        sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
+        x2_minus_s = st.work[0]
+        for i in range(3):
+            x2_minus_s[i] = qd[i] - st.s[i]
+        coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[1])
+        smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
+    else:
+        coriolis = nominal_coriolis_qd(fns, nom, st.work[0])
+        backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
+    for i in range(3):
+        out[i] = st.tau_cmd[i] + st.force_torque[i]  # (46)
+    return out
+
+
+@njit(cache=True, inline="always")
+def controller_advance(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    applied: np.ndarray,
+) -> None:
+    """Step the states over one control period, told the saturated torque."""
+    if par.kind == ARHFPC_KIND:
+        arhfpc_advance(fns, nom, par, st, applied)
+    st.flags[FIRST] = 0.0
+    saturated = False
+    for i in range(applied.size):
+        saturated = saturated or applied[i] != st.tau_cmd[i] + st.force_torque[i]
+    force_advance(par, st, saturated)
+
+
+@njit(cache=True, inline="always")
+def controller_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """Write this tick's internals into `out`, in the order of the kind's internal groups."""
+    if par.kind == ARHFPC_KIND:
+        out[0:3] = st.x1_err
+        out[3:6] = st.x2_err
+        out[6:9] = st.v
+        out[9:12] = st.d_hat
+        out[12:15] = st.theta
+        for i in range(3):
+            total = 0.0
+            for w in st.weights[i]:
+                total += w * w
+            out[15 + i] = np.sqrt(total)
+        out[18] = st.force[KP]
+        out[19] = st.force[KI]
+        out[20] = st.force[FORCE_CMD]
+        for i in range(3):
+            out[21 + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
+        out[24:27] = st.network
+        out[27] = st.features.max()
+    else:
+        out[0:3] = st.x1_err
+        out[3:6] = st.x1_err_rate
+        out[6] = st.force[FORCE_CMD]
+        out[7] = st.force[INTEGRAL]
+        if par.kind == SMC_KIND:
+            out[8:11] = st.s

@@ -1,0 +1,1 @@
+"""One experiment: the closed loop, its runner with the recorders, metrics, faults and summary."""

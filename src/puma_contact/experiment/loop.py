@@ -1,0 +1,449 @@
+"""The closed loop (EXPERIMENT.md section 4): a 1 kHz control tick inside the physics step.
+
+Per physics step the plant applies its disturbances and steps; the control tick runs on
+every n-th step (n = control_period / dt) and otherwise leaves the torque as it is
+(zero-order hold). The commanded torque is saturated (9) before it reaches the motors and
+the controller is told the applied torque. Each control tick writes one row of the record
+(signals.py); full blocks go to the metrics, the in-memory copy and the sinks (recorders,
+viewers), which write in a thread of their own while the loop goes on (sinks.py).
+
+Two paths run the same step:
+- compiled (the built-in controllers): `run_ticks` steps the plant, evaluates the
+  reference rows, the controller, the saturation, the record row and the fault checks for
+  a chunk of ticks without returning to Python. The tick runs between MuJoCo's `mj_step1`
+  and `mj_step2`, which is exactly where MuJoCo calls its control callback (at the end of
+  `mj_step1`, after the kinematics), so the physics is the callback's.
+- Python (controllers written in Python, `HybridController` subclasses): the tick is a
+  Python function installed as MuJoCo's control callback (`set_mjcb_control`), removed
+  after the run also on error.
+Either way Python regains control between chunks of `CHUNK_TICKS` ticks, where a SIGINT or
+SIGTERM stops the run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from puma_contact.control import make_controller
+from puma_contact.control.base import CompiledController
+from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
+from puma_contact.control.parts.linalg import all_finite
+from puma_contact.control.parts.saturation import SATURATION_MODES, saturate, scale_to_limits
+from puma_contact.control.state import ControllerParams, ControllerState
+from puma_contact.experiment.faults import (
+    NO_FAULT,
+    NON_FINITE,
+    FaultChecks,
+    check_faults,
+    describe,
+    fault_checks,
+)
+from puma_contact.experiment.metrics import MetricsAccumulator
+from puma_contact.experiment.sinks import BackgroundSinks, BlockSink
+from puma_contact.interfaces import RunFault, StopRequest
+from puma_contact.plant.plant import (
+    FORCE,
+    TIME,
+    Plant,
+    PlantArrays,
+    after_step,
+    apply_disturbances,
+    apply_wall,
+    model_force,
+    wall_deflection,
+)
+from puma_contact.recording.signals import BASE_GROUPS, Layout
+from puma_contact.robot.mjc import MjFunctions, ccall
+from puma_contact.robot.model import N_JOINTS, NominalArrays
+from puma_contact.settings import Settings
+from puma_contact.tasks.tasks import ReferenceBlock, make_task
+
+CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
+CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
+
+
+EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}
+
+
+def install_stop_handlers() -> None:
+    """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
+
+
+@contextlib.contextmanager
+def control_callback(callback: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Iterator[None]:
+    """Install MuJoCo's process-global control callback for the duration of a block."""
+    mujoco.set_mjcb_control(callback)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+@dataclass
+class RunResult:
+    """One run: its settings, metrics, how it ended, and (if kept) its rows."""
+
+    settings: Settings
+    layout: Layout
+    metrics: dict[str, float | bool]
+    status: str
+    reason: str
+    ticks: int
+    sim_time: float
+    wall_time: float
+    rows: np.ndarray | None = field(default=None, repr=False)
+    warnings: list[str] = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        if self.rows is None:
+            raise ValueError("this run did not keep its rows (keep_rows=False)")
+        return self.layout.split(self.rows)
+
+
+class Columns(NamedTuple):
+    """Where each group of the record row starts (signals.BASE_GROUPS, then the internals)."""
+
+    t: int
+    q: int
+    qd: int
+    q_d: int
+    qd_d: int
+    qdd_d: int
+    tau_cmd: int
+    tau: int
+    force: int
+    force_model: int
+    force_d: int
+    deflection: int
+    tcp: int
+    tcp_d: int
+    truth: int  # d, tau_d, friction: adjacent
+    at_limit: int
+    internals: int
+
+    @classmethod
+    def of(cls, layout: Layout, internals_size: int) -> Columns:
+        names = [n for n in cls._fields if n not in ("truth", "internals")]
+        starts = {n: layout[n].start for n in names}
+        return cls(**starts, truth=layout["d"].start, internals=layout.width - internals_size)
+
+
+@njit(cache=True, inline="always")
+def joints_at_limit(fc: FaultChecks) -> int:
+    """How many of joints 1-3 are at or beyond an end of their range (0 without stops)."""
+    if not fc.joint_limits:
+        return 0
+    count = 0
+    for j in range(N_JOINTS):
+        if fc.qpos[j] <= fc.q_range[j, 0] or fc.qpos[j] >= fc.q_range[j, 1]:
+            count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)  # the sinks' thread writes while it runs
+def run_ticks(
+    fns: MjFunctions,
+    pl: PlantArrays,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    fc: FaultChecks,
+    ref_t: np.ndarray,
+    ref_q: np.ndarray,
+    ref_qd: np.ndarray,
+    ref_qdd: np.ndarray,
+    ref_tcp: np.ndarray,
+    ref_force: np.ndarray,
+    rows: np.ndarray,
+    row0: int,
+    limit: np.ndarray,
+    scaled: bool,
+    substeps: int,
+    cols: Columns,
+) -> tuple[int, int, int, float]:
+    """Run len(ref_t) control ticks (and their physics steps), writing rows from `row0`.
+
+    Returns (ticks completed, fault code, fault index, fault value). A tick that faults is
+    not completed: its row is not counted and its physics step is not finished.
+    """
+    n = ref_t.size
+    tau_cmd, tau = np.empty(N_JOINTS), np.empty(N_JOINTS)
+    # Views: the state does not change between mj_step1 and mj_step2.
+    q, qd = pl.qpos[:N_JOINTS], pl.qvel[:N_JOINTS]
+    for i in range(n):
+        for k in range(substeps):
+            apply_disturbances(pl)
+            ccall(fns.step1, (pl.m, pl.d))
+            if k == 0:
+                t = pl.scalars[TIME]
+                if t != ref_t[i]:
+                    return i, CLOCK_MISMATCH, 0, t
+                force = pl.scalars[FORCE]
+                controller_compute(
+                    fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i], ref_tcp[i], ref_force[i], tau_cmd
+                )
+                if scaled:
+                    scale_to_limits(tau_cmd, limit, tau)
+                else:
+                    saturate(tau_cmd, limit, tau)
+                pl.ctrl[:N_JOINTS] = tau
+                controller_advance(fns, nom, par, st, tau)
+                row = rows[row0 + i]
+                row[cols.t] = t
+                row[cols.q : cols.q + 3] = q
+                row[cols.qd : cols.qd + 3] = qd
+                row[cols.q_d : cols.q_d + 3] = ref_q[i]
+                row[cols.qd_d : cols.qd_d + 3] = ref_qd[i]
+                row[cols.qdd_d : cols.qdd_d + 3] = ref_qdd[i]
+                row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
+                row[cols.tau : cols.tau + 3] = tau
+                row[cols.force] = force
+                row[cols.force_model] = model_force(pl)
+                row[cols.force_d] = ref_force[i]
+                row[cols.deflection] = wall_deflection(pl)
+                row[cols.tcp : cols.tcp + 3] = pl.site_xpos[pl.tcp_site]
+                row[cols.tcp_d : cols.tcp_d + 3] = ref_tcp[i]
+                row[cols.truth : cols.truth + 9] = pl.truth
+                row[cols.at_limit] = joints_at_limit(fc)
+                controller_internals(par, st, row[cols.internals :])
+                if not all_finite(row):
+                    return i, NON_FINITE, 0, 0.0
+                code, index, value = check_faults(fc, t, force)
+                if code != NO_FAULT:
+                    return i, code, index, value
+            apply_wall(pl)
+            ccall(fns.step2, (pl.m, pl.d))
+            after_step(pl)
+    return n, NO_FAULT, 0, 0.0
+
+
+def compiled_loop_is_cached() -> bool:
+    """Whether numba's on-disk cache holds the compiled loop (it compiles once per install)."""
+    return Path(run_ticks._cache._cache_file._index_path).exists()  # type: ignore[attr-defined]  # numba's
+
+
+def compile_notice() -> bool:
+    """Say so before the one-time compilation, which takes tens of seconds; True if it is due."""
+    if compiled_loop_is_cached():
+        return False
+    print(
+        "puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
+        file=sys.stderr,
+        flush=True,
+    )
+    return True
+
+
+def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
+    """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way."""
+    if n == 0:
+        return np.zeros(0)
+    steps = np.full(n * substeps, dt)
+    steps[0] = t0
+    return np.add.accumulate(steps)[::substeps]
+
+
+class Experiment:
+    """Plant, task and controller of one run, wired by the settings."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.plant = Plant(settings)
+        self.task = make_task(settings)
+        self.controller = make_controller(settings)
+        self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
+        self.substeps = round(settings["control_period"] / settings["dt"])
+        self.ticks = round(settings["duration"] / settings["control_period"])
+        self._faults = fault_checks(settings, self.plant)
+        self._columns = Columns.of(self.layout, self.controller.internals_size)
+        self._scaled = SATURATION_MODES[settings["saturation"]]
+        self._tick_state: dict = {}
+
+    def simulate(
+        self,
+        sinks: tuple[BlockSink, ...] = (),
+        keep_rows: bool = True,
+        progress: Callable[[int], None] | None = None,
+    ) -> RunResult:
+        s, plant, L = self.settings, self.plant, self.layout
+        plant.reset(self.task.initial_q())
+        self.controller.reset()
+        block = np.empty((s["recording"]["block_ticks"], L.width))
+        metrics = MetricsAccumulator(L, s)
+        kept: list[np.ndarray] = []
+        state = {"row": 0, "ticks": 0}
+        writer = BackgroundSinks(sinks) if sinks else None
+
+        def flush(last: bool = False) -> None:
+            rows = block[: state["row"]]
+            state["row"] = 0
+            metrics.update(rows)
+            if keep_rows:
+                kept.append(rows.copy())
+            if writer is not None:
+                writer.submit(rows, last)
+
+        compiled = isinstance(self.controller, CompiledController)
+        if compiled:
+            # Compile (once per install) or load the compiled loop before the clock starts,
+            # so that the run's speed is the loop's own.
+            compiling, begin = compile_notice(), time.perf_counter()
+            self._compiled_chunk(block, 0, 0)
+            if compiling:
+                print(f"puma-contact: compiled in {time.perf_counter() - begin:.0f} s", file=sys.stderr, flush=True)
+        run_chunk = self._compiled_chunk if compiled else self._python_chunk
+        start = time.perf_counter()
+        status, reason = "completed", ""
+        try:
+            with self._python_callback():
+                while state["ticks"] < self.ticks:
+                    if StopRequest.signal_name:
+                        raise KeyboardInterrupt
+                    n = min(CHUNK_TICKS, len(block) - state["row"], self.ticks - state["ticks"])
+                    try:
+                        done, fault = run_chunk(block, state["row"], n)
+                    except BaseException:
+                        # A Python controller raised inside the callback: keep its completed ticks.
+                        done = self._tick_state.get("i", 0)
+                        state["row"] += done
+                        state["ticks"] += done
+                        raise
+                    state["row"] += done
+                    state["ticks"] += done
+                    if fault:
+                        raise RunFault(fault)
+                    if state["row"] == len(block):
+                        flush()
+                        if progress:
+                            progress(state["ticks"])
+        except RunFault as exc:
+            status, reason = "fault", str(exc)
+        except (np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
+            status, reason = "fault", f"{type(exc).__name__} at t={plant.time:.3f} s: {exc}"
+        except KeyboardInterrupt:
+            by = StopRequest.signal_name or "SIGINT"
+            status, reason = "interrupted", f"{by} at t={plant.time:.3f} s"
+        finally:
+            flush(last=True)
+            error = writer.close() if writer is not None else None
+        if isinstance(error, RunFault):  # the last full blocks could not be written
+            if status == "completed":
+                status, reason = "fault", str(error)
+        elif error is not None:
+            raise error
+        wall = time.perf_counter() - start
+        rows = np.concatenate(kept) if keep_rows and kept else None
+        return RunResult(
+            s, L, metrics.result(), status, reason, state["ticks"], state["ticks"] * s["control_period"], wall, rows
+        )
+
+    def _references(self, n: int) -> tuple[np.ndarray, ReferenceBlock]:
+        self.plant.sync_clock()
+        times = tick_times(self.plant.arrays.scalars[TIME], self.settings["dt"], self.substeps, n)
+        return times, self.task.reference_block(times)
+
+    def _compiled_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
+        """n ticks in compiled code: (ticks completed, the fault that stopped them or "")."""
+        plant, ctrl = self.plant, self.controller
+        assert isinstance(ctrl, CompiledController)
+        times, ref = self._references(n)
+        done, code, index, value = run_ticks(
+            plant.fns,
+            plant.arrays,
+            ctrl.nominal.arrays,
+            ctrl.params,
+            ctrl.state,
+            self._faults,
+            times,
+            ref.q,
+            ref.qd,
+            ref.qdd,
+            ref.tcp,
+            ref.force,
+            block,
+            row0,
+            plant.torque_limit,
+            self._scaled,
+            self.substeps,
+            self._columns,
+        )
+        if code == CLOCK_MISMATCH:
+            raise RuntimeError(f"plant clock {value!r} differs from the reference's {times[done]!r}")
+        if plant.arrays.scalars[TIME] != plant.data.time:
+            raise RuntimeError("the compiled loop's clock differs from MuJoCo's")
+        if code != NO_FAULT:
+            return done, describe(code, index, value, float(times[done]), self.settings)
+        return done, ""
+
+    # ------------------------------------------------------------------ the Python path
+
+    @contextlib.contextmanager
+    def _python_callback(self) -> Iterator[None]:
+        if isinstance(self.controller, CompiledController):
+            yield
+            return
+        with control_callback(self._on_control):
+            yield
+
+    def _python_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
+        """n ticks with the controller called from MuJoCo's control callback."""
+        _, ref = self._references(n)
+        tick: dict[str, Any] = {"i": 0, "k": 0, "block": block, "row0": row0, "ref": ref, "fault": ""}
+        self._tick_state = tick
+        for _ in range(n * self.substeps):
+            self.plant.step()
+            if tick["fault"]:
+                return tick["i"], tick["fault"]
+            tick["k"] += 1
+        return n, ""
+
+    def _on_control(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        tick = self._tick_state
+        if tick["k"] % self.substeps or tick["fault"]:
+            return
+        plant, ctrl, cols, i = self.plant, self.controller, self._columns, tick["i"]
+        meas = plant.measure()
+        ref = tick["ref"].at(i)
+        tau_cmd = np.asarray(ctrl.compute(meas, ref), dtype=float)
+        tau = (scale_to_limits if self._scaled else saturate)(tau_cmd, plant.torque_limit)
+        plant.actuate(tau)
+        ctrl.advance(tau)
+        row = tick["block"][tick["row0"] + i]
+        row[cols.t] = meas.t
+        row[cols.q : cols.q + 3] = meas.q
+        row[cols.qd : cols.qd + 3] = meas.qd
+        row[cols.q_d : cols.q_d + 3] = ref.q
+        row[cols.qd_d : cols.qd_d + 3] = ref.qd
+        row[cols.qdd_d : cols.qdd_d + 3] = ref.qdd
+        row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
+        row[cols.tau : cols.tau + 3] = tau
+        row[cols.force] = meas.force
+        row[cols.force_model] = plant.model_force()
+        row[cols.force_d] = ref.force
+        row[cols.deflection] = plant.plate_deflection()
+        row[cols.tcp : cols.tcp + 3] = plant.tcp_position()
+        row[cols.tcp_d : cols.tcp_d + 3] = ref.tcp
+        row[cols.truth : cols.truth + 9] = plant.truth
+        row[cols.at_limit] = joints_at_limit(self._faults)
+        row[cols.internals :] = ctrl.internals()
+        if not np.isfinite(row).all():
+            tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self.settings)
+            return
+        code, index, value = check_faults(self._faults, meas.t, meas.force)
+        if code != NO_FAULT:
+            tick["fault"] = describe(code, index, value, meas.t, self.settings)
+            return
+        tick["i"] += 1

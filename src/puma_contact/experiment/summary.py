@@ -1,0 +1,123 @@
+"""Human-readable summaries of a run: where it came from, its metrics, and a verdict."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from puma_contact.experiment.loop import RunResult
+from puma_contact.experiment.metrics import force_window_note
+from puma_contact.settings import Settings
+
+# Thresholds of the verdict: what counts as worth naming.
+SATURATION_NOTABLE = 0.05  # share of ticks with a joint's commanded torque beyond its limit
+SATURATION_DOMINANT = 0.5  # above this the torque limits, not the controller, decide the run
+OBSERVER_NOTABLE = 1.0  # rad/s RMS |d - d^|: the estimate is useless for compensation
+LIMIT_NOTABLE = 0.05  # share of ticks with a joint at the end of its range
+WORKING_COMMAND = "puma-contact run --set d_scale=0 --set preset=contact"
+
+
+def _fmt(x: float, unit: str = "", digits: int = 3) -> str:
+    return "n/a" if math.isnan(x) else f"{x:.{digits}f}{unit}"
+
+
+def _value(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def provenance(settings: Settings, overrides: dict[str, Any] | None = None) -> str:
+    """Scenario, controller, preset, config file and the --set overrides, in one line."""
+    s = settings
+    parts = [
+        f"scenario {s['scenario']}",
+        f"controller {s['controller']}",
+        f"preset {s['preset']}",
+        f"task {s['task']} ({s['hybrid']})",
+        f"d_scale {s['d_scale']:g}",
+        f"tau_d_scale {s['tau_d_scale']:g}",
+    ]
+    if s.get("config"):
+        parts.append(f"config {s['config']}")
+    shown = {k: v for k, v in (overrides or {}).items() if k not in ("scenario", "controller", "config")}
+    if shown:
+        parts.append("overrides " + " ".join(f"{k}={_value(v)}" for k, v in shown.items()))
+    return ", ".join(parts)
+
+
+def verdict(result: RunResult) -> list[str]:
+    """What the run's own diagnostics say went wrong (or that nothing did), most serious first."""
+    s, m = result.settings, result.metrics
+    causes: list[str] = []
+    if result.status == "fault":
+        causes.append(f"the run ended in a fault: {result.reason}")
+    elif result.status != "completed":
+        causes.append(f"the run was stopped ({result.reason}); the metrics cover the part that ran")
+    shares = [m.get(f"saturation_share{i}", math.nan) for i in (1, 2, 3)]
+    # The most saturated joint; among equals, the one asked for most beyond its limit.
+    worst = max(range(3), key=lambda j: (shares[j], m[f"max_tau{j + 1}"] / s["torque_limit"][j]))
+    if shares[worst] >= SATURATION_NOTABLE:
+        limit = s["torque_limit"][worst]
+        text = (
+            f"joint {worst + 1} was saturated on {100 * shares[worst]:.0f} % of the ticks "
+            f"(commanded up to {m[f'max_tau{worst + 1}']:.0f} N m against its {limit:g} N m limit)"
+        )
+        failed = m["contact_lost"] or result.status == "fault"
+        if shares[worst] >= SATURATION_DOMINANT and failed:
+            text += (
+                "; the controller asks for more torque than the limits allow, so the limits decide the run: "
+                "see whether the task fits within them with `puma-contact feasibility`"
+            )
+        causes.append(text)
+    if m["contact_lost"]:
+        run_after_grace = max(result.sim_time - s["metrics"]["contact_grace"], 0.0)
+        causes.append(
+            f"contact was lost for {m['contact_lost_time']:.1f} s of the {run_after_grace:.1f} s after the grace time"
+        )
+    if m["limit_share"] >= LIMIT_NOTABLE:
+        causes.append(f"a joint rested at the end of its range on {100 * m['limit_share']:.0f} % of the ticks")
+    if not math.isnan(m["observer_rms"]) and m["observer_rms"] >= OBSERVER_NOTABLE:
+        causes.append(
+            f"the disturbance observer is off by {m['observer_rms']:.1f} rad/s RMS "
+            "(it takes saturation and joint-stop forces for d)"
+        )
+    if result.status == "completed" and not m["contact_lost"]:
+        causes.insert(0, f"contact held; force RMS error {_fmt(m['force_rms'], ' N', 2)} after the transient")
+    lines = ["verdict: " + causes[0]] + [f"  also: {c}" for c in causes[1:]]
+    if m["contact_lost"] and s["d_scale"] > 0:
+        lines.append(f"  the method at work, without the mismatched disturbance: {WORKING_COMMAND}")
+    return lines
+
+
+def run_summary(result: RunResult, overrides: dict[str, Any] | None = None) -> str:
+    s, m = result.settings, result.metrics
+    mt = s["metrics"]
+    speed = result.sim_time / result.wall_time if result.wall_time > 0 else math.inf
+    contact = (
+        f"lost for {m['contact_lost_time']:.3f} s after {mt['contact_grace']:.1f} s"
+        if m["contact_lost"]
+        else f"held (after {mt['contact_grace']:.1f} s)"
+    )
+    settled = (
+        f"settled to +-{mt['settle_band']:g} N at {m['settling_time']:.2f} s"
+        if not math.isnan(m["settling_time"])
+        else f"not settled to +-{mt['settle_band']:g} N"
+    )
+    lines = [
+        f"run: {provenance(s, overrides)}",
+        f"status: {result.status}" + (f" ({result.reason})" if result.reason else ""),
+        f"simulated {result.sim_time:.3f} s in {result.wall_time:.2f} s wall ({speed:.1f}x real time)",
+        f"contact: {contact}",
+        f"force after {mt['transient']:g} s: RMS error {_fmt(m['force_rms'], ' N', 2)}, "
+        f"max |error| {_fmt(m['force_max'], ' N', 2)}; {settled}",
+        "joint error RMS: " + " ".join(_fmt(m[f"rms_e{i}"], "", 4) for i in (1, 2, 3)) + " rad",
+        f"I_RSE (68): {_fmt(m['i_rse'])}",
+        f"saturation: {100 * m['saturation_share']:.1f} % of ticks; max |tau_cmd| "
+        + " ".join(f"{m[f'max_tau{i}']:.1f}" for i in (1, 2, 3))
+        + " N m",
+        f"joint stops: {100 * m['limit_share']:.1f} % of ticks with a joint at the end of its range",
+        f"observer RMS |d - d^|: {_fmt(m['observer_rms'], ' rad/s')}",
+    ]
+    lines += [note for note in (force_window_note(s),) if note]
+    lines += [f"warning: {w}" for w in result.warnings]
+    lines += verdict(result)
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""Grids of experiments: compare, sweep, the local and Dask backends, figures, smoke, feasibility."""

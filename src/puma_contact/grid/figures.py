@@ -1,0 +1,333 @@
+"""Figures of a compare grid (the paper's Figures 2-18) and of a sweep, drawn from the recordings.
+
+Every controller has one colour in every figure. A compare figure has a panel per controller
+(and per joint), so that 30 s of chattering signals stay readable: where a panel holds more
+samples than it has room for, it draws the band between the minimum and maximum of each
+time bin and the bin's mean as a line. Torque panels show the limits, a run that ended in a
+fault is marked where it ended, and each figure carries its provenance in a footer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays text: editable, searchable
+matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType in PDF, as journals ask
+import matplotlib.pyplot as plt
+import numpy as np
+
+from puma_contact.recording.readback import read_recording
+
+FORMATS = ("png", "svg", "pdf")
+BINS = 600  # time bins per panel: above this many samples a panel draws min-max band + mean
+JOINTS = (1, 2, 3)
+COLORS = {"arhfpc": "#1f77b4", "pd": "#ff7f0e", "smc": "#2ca02c", "backstepping": "#d62728"}
+PLUGIN_COLORS = ("#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+FAULT_COLOR = "#b00000"
+# The paper's figure of each compare figure, per scenario (Figures 3-17; 2 and 18 are single).
+PAPER_FIGURES = {
+    "tracking": {1: 3, 2: 8, 3: 13},
+    "joint_errors": {1: 4, 2: 9, 3: 14},
+    "control_effort": {1: 5, 2: 10, 3: 15},
+    "force": {1: 6, 2: 11, 3: 16},
+    "force_error": {1: 7, 2: 12, 3: 17},
+    "d_estimate": {1: 2},
+    "rbf_weights": {3: 18},
+}
+SWEEP_LABELS = {
+    "i_rse": "I_RSE (68) [rad, N mixed]",
+    "force_rms": "force RMS error after the transient [N]",
+    "force_max": "largest force error after the transient [N]",
+    "saturation_share": "share of ticks in saturation",
+    "contact_lost_time": "time without contact [s]",
+    "rms_e1": "RMS position error, joint 1 [rad]",
+    "rms_e2": "RMS position error, joint 2 [rad]",
+    "rms_e3": "RMS position error, joint 3 [rad]",
+}
+PARAM_LABELS = {
+    "d_scale": "scale of the mismatched disturbance d (d_scale)",
+    "tau_d_scale": "scale of the matched disturbance",
+    "wall.k_e": "wall stiffness k_e [N/m]",
+    "lambda_d": "desired force lambda_d [N]",
+    "duration": "duration [s]",
+}
+
+
+def controller_color(name: str) -> str:
+    """The colour of a controller in every figure (a plugin's is fixed by its name)."""
+    if name in COLORS:
+        return COLORS[name]
+    return PLUGIN_COLORS[int(hashlib.sha1(name.encode()).hexdigest(), 16) % len(PLUGIN_COLORS)]
+
+
+def provenance_footer(settings: dict[str, Any], command: str | None = None) -> str:
+    """What produced a figure: scenario, preset, disturbance scales, config, duration, command."""
+    parts = [
+        f"scenario {settings['scenario']}",
+        f"preset {settings['preset']}",
+        f"d_scale {settings['d_scale']:g}",
+        f"tau_d_scale {settings['tau_d_scale']:g}",
+        f"task {settings['task']}",
+        f"{settings['duration']:g} s",
+    ]
+    if settings.get("config"):
+        parts.insert(2, f"config {settings['config']}")
+    text = ", ".join(parts)
+    return text + (f"\n{command}" if command else "")
+
+
+def _save(fig: plt.Figure, path: Path, footer: str) -> None:
+    fig.text(0.01, 0.005, footer, fontsize=7, color="#555555", va="bottom", ha="left")
+    fig.tight_layout(rect=(0, 0.035 * (footer.count("\n") + 1), 1, 1))
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def _trace(ax: plt.Axes, t: np.ndarray, y: np.ndarray, color: str, label: str | None = None, style: str = "-") -> None:
+    """A line, or for long signals the min-max band and mean of each time bin."""
+    if len(t) <= 2 * BINS:
+        ax.plot(t, y, style, color=color, lw=0.9, label=label)
+        return
+    edges = np.linspace(0, len(t), BINS + 1).astype(int)
+    starts = edges[:-1]
+    tb = t[starts + np.diff(edges) // 2]
+    ax.fill_between(tb, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts), color=color, alpha=0.25, lw=0)
+    ax.plot(
+        tb,
+        np.add.reduceat(y, starts) / np.diff(edges),
+        style,
+        color=color,
+        lw=0.9,
+        label=f"{label} (mean; band: min-max)" if label and style == "-" else label,
+    )
+
+
+def _mark_end(ax: plt.Axes, run: dict) -> None:
+    if run["fault"] is not None:
+        ax.axvline(run["fault"], color=FAULT_COLOR, lw=1.0, ls=":")
+        ax.text(
+            run["fault"],
+            0.98,
+            f" fault at {run['fault']:.2f} s",
+            transform=ax.get_xaxis_transform(),
+            color=FAULT_COLOR,
+            fontsize=7,
+            va="top",
+        )
+
+
+def _title(kind: str, scenario: int, text: str) -> str:
+    paper = PAPER_FIGURES.get(kind, {}).get(scenario)
+    return f"{text}, scenario {scenario}" + (f" (the paper's Fig. {paper})" if paper else "")
+
+
+def _joint_grid(
+    runs: dict[str, dict],
+    kind: str,
+    scenario: int,
+    title: str,
+    ylabel: str,
+    values,
+    reference=None,
+    limits=None,
+    reference_label: str = "desired",
+) -> plt.Figure:
+    """Rows: joints 1-3; columns: controllers."""
+    names = list(runs)
+    fig, axes = plt.subplots(
+        3, len(names), figsize=(max(3.6 * len(names) + 1.2, 8.0), 7.5), sharex=True, sharey="row", squeeze=False
+    )
+    for c, name in enumerate(names):
+        a = runs[name]
+        y = values(a)
+        for j in range(3):
+            ax = axes[j, c]
+            _trace(ax, a["t"], y[:, j], controller_color(name), label=name)
+            if reference is not None:
+                ax.plot(a["t"], reference(a)[:, j], "k--", lw=0.8, label=reference_label)
+            if limits is not None:
+                for sign in (1, -1):
+                    ax.axhline(
+                        sign * limits[j], color="#444444", lw=0.8, ls="--", label="torque limit" if sign == 1 else None
+                    )
+            _mark_end(ax, a)
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel(f"joint {JOINTS[j]}: {ylabel}")
+        axes[0, c].set_title(name, color=controller_color(name))
+        axes[0, c].legend(loc="lower right", fontsize=7)
+        axes[-1, c].set_xlabel("time [s]")
+    fig.suptitle(_title(kind, scenario, title))
+    return fig
+
+
+def _panels(
+    runs: dict[str, dict], kind: str, scenario: int, title: str, ylabel: str, values, reference=None
+) -> plt.Figure:
+    """A panel per controller, stacked, sharing both axes."""
+    names = list(runs)
+    fig, axes = plt.subplots(
+        len(names), 1, figsize=(9, 1.9 * len(names) + 1.2), sharex=True, sharey=True, squeeze=False
+    )
+    for ax, name in zip(axes[:, 0], names, strict=False):
+        a = runs[name]
+        _trace(ax, a["t"], values(a), controller_color(name), label=name)
+        if reference is not None:
+            ax.plot(a["t"], reference(a), "k--", lw=0.8, label="desired")
+        _mark_end(ax, a)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=7)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(_title(kind, scenario, title))
+    return fig
+
+
+def _load(path: Path) -> dict:
+    rec = read_recording(path)
+    run: dict[str, Any] = dict(rec.arrays())
+    status = rec.status or {}
+    run["fault"] = float(status["sim_time"]) if status.get("status") == "fault" else None
+    run["settings"] = rec.settings
+    return run
+
+
+def scenario_figures(
+    recordings: dict[str, Path], scenario: int, folder: Path, command: str | None = None, fmt: str = "png"
+) -> list[Path]:
+    """All figures of one scenario from {controller: recording}; returns the files written."""
+    from puma_contact.settings import unflatten
+
+    runs = {name: _load(path) for name, path in recordings.items()}
+    if not runs:
+        return []
+    settings = unflatten(next(iter(runs.values()))["settings"])
+    footer = provenance_footer(settings, command)
+    limits = settings["torque_limit"]
+    s = f"s{scenario}"
+    figures = {
+        "tracking": _joint_grid(
+            runs,
+            "tracking",
+            scenario,
+            "Joint positions",
+            "position q [rad]",
+            lambda a: a["q"],
+            reference=lambda a: a["q_d"],
+        ),
+        "joint_errors": _joint_grid(
+            runs, "joint_errors", scenario, "Joint position errors", "error q - q_d [rad]", lambda a: a["q"] - a["q_d"]
+        ),
+        "control_effort": _joint_grid(
+            runs, "control_effort", scenario, "Applied joint torque", "torque [N m]", lambda a: a["tau"], limits=limits
+        ),
+        "force": _panels(
+            runs,
+            "force",
+            scenario,
+            "Contact force",
+            "force lambda [N]",
+            lambda a: a["force"],
+            reference=lambda a: a["force_d"],
+        ),
+        "force_error": _panels(
+            runs,
+            "force_error",
+            scenario,
+            "Contact force error",
+            "lambda - lambda_d [N]",
+            lambda a: a["force"] - a["force_d"],
+        ),
+    }
+    observed = {k: v for k, v in runs.items() if "d_hat" in v}
+    if observed:
+        figures["d_estimate"] = _joint_grid(
+            observed,
+            "d_estimate",
+            scenario,
+            "Mismatched disturbance d and its estimate d^",
+            "d^ and d [rad/s]",
+            lambda a: a["d_hat"],
+            reference=lambda a: a["d"],
+            reference_label="d (plant truth)",
+        )
+    weighted = {k: v for k, v in runs.items() if "w_norm" in v}
+    if weighted:
+        figures["rbf_weights"] = _joint_grid(
+            weighted, "rbf_weights", scenario, "RBF network weight norms", "|W_i| [-]", lambda a: a["w_norm"]
+        )
+    written = []
+    for kind, fig in figures.items():
+        path = folder / f"{kind}_{s}.{fmt}"
+        _save(fig, path, footer)
+        written.append(path)
+    return written
+
+
+def sweep_figures(
+    rows: list[dict],
+    param: str,
+    metrics: tuple[str, ...],
+    folder: Path,
+    settings: dict[str, Any] | None = None,
+    command: str | None = None,
+    fmt: str = "png",
+    d_max: float | None = None,
+) -> list[Path]:
+    """One figure per metric against the swept parameter, a line per controller. Runs that
+    ended in a fault are drawn as crosses at the metrics of the part they ran; lost runs are
+    counted in the footer. For a d_scale sweep, d_max (the feasibility envelope) is a
+    vertical line: exact tracking is possible only to its left."""
+    written = []
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    lost = sum(r["status"] == "lost" for r in rows)
+    footer = provenance_footer(settings, command) if settings else (command or "")
+    if lost:
+        footer += f"\n{lost} of {len(rows)} runs lost (no metrics)"
+    for metric in metrics:
+        fig, ax = plt.subplots(figsize=(7.5, 4.5))
+        faulted = False
+        for name in controllers:
+            color = controller_color(name)
+            by_value: dict[float, list[float]] = {}
+            for r in rows:
+                if r["controller"] == name and r["status"] == "completed":
+                    by_value.setdefault(float(r["value"]), []).append(float(r[metric]))
+            x = sorted(by_value)
+            mean = np.array([np.mean(by_value[v]) for v in x])
+            ax.plot(x, mean, "o-", color=color, label=name)
+            if any(len(by_value[v]) > 1 for v in x):  # repeats: show the spread
+                std = np.array([np.std(by_value[v]) for v in x])
+                ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
+            faults = [
+                (float(r["value"]), float(r[metric]))
+                for r in rows
+                if r["controller"] == name and r["status"] == "fault"
+            ]
+            if faults:
+                faulted = True
+                fx, fy = zip(*faults, strict=False)
+                ax.plot(fx, fy, "x", color=color, ms=9, mew=2)
+        if faulted:
+            ax.plot([], [], "x", color="black", ms=9, mew=2, label="ended in a fault (metrics of the part run)")
+        if d_max is not None:
+            ax.axvline(
+                d_max, color="0.3", ls="--", lw=1.2, label=f"d_max = {d_max:.3g} (feasible: necessary, not sufficient)"
+            )
+        ax.set_xlabel(PARAM_LABELS.get(param, param))
+        ax.set_ylabel(SWEEP_LABELS.get(metric, metric))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title(f"{SWEEP_LABELS.get(metric, metric).split(' [')[0]} against {param}")
+        path = folder / f"{metric}_vs_{param.replace('.', '_')}.{fmt}"
+        _save(fig, path, footer)
+        written.append(path)
+    return written

@@ -1,0 +1,38 @@
+"""What crosses the layers: the measurement a controller sees, the fault that ends a run and
+the stop request of a signal.
+
+They live below the plant, the controllers and the recorders, so that a controller needs no
+import of the plant to read its sensors, and a recorder or viewer none of the loop to stop.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Measurement(NamedTuple):
+    """What a controller may know: time, encoder angles (slip included), joint rates, force.
+
+    A named tuple: made once per tick, it must be cheap to build."""
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    force: float
+
+
+class RunFault(RuntimeError):
+    """The simulation reached a state from which the run cannot go on."""
+
+
+class StopRequest:
+    """Set from a signal handler; the loop stops at the next chunk of ticks (and a served
+    viewer stream closes)."""
+
+    signal_name: str | None = None
+
+    @classmethod
+    def request(cls, name: str) -> None:
+        cls.signal_name = name

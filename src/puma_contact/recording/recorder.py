@@ -1,0 +1,218 @@
+"""MCAP recording of a run: one protobuf channel per topic, at the control rate, in sim time.
+
+Rows arrive in blocks (see signals.py); each block is encoded, written and flushed, so a
+killed run loses at most the block in progress. Metadata: the resolved settings, the
+versions, the start time and the record layout; attachment: the exact MJCF of the run.
+The final `/run/status` message says how the run ended. The file is created exclusively
+(outputs.open_exclusive). A write that fails (a full disk) ends the run as a fault; the
+file is then closed as far as the disk allows, and everything flushed before stays readable.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import platform
+import time
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+
+from puma_contact import __version__
+from puma_contact.interfaces import RunFault
+from puma_contact.recording.foxglove import (
+    FrameTransforms,
+    FrameTransformsEncoder,
+    SceneUpdate,
+    scene_update,
+    schema_data,
+)
+from puma_contact.recording.mcap_writer import McapWriter
+from puma_contact.recording.outputs import OutputError, describe, open_exclusive
+from puma_contact.recording.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
+from puma_contact.recording.signals import TOPICS, Layout
+from puma_contact.robot.geometry import BodyPoses, scene_from_files, shapes
+from puma_contact.settings import Settings, flatten
+
+CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its internals differ
+STATUS_TOPIC = "/run/status"
+TF_TOPIC = "/tf"
+SCENE_TOPIC = "/scene"
+# lz4: zstd is 10 % smaller (0.60 against 0.67 MB per simulated second) but costs 1.43x against
+# 1.18x the unrecorded run with the compiled loop, over the 1.3x budget (README "Disk use").
+COMPRESSION = "lz4"
+STATUS_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "status": {"type": "string"},
+        "reason": {"type": "string"},
+        "sim_time": {"type": "number"},
+        "ticks": {"type": "integer"},
+    },
+}
+
+
+@functools.cache  # reading the packages' metadata costs about 10 ms
+def _library_versions() -> tuple[tuple[str, str], ...]:
+    out = {"puma_contact": __version__, "python": platform.python_version()}
+    for name in ("mujoco", "numpy", "mcap", "protobuf", "rerun-sdk"):
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return tuple(out.items())
+
+
+def library_versions() -> dict[str, str]:
+    """The versions of Python, puma_contact and the libraries a recording depends on."""
+    return dict(_library_versions())
+
+
+def settings_hash(settings: Settings) -> str:
+    """Hash of resolved settings: a run's identity for --resume (stored in its recording)."""
+    return hashlib.sha256(json.dumps(flatten(settings), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def topic_groups(layout: Layout, controller: str, controller_groups: tuple[tuple[str, int], ...]) -> dict[str, tuple]:
+    """Topic -> ((group, size), ...) for every recorded topic of this layout."""
+    sizes = layout.sizes()
+    topics = {topic: tuple((g, sizes[g]) for g in groups) for topic, groups in TOPICS.items()}
+    topics[CONTROLLER_TOPIC.format(name=controller)] = tuple(controller_groups)
+    return topics
+
+
+class McapRecorder:
+    """Writes one run to an MCAP file."""
+
+    def __init__(
+        self,
+        path: Path,
+        layout: Layout,
+        controller_groups: tuple[tuple[str, int], ...],
+        settings: Settings,
+        mjcf: dict[str, str],
+        force: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self._file = open_exclusive("--out", self.path, force)
+        self.write_error: str | None = None
+        try:
+            self._start(layout, controller_groups, settings, mjcf)
+        except OSError as exc:  # a full disk before the run: nothing worth keeping
+            self._file.close()
+            self.path.unlink(missing_ok=True)
+            raise OutputError(f"--out {self.path}: the recording could not be written ({describe(exc)})") from None
+
+    def _start(
+        self, layout: Layout, controller_groups: tuple[tuple[str, int], ...], settings: Settings, mjcf: dict[str, str]
+    ) -> None:
+        self._writer = McapWriter(self._file, compression=COMPRESSION)
+        self._writer.start(profile="", library=f"puma_contact {__version__}")
+        self._layout = layout
+        self._channels: dict[str, tuple[int, FixedEncoder]] = {}
+        for topic, fields in topic_groups(layout, settings["controller"], controller_groups).items():
+            name = message_name(topic)
+            schema = self._writer.register_schema(
+                name=f"puma_contact.{name}", encoding="protobuf", data=file_descriptor_set(name, fields)
+            )
+            channel = self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=schema)
+            self._channels[topic] = (channel, FixedEncoder(fields))
+        status_schema = self._writer.register_schema(
+            name="puma_contact.RunStatus", encoding="jsonschema", data=json.dumps(STATUS_SCHEMA).encode()
+        )
+        self._status_channel = self._writer.register_channel(
+            topic=STATUS_TOPIC, message_encoding="json", schema_id=status_schema
+        )
+        self._tf_channel = self._foxglove_channel(TF_TOPIC, FrameTransforms)
+        scene_channel = self._foxglove_channel(SCENE_TOPIC, SceneUpdate)
+        model = scene_from_files(mjcf)
+        self._poses = BodyPoses(model, settings["wall"], with_tcp=True)
+        self._transforms = FrameTransformsEncoder(self._poses.frames)
+        self._period = settings["control_period"]
+        self._block_ticks = settings["recording"]["block_ticks"]
+        self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * self._period)))
+        self._writer.add_message(scene_channel, 0, scene_update(shapes(model)), 0)
+        flat = flatten(settings)
+        self._writer.add_metadata("settings", {k: json.dumps(v) for k, v in flat.items()})
+        self._writer.add_metadata("versions", library_versions())
+        self._writer.add_metadata(
+            "run",
+            {
+                "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "layout": json.dumps(layout.groups),
+                "controller_groups": json.dumps(controller_groups),
+                "settings_hash": settings_hash(settings),
+            },
+        )
+        now = time.time_ns()
+        for name, text in mjcf.items():
+            self._writer.add_attachment(now, now, name, "application/xml", text.encode())
+        self._writer.flush()
+        self._last_time = 0
+        self.ticks_written = 0
+
+    def _foxglove_channel(self, topic: str, message_class) -> int:
+        schema = self._writer.register_schema(
+            name=message_class.DESCRIPTOR.full_name, encoding="protobuf", data=schema_data(message_class)
+        )
+        return self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=schema)
+
+    def _write_transforms(self, values: dict[str, np.ndarray], stamps: np.ndarray) -> None:
+        ticks = np.round(values["t"] / self._period).astype(np.int64)
+        view = np.flatnonzero(ticks % self._view_every == 0)
+        if len(view) == 0:
+            return
+        pos, quat = self._poses(values["q"][view], values["deflection"][view])
+        for stamp, data in zip(stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view]), strict=False):
+            self._writer.add_message(self._tf_channel, stamp, data, stamp)
+
+    def write_block(self, rows: np.ndarray) -> None:
+        """Write and flush a block; a failed write (full disk) ends the run as a fault.
+
+        Full blocks come from inside the loop, where a RunFault ends the run as a fault; the
+        last, partial block comes after it, where the caller reads write_error instead."""
+        if len(rows) == 0 or self.write_error is not None:
+            return
+        try:
+            self._write_block(rows)
+        except OSError as exc:
+            t = float(rows[0, self._layout["t"]][0])
+            self.write_error = f"writing the recording failed at t={t:.3f} s ({describe(exc)})"
+            if len(rows) == self._block_ticks:
+                raise RunFault(self.write_error) from None
+
+    def _write_block(self, rows: np.ndarray) -> None:
+        t = rows[:, self._layout["t"]][:, 0]
+        stamps_ns = np.round(t * 1e9).astype(np.int64)
+        values = self._layout.split(rows)
+        channels = [channel for channel, _ in self._channels.values()]
+        blocks = [encoder.encode_block(t, values) for _, encoder in self._channels.values()]
+        self._writer.add_fixed_messages(stamps_ns, channels, blocks)
+        self._write_transforms(values, stamps_ns)
+        self._last_time = int(stamps_ns[-1])
+        self.ticks_written += len(rows)
+        self._writer.flush()
+
+    def close(self, status: str, reason: str, sim_time: float, ticks: int) -> None:
+        """Write the final status, finish the file (summary and index) and close it.
+
+        After a failed write this is tried too (the disk may have room again); if it fails,
+        the file is only closed and holds what was flushed before."""
+        failed_before = self.write_error is not None
+        try:
+            message = {"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}
+            stamp = max(self._last_time, round(sim_time * 1e9))
+            self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
+            self._writer.finish()
+        except OSError as exc:
+            self.write_error = self.write_error or f"closing the recording failed ({describe(exc)})"
+        except Exception:
+            if not failed_before:
+                raise
+        finally:
+            try:
+                self._file.close()
+            except OSError as exc:  # the buffered tail of a full disk
+                self.write_error = self.write_error or f"closing the recording failed ({describe(exc)})"

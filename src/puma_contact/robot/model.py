@@ -1,0 +1,188 @@
+"""The robot model as the controller knows it: M0, C0(q, q')v, G0, TCP and its Jacobian.
+
+The nominal model is its own MuJoCo model of the robot alone (no wall), evaluated at the
+*measured* state. It never touches the plant's MjData. Scenario 3's uncertainty (7) is a
+scaling of the true terms: M0 = (1 - dM) M, C0 = (1 - dC) C, G0 = (1 - dG) G.
+
+The terms are computed by compiled functions (`nominal_update`, `nominal_coriolis`, ...)
+that call MuJoCo's C functions on the nominal model's own MjData; the compiled loop calls
+them directly, and `NominalModel` calls the same functions from Python.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from puma_contact.robot.mjc import MjFunctions, ccall, mj_functions
+from puma_contact.robot.resources import assets_dir
+
+N_JOINTS = 3
+
+
+@functools.cache  # compiling the MJCF costs about 3 ms, a copy of the model 0.3 ms
+def _compiled(name: str) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(assets_dir() / name))
+
+
+def load_robot_model() -> mujoco.MjModel:
+    """The PUMA 560 of assets/puma560.xml, without the wall (a copy of its own)."""
+    return copy.copy(_compiled("puma560.xml"))
+
+
+def load_scene_model() -> mujoco.MjModel:
+    """The experiment scene of assets/scene.xml: robot, plate wall and their contact pair (a copy of its own)."""
+    return copy.copy(_compiled("scene.xml"))
+
+
+class NominalArrays(NamedTuple):
+    """The nominal model's MuJoCo pointers, views of its MjData and the computed terms."""
+
+    m: int  # MjModel address
+    d: int  # MjData address
+    qpos: np.ndarray  # views of the nominal MjData
+    qvel: np.ndarray
+    site_xpos: np.ndarray
+    tcp_site: np.int32
+    scales: np.ndarray  # (1 - dM, 1 - dC, 1 - dG)
+    full_m: np.ndarray  # (nv, nv) work buffer
+    jacp: np.ndarray  # (3, nv) work buffer
+    bias: np.ndarray  # (nv,) work buffer
+    plus: np.ndarray  # (nv,) work buffer
+    qd: np.ndarray  # the measured q' of the last update
+    gravity: np.ndarray  # G(q), unscaled
+    M: np.ndarray  # M0(q)
+    G: np.ndarray  # G0(q)
+    tcp: np.ndarray  # TCP position p(q)
+    jac: np.ndarray  # translational TCP Jacobian J(q)
+
+
+@njit(cache=True, inline="always")
+def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.ndarray) -> None:
+    """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
+    nom.qpos[:] = q
+    nom.qvel[:] = 0.0
+    nom.qd[:] = qd
+    ccall(fns.kinematics, (nom.m, nom.d))
+    ccall(fns.com_pos, (nom.m, nom.d))
+    ccall(fns.crb, (nom.m, nom.d))
+    ccall(fns.full_m, (nom.m, nom.d, nom.full_m.ctypes.data))
+    # With q' = 0 the bias force is gravity alone.
+    ccall(fns.com_vel, (nom.m, nom.d))
+    ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
+    ccall(fns.jac_site, (nom.m, nom.d, nom.jacp.ctypes.data, np.int64(0), nom.tcp_site))
+    for i in range(N_JOINTS):
+        for j in range(N_JOINTS):
+            nom.M[i, j] = nom.scales[0] * nom.full_m[i, j]
+            nom.jac[i, j] = nom.jacp[i, j]
+        nom.gravity[i] = nom.bias[i]
+        nom.G[i] = nom.scales[2] * nom.bias[i]
+        nom.tcp[i] = nom.site_xpos[nom.tcp_site, i]
+
+
+@njit(cache=True, inline="always")
+def nominal_bias(fns: MjFunctions, nom: NominalArrays) -> None:
+    """MuJoCo's bias force (C(q, x) x + G) at the velocity in nom.qvel, unscaled, into nom.bias."""
+    ccall(fns.com_vel, (nom.m, nom.d))
+    ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
+
+
+@njit(cache=True)
+def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """C0(q, q') v in Christoffel form: [h(q' + v) - h(q' - v)] / 4.
+
+    h(x) = C(q, x) x is quadratic in x, so the difference is exact; gravity cancels in it.
+    """
+    if out is None:
+        out = np.empty(N_JOINTS)
+    for i in range(N_JOINTS):
+        nom.qvel[i] = nom.qd[i] + v[i]
+    nominal_bias(fns, nom)
+    nom.plus[:] = nom.bias
+    for i in range(N_JOINTS):
+        nom.qvel[i] = nom.qd[i] - v[i]
+    nominal_bias(fns, nom)
+    for i in range(N_JOINTS):
+        out[i] = nom.scales[1] * 0.25 * (nom.plus[i] - nom.bias[i])
+    return out
+
+
+@njit(cache=True)
+def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays, out: np.ndarray | None = None) -> np.ndarray:
+    """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
+    if out is None:
+        out = np.empty(N_JOINTS)
+    nom.qvel[:] = nom.qd
+    nominal_bias(fns, nom)
+    for i in range(N_JOINTS):
+        out[i] = nom.scales[1] * (nom.bias[i] - nom.gravity[i])
+    return out
+
+
+class NominalModel:
+    """Rigid-body terms of joints 1-3 at a given (q, q'), with the uncertainty scaling of (7).
+
+    Call `update(q, qd)` once per control tick, then read `M`, `G`, `tcp`, `jac` and call
+    `coriolis(v)` for C0(q, q') v. `motor_inertia=False` removes the armature Jm G^2 from
+    the model (EXPERIMENT.md section 11).
+    """
+
+    def __init__(self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True) -> None:
+        self._m = load_robot_model()
+        if not motor_inertia:
+            self._m.dof_armature[:] = 0.0
+        self._d = mujoco.MjData(self._m)
+        self.fns = mj_functions()
+        nv = self._m.nv
+        self.arrays = NominalArrays(
+            self._m._address,
+            self._d._address,
+            self._d.qpos,
+            self._d.qvel,
+            self._d.site_xpos,
+            np.int32(self._m.site("tcp").id),
+            np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
+            np.zeros((nv, nv)),
+            np.zeros((3, nv)),
+            np.zeros(nv),
+            np.zeros(nv),
+            np.zeros(N_JOINTS),
+            np.zeros(N_JOINTS),
+            np.zeros((N_JOINTS, N_JOINTS)),
+            np.zeros(N_JOINTS),
+            np.zeros(3),
+            np.zeros((3, N_JOINTS)),
+        )
+
+    @property
+    def M(self) -> np.ndarray:
+        return self.arrays.M
+
+    @property
+    def G(self) -> np.ndarray:
+        return self.arrays.G
+
+    @property
+    def tcp(self) -> np.ndarray:
+        return self.arrays.tcp
+
+    @property
+    def jac(self) -> np.ndarray:
+        return self.arrays.jac
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
+        nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+
+    def coriolis(self, v: np.ndarray) -> np.ndarray:
+        """C0(q, q') v (see `nominal_coriolis`)."""
+        return nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
+
+    def coriolis_qd(self) -> np.ndarray:
+        """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
+        return nominal_coriolis_qd(self.fns, self.arrays)
