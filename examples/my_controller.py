@@ -2,12 +2,12 @@
 
     tau = -kp x1~ - kd x1~' + G^(q) + J^T S2 lambda_c
 
-It reuses what every built-in controller shares (controllers/base.py HybridController: the
+It reuses what every built-in controller shares (control/base.py HybridController: the
 nominal model, the hybrid position error x1~, the PI force loop lambda_c) and adds the
 nominal gravity torque G^(q) to the PD law (61); kp and kd are the PD baseline's settings
 (`--set pd.kp=...`). Use it in either of two ways:
 
-- Installed as a plugin (entry point group `puma_contact.control`, see pyproject.toml
+- Installed as a plugin (entry point group `puma_contact.controllers`, see pyproject.toml
   beside this file): `pip install ./examples`, then
       puma-contact run --controller gravity_pd --set d_scale=0
       puma-contact compare --controllers gravity_pd,pd --scenarios 1 --duration 10

@@ -15,7 +15,7 @@ import pytest
 
 from puma_contact.experiment.metrics import MetricsAccumulator, compute_metrics, force_window_note
 from puma_contact.recording.signals import BASE_GROUPS, Layout
-from puma_contact.settings import resolve
+from puma_contact.settings import metrics_settings, resolve
 
 LAYOUT = Layout(BASE_GROUPS + (("d_hat", 3),))
 PERIOD = 0.5  # s between the hand-made rows
@@ -147,7 +147,7 @@ def test_settled_from_the_first_tick_of_the_final_stretch_in_band(metrics):
 
 
 def test_blocks_give_the_same_metrics_as_the_whole_run(metrics):
-    acc = MetricsAccumulator(LAYOUT, metric_settings())
+    acc = MetricsAccumulator(LAYOUT, metrics_settings(metric_settings()))
     rows = make_rows(TABLE)
     for block in (rows[:3], rows[3:5], rows[5:5], rows[5:]):  # the late rows span two blocks
         acc.update(block)
@@ -177,7 +177,7 @@ def test_blocks_give_the_same_metrics_as_the_whole_run(metrics):
 )
 def test_settling_time_cases(forces, blocks, expected):
     rows = force_rows(forces)
-    acc = MetricsAccumulator(LAYOUT, metric_settings())
+    acc = MetricsAccumulator(LAYOUT, metrics_settings(metric_settings()))
     start = 0
     for size in blocks:
         acc.update(rows[start : start + size])

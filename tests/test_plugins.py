@@ -27,7 +27,7 @@ def plugin_env(tmp_path_factory) -> dict:
     info = site / "my_controller-0.1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-controller\nVersion: 0.1.0\n")
-    (info / "entry_points.txt").write_text("[puma_contact.control]\ngravity_pd = my_controller:GravityPD\n")
+    (info / "entry_points.txt").write_text("[puma_contact.controllers]\ngravity_pd = my_controller:GravityPD\n")
     return dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
 
 

@@ -15,6 +15,7 @@ import difflib
 import json
 import math
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -402,3 +403,54 @@ def to_toml(settings: Settings, sources: dict[str, str] | None = None) -> str:
             tables.setdefault(table, []).append(line(key, leaf))
     parts = ["\n".join(top)] + [f"[{t}]\n" + "\n".join(lines) for t, lines in tables.items()]
     return "\n\n".join(parts) + "\n"
+
+
+# ----------------------------------------------------------------------- typed sections
+# Each part takes only what it reads, so its signature shows what it depends on. They are
+# built here from validated settings.
+
+
+@dataclass(frozen=True)
+class MetricsSettings:
+    """What the metrics read (docs/experiment.md, section Metrics)."""
+
+    transient: float  # s before the force metrics count
+    settle_band: float  # N
+    settle_hold: float  # s
+    contact_grace: float  # s before a contact loss counts
+    control_period: float  # s
+    torque_limit: tuple[float, ...]  # N m per joint
+
+
+@dataclass(frozen=True)
+class FaultSettings:
+    """What the fault checks read: the [faults] table, the grace time and the period."""
+
+    joint_limit_margin: float  # rad beyond a joint's range
+    plate_stop_margin: float  # m before the plate's far stop
+    max_contact_loss: float  # s without force that is a fault (0: off)
+    contact_grace: float  # s
+    control_period: float  # s
+
+
+def metrics_settings(settings: Settings) -> MetricsSettings:
+    m = settings["metrics"]
+    return MetricsSettings(
+        float(m["transient"]),
+        float(m["settle_band"]),
+        float(m["settle_hold"]),
+        float(m["contact_grace"]),
+        float(settings["control_period"]),
+        tuple(float(x) for x in settings["torque_limit"]),
+    )
+
+
+def fault_settings(settings: Settings) -> FaultSettings:
+    f = settings["faults"]
+    return FaultSettings(
+        float(f["joint_limit_margin"]),
+        float(f["plate_stop_margin"]),
+        float(f["max_contact_loss"]),
+        float(settings["metrics"]["contact_grace"]),
+        float(settings["control_period"]),
+    )

@@ -21,7 +21,7 @@ import numpy as np
 
 from puma_contact.experiment.metrics import MetricsAccumulator
 from puma_contact.recording.signals import BASE_GROUPS, Layout
-from puma_contact.settings import Settings
+from puma_contact.settings import Settings, metrics_settings
 from puma_contact.tasks.tasks import make_task
 from reference.controllers import make_controller
 from reference.faults import FaultMonitor, RunFault
@@ -103,7 +103,7 @@ class Experiment:
         plant.reset(task.initial_q())
         ctrl.reset()
         block = np.empty((s["recording"]["block_ticks"], L.width))
-        metrics = MetricsAccumulator(L, s)
+        metrics = MetricsAccumulator(L, metrics_settings(s))
         kept: list[np.ndarray] = []
         state = {"row": 0, "ticks": 0}
         faults = FaultMonitor(s, plant)

@@ -9,27 +9,27 @@ from puma_contact.settings import Settings
 
 
 class ARHFPC(CompiledController):
-    """The paper's adaptive robust hybrid force/position controller (controllers/arhfpc.py)."""
+    """The paper's adaptive robust hybrid force/position controller (control/arhfpc.py)."""
 
     name, kind = "arhfpc", ARHFPC_KIND
     internal_groups = arhfpc.INTERNALS
 
 
 class PDController(CompiledController):
-    """The PD baseline (61) (controllers/pd.py)."""
+    """The PD baseline (61) (control/pd.py)."""
 
     name, kind = "pd", PD_KIND
 
 
 class SMCController(CompiledController):
-    """The sliding-mode baseline (62) (controllers/smc.py)."""
+    """The sliding-mode baseline (62) (control/smc.py)."""
 
     name, kind = "smc", SMC_KIND
     internal_groups = HybridController.internal_groups + smc.INTERNALS
 
 
 class BacksteppingController(CompiledController):
-    """The backstepping baseline (63) (controllers/backstepping.py)."""
+    """The backstepping baseline (63) (control/backstepping.py)."""
 
     name, kind = "backstepping", BACKSTEPPING_KIND
 

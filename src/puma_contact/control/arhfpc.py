@@ -5,7 +5,7 @@ x2~ (19), RBF network (10)-(12), position law (24), ADS (26)-(27), observer (31)
 force loop (42)-(45), hybrid sum (46). States advance once per tick after the saturated
 torque is known: the filter exactly, the ADS linearly implicitly, the rest by forward Euler.
 The tick itself is `arhfpc_position_law` and `arhfpc_advance`, called by
-controllers/compiled.py.
+control/compiled.py.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ Two kinds of controller share this interface:
   `position_law`); the loop calls it from a Python control callback.
 - `CompiledController`: the built-in ones. Their state and parameters are plain arrays in
   named tuples (`ControllerState`, `ControllerParams`) and every tick runs in numba-compiled
-  functions (controllers/compiled.py), which the compiled loop calls without Python.
+  functions (control/compiled.py), which the compiled loop calls without Python.
   `compute` and `advance` call the very same functions, so tests drive the same code.
 """
 
@@ -118,7 +118,7 @@ class HybridController:
 
 
 class CompiledController(HybridController):
-    """A built-in controller whose tick runs in compiled code (controllers/compiled.py)."""
+    """A built-in controller whose tick runs in compiled code (control/compiled.py)."""
 
     kind = -1
 

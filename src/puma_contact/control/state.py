@@ -1,6 +1,6 @@
 """The compiled controllers' data: parameters and states as named tuples of arrays.
 
-numba compiles the tick functions (controllers/compiled.py) once for these types; every
+numba compiles the tick functions (control/compiled.py) once for these types; every
 built-in controller uses the same two tuples, with zeros where a kind has no such part.
 """
 

@@ -13,9 +13,9 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from puma_contact.plant.plant import Plant
+from puma_contact.plant.plant import PLATE_TRAVEL, Plant
 from puma_contact.robot.model import N_JOINTS
-from puma_contact.settings import Settings
+from puma_contact.settings import FaultSettings
 
 # MuJoCo warnings that mean the physics is no longer trustworthy.
 FATAL_WARNINGS = {
@@ -49,23 +49,23 @@ class FaultChecks(NamedTuple):
     lost_ticks: np.ndarray  # (1,) the count so far
 
 
-def fault_checks(settings: Settings, plant: Plant) -> FaultChecks:
-    f = settings["faults"]
-    travel = 0.0 if plant.spring else 0.5
+def fault_checks(f: FaultSettings, plant: Plant) -> FaultChecks:
+    """What check_faults reads: the plant's views and the limits of `f`."""
+    travel = 0.0 if plant.spring else PLATE_TRAVEL
     return FaultChecks(
         plant.fatal_warnings(),
         np.array([int(w) for w in FATAL_WARNINGS], dtype=np.int64),
         plant.data.qpos,
         plant.model.jnt_range[:N_JOINTS].copy(),
         bool(plant.joint_limits),
-        float(f["joint_limit_margin"]),
+        f.joint_limit_margin,
         plant.arrays.plate_qpos,
         plant.into,
         travel,
-        float(f["plate_stop_margin"]),
+        f.plate_stop_margin,
         # Counted in whole ticks: summing the period would drift past the limit a tick early.
-        round(f["max_contact_loss"] / settings["control_period"]) if f["max_contact_loss"] > 0 else -1,
-        float(settings["metrics"]["contact_grace"]),
+        round(f.max_contact_loss / f.control_period) if f.max_contact_loss > 0 else -1,
+        f.contact_grace,
         np.zeros(1, dtype=np.int64),
     )
 
@@ -94,7 +94,7 @@ def check_faults(fc: FaultChecks, t: float, force: float) -> tuple[int, int, flo
     return NO_FAULT, 0, 0.0
 
 
-def describe(code: int, index: int, value: float, t: float, settings: Settings) -> str:
+def describe(code: int, index: int, value: float, t: float, f: FaultSettings) -> str:
     """The one-line message of a fault code."""
     if code == NON_FINITE:
         return f"non-finite state or torque at t={t:.3f} s"
@@ -104,4 +104,4 @@ def describe(code: int, index: int, value: float, t: float, settings: Settings) 
         return f"joint {index + 1} is {value:.3f} rad beyond its range at t={t:.3f} s"
     if code == PLATE_STOP:
         return f"the wall was driven into its upper stop at t={t:.3f} s"
-    return f"contact lost for more than {settings['faults']['max_contact_loss']:g} s at t={t:.3f} s"
+    return f"contact lost for more than {f.max_contact_loss:g} s at t={t:.3f} s"

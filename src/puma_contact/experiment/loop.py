@@ -66,7 +66,7 @@ from puma_contact.plant.plant import (
 from puma_contact.recording.signals import BASE_GROUPS, Layout
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
-from puma_contact.settings import Settings
+from puma_contact.settings import Settings, fault_settings, metrics_settings
 from puma_contact.tasks.tasks import ReferenceBlock, make_task
 
 CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
@@ -267,7 +267,8 @@ class Experiment:
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
         self.substeps = round(settings["control_period"] / settings["dt"])
         self.ticks = round(settings["duration"] / settings["control_period"])
-        self._faults = fault_checks(settings, self.plant)
+        self._fault_settings = fault_settings(settings)
+        self._faults = fault_checks(self._fault_settings, self.plant)
         self._columns = Columns.of(self.layout, self.controller.internals_size)
         self._scaled = SATURATION_MODES[settings["saturation"]]
         self._tick_state: dict = {}
@@ -282,7 +283,7 @@ class Experiment:
         plant.reset(self.task.initial_q())
         self.controller.reset()
         block = np.empty((s["recording"]["block_ticks"], L.width))
-        metrics = MetricsAccumulator(L, s)
+        metrics = MetricsAccumulator(L, metrics_settings(s))
         kept: list[np.ndarray] = []
         state = {"row": 0, "ticks": 0}
         writer = BackgroundSinks(sinks) if sinks else None
@@ -385,7 +386,7 @@ class Experiment:
         if plant.arrays.scalars[TIME] != plant.data.time:
             raise RuntimeError("the compiled loop's clock differs from MuJoCo's")
         if code != NO_FAULT:
-            return done, describe(code, index, value, float(times[done]), self.settings)
+            return done, describe(code, index, value, float(times[done]), self._fault_settings)
         return done, ""
 
     # ------------------------------------------------------------------ the Python path
@@ -440,10 +441,10 @@ class Experiment:
         row[cols.at_limit] = joints_at_limit(self._faults)
         row[cols.internals :] = ctrl.internals()
         if not np.isfinite(row).all():
-            tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self.settings)
+            tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self._fault_settings)
             return
         code, index, value = check_faults(self._faults, meas.t, meas.force)
         if code != NO_FAULT:
-            tick["fault"] = describe(code, index, value, meas.t, self.settings)
+            tick["fault"] = describe(code, index, value, meas.t, self._fault_settings)
             return
         tick["i"] += 1

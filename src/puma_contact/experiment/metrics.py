@@ -11,24 +11,23 @@ import math
 import numpy as np
 
 from puma_contact.recording.signals import Layout
-from puma_contact.settings import Settings
+from puma_contact.settings import MetricsSettings, Settings, metrics_settings
 
 
 class MetricsAccumulator:
     """Sums, maxima and crossing times over the rows seen so far."""
 
-    def __init__(self, layout: Layout, settings: Settings) -> None:
+    def __init__(self, layout: Layout, m: MetricsSettings) -> None:
         self._layout = layout
-        m = settings["metrics"]
         # Tick times are sums of float steps (tick 2000 is at 1.9999999999996 s): compare them
         # with the windows' starts to within half a control period.
-        self._slack = 0.5 * settings["control_period"]
-        self._transient = m["transient"] - self._slack
-        self._band = m["settle_band"]
-        self._hold = m["settle_hold"]
-        self._grace = m["contact_grace"] - self._slack
-        self._period = settings["control_period"]
-        self._limit = np.array(settings["torque_limit"])
+        self._slack = 0.5 * m.control_period
+        self._transient = m.transient - self._slack
+        self._band = m.settle_band
+        self._hold = m.settle_hold
+        self._grace = m.contact_grace - self._slack
+        self._period = m.control_period
+        self._limit = np.array(m.torque_limit)
         self._has_observer = "d_hat" in layout.slices
         self.n = 0
         self._rse = 0.0
@@ -131,6 +130,6 @@ def force_window_note(settings: Settings) -> str | None:
 
 def compute_metrics(rows: np.ndarray, layout: Layout, settings: Settings) -> dict[str, float | bool]:
     """Metrics of a whole run's rows."""
-    acc = MetricsAccumulator(layout, settings)
+    acc = MetricsAccumulator(layout, metrics_settings(settings))
     acc.update(rows)
     return acc.result()

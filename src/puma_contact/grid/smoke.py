@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from puma_contact.experiment.runner import run_recorded
 from puma_contact.grid.backends import Cell, run_grid
 from puma_contact.recording.readback import read_recording
-from puma_contact.experiment.runner import run_recorded
 from puma_contact.settings import CHOICES, resolve
 
 
