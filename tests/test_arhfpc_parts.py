@@ -588,7 +588,7 @@ def test_fuzzy_gains_match_hand_inference_between_corners():
 
 def test_memberships_are_triangles_that_sum_to_one():
     for x in np.linspace(-50.0, 50.0, 1001):
-        m = memberships(float(x), 20.0)
+        m = np.array(memberships(float(x), 20.0))
         assert np.all(m >= 0.0)
         assert m.sum() == pytest.approx(1.0, abs=1e-15)
         np.testing.assert_allclose(m, tri(float(x), 20.0), atol=1e-15)

@@ -264,7 +264,9 @@ def test_the_sinks_thread_gets_every_block_in_order_as_a_copy():
     got = []
     result = exp.simulate(sinks=(got.append,))
     assert [len(b) for b in got] == [120, 120, 120, 120, 20]
-    np.testing.assert_array_equal(np.concatenate(got), result.rows)  # the loop's buffer is reused
+    # the loop's buffer is reused: each block must be a copy, with its own ticks
+    np.testing.assert_allclose(np.concatenate(got)[:, exp.layout["t"]][:, 0], np.arange(500) * 1e-3, atol=1e-9)
+    np.testing.assert_array_equal(np.concatenate(got), result.rows)
 
 
 def test_a_sink_that_fails_ends_the_run_as_a_fault_one_block_later():

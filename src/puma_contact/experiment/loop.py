@@ -292,8 +292,10 @@ class Experiment:
             rows = block[: state["row"]]
             state["row"] = 0
             metrics.update(rows)
+            if keep_rows or writer is not None:
+                rows = rows.copy()  # the loop reuses its block; the kept rows and the sinks share the copy
             if keep_rows:
-                kept.append(rows.copy())
+                kept.append(rows)
             if writer is not None:
                 writer.submit(rows, last)
 

@@ -2,10 +2,10 @@
 
 Encoding, compressing and writing a block of ticks costs about as much as simulating it.
 The compiled loop releases the GIL, so a second thread writes block k while the loop
-simulates block k + 1. The blocks reach every sink in order, as copies (the loop reuses its
-buffer). A sink's exception is kept and raised in the loop's thread at the next block or at
-the end, so a full disk still ends the run as a fault, one block later than the write that
-failed.
+simulates block k + 1. The blocks reach every sink in order; a block handed over must not
+change afterwards (the loop hands over a copy of its buffer). A sink's exception is kept
+and raised in the loop's thread at the next block or at the end, so a full disk still ends
+the run as a fault, one block later than the write that failed.
 """
 
 from __future__ import annotations
@@ -41,13 +41,13 @@ class BackgroundSinks:
                 self._error = exc
 
     def submit(self, rows: np.ndarray, last: bool = False) -> None:
-        """Queue a copy of a block (waiting while DEPTH blocks are queued). Before any but the
-        last block, a sink's earlier exception is raised instead; `close` returns it after
-        the last."""
+        """Queue a block (waiting while DEPTH blocks are queued); it must not change afterwards.
+        Before any but the last block, a sink's earlier exception is raised instead; `close`
+        returns it after the last."""
         if self._error is not None and not last:
             error, self._error = self._error, None
             raise error
-        self._queue.put(rows.copy())
+        self._queue.put(rows)
 
     def close(self) -> BaseException | None:
         """Wait until every queued block is written; the exception a sink raised, if any."""

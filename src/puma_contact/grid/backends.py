@@ -149,7 +149,7 @@ def map_in_processes(fn: Callable[..., Any], items: list[tuple], jobs: int) -> l
             check_stop()
             results.append(fn(*item))
         return results
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
+    pool = _worker_pool(min(jobs, len(items)))
     futures = [pool.submit(fn, *item) for item in items]
     try:
         pending = set(futures)
@@ -157,13 +157,22 @@ def map_in_processes(fn: Callable[..., Any], items: list[tuple], jobs: int) -> l
             _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             check_stop()
     except GridInterrupted:
-        for process in list(getattr(pool, "_processes", {}).values()):
-            if process.is_alive():
-                os.kill(process.pid, signal.SIGTERM)
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop_workers(pool)
         raise
     pool.shutdown(wait=True)
     return [future.result() for future in futures]
+
+
+def _worker_pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGTERM the pool's live workers (a run in progress closes its recording), then wait."""
+    for process in list(getattr(pool, "_processes", {}).values()):
+        if process.is_alive():
+            os.kill(process.pid, signal.SIGTERM)
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, dict[str, Any]]]:
@@ -173,7 +182,7 @@ def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, 
             yield i, worker(cell)
             check_stop()
         return
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(),))
+    pool = _worker_pool(jobs)
     futures = {pool.submit(worker, cell): i for i, cell in enumerate(cells)}
     reported = set()
     try:
@@ -189,10 +198,7 @@ def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, 
     except GridInterrupted:
         for future in futures:
             future.cancel()
-        for process in list(getattr(pool, "_processes", {}).values()):
-            if process.is_alive():
-                os.kill(process.pid, signal.SIGTERM)
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop_workers(pool)
         # Runs that finished (or stopped at the signal) after the last look still get their rows.
         for future, i in futures.items():
             row = _outcome(cells[i], future) if future not in reported and future.done() else None

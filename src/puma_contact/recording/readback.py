@@ -16,6 +16,7 @@ from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata
 from numba import njit
 
+from puma_contact.recording.mcap_writer import MCAP0_MAGIC
 from puma_contact.recording.protobuf_schema import FixedEncoder
 from puma_contact.recording.recorder import CONTROLLER_TOPIC, STATUS_TOPIC, topic_groups
 from puma_contact.recording.signals import Layout
@@ -24,7 +25,6 @@ from puma_contact.settings import SettingsError
 _RECORD = struct.Struct("<BQ")  # opcode, record length
 _MESSAGE = struct.Struct("<HIQ")  # channel id, sequence, log time (publish time follows)
 _MESSAGE_SIZE = _MESSAGE.size + 8
-MCAP0_MAGIC = b"\x89MCAP0\r\n"
 # Records read past: indexes, statistics and the summary's copies of schemas and channels.
 _SKIPPED = {
     Opcode.MESSAGE_INDEX,

@@ -42,16 +42,10 @@ DKI_RULES = np.array([[-1.0, -1.0, 0.0], [1.0, 1.0, 1.0], [0.0, -1.0, -1.0]])
 
 
 @njit(cache=True)
-def grades(x: float, scale: float) -> tuple[float, float, float]:
+def memberships(x: float, scale: float) -> tuple[float, float, float]:
     """Triangular fuzzy sets N, Z, P on x / scale, saturated at +-1 (they sum to 1)."""
     u = min(max(x / scale, -1.0), 1.0)
     return max(-u, 0.0), 1.0 - abs(u), max(u, 0.0)
-
-
-@njit(cache=True)
-def memberships(x: float, scale: float) -> np.ndarray:
-    """The grades of `grades` as an array (N, Z, P)."""
-    return np.array(grades(x, scale))
 
 
 @njit(cache=True)
@@ -64,7 +58,7 @@ def fuzzy_gains(
     dki_step: float,
 ) -> tuple[float, float]:
     """(dKp, dKi) of (42): singleton fuzzification, product inference, centre average."""
-    of_error, of_rate = grades(error, error_scale), grades(error_rate, rate_scale)
+    of_error, of_rate = memberships(error, error_scale), memberships(error_rate, rate_scale)
     total, kp, ki = 0.0, 0.0, 0.0
     for i in range(3):
         for j in range(3):
