@@ -11,8 +11,8 @@ from puma_contact.control import CONTROLLERS
 from puma_contact.control.base import HybridController
 from puma_contact.control.pd import pd_law
 from puma_contact.experiment import runner
-from puma_contact.experiment.loop import Experiment, StopRequest
-from puma_contact.interfaces import RunFault
+from puma_contact.experiment.loop import Experiment
+from puma_contact.interfaces import RunFault, StopRequest
 from puma_contact.recording.readback import read_recording
 from puma_contact.robot.model import load_scene_model
 from puma_contact.settings import fault_settings, resolve

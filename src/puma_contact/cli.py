@@ -25,8 +25,9 @@ from typing import Any, NoReturn
 import numpy as np
 
 from puma_contact import settings as settings_mod
-from puma_contact.experiment.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.experiment.loop import EXIT_CODES, install_stop_handlers
 from puma_contact.grid.backends import GridInterrupted
+from puma_contact.interfaces import StopRequest
 from puma_contact.plugins import controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
 from puma_contact.recording.targets import RerunTargets, require_display, require_reachable

@@ -28,8 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from puma_contact import settings as settings_mod
-from puma_contact.experiment.loop import EXIT_CODES, StopRequest, install_stop_handlers
+from puma_contact.experiment.loop import EXIT_CODES, install_stop_handlers
 from puma_contact.experiment.runner import run_recorded
+from puma_contact.interfaces import StopRequest
 from puma_contact.recording.outputs import write_new
 from puma_contact.recording.readback import read_recording
 from puma_contact.recording.recorder import settings_hash

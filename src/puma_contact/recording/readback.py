@@ -241,9 +241,9 @@ def _fixed_payloads(topic: str, segments: list[Segment], n: int, size: int) -> n
     return np.concatenate(blocks)[:n]
 
 
-def _decode(topic: str, fields: tuple, payloads: np.ndarray) -> np.ndarray:
+def _decode(topic: str, encoder: FixedEncoder, payloads: np.ndarray) -> np.ndarray:
     """Decode one topic's messages (rows of bytes); every one must have the field tags."""
-    encoder = FixedEncoder(fields)
+    fields = encoder.fields
     decoded = np.ascontiguousarray(payloads).view(encoder.dtype)[:, 0]
     template = encoder.encode_block(np.zeros(1), {name: np.zeros((1, n) if n > 1 else 1) for name, n in fields})
     for name in encoder.dtype.names or ():
@@ -275,8 +275,9 @@ def read_recording(path: Path) -> Recording:
         rows = np.empty((n, layout.width))
         if n:
             for topic, fields in topics.items():
-                size = FixedEncoder(fields).dtype.itemsize
-                decoded = _decode(topic, fields, _fixed_payloads(topic, segments[topic], n, size))
+                encoder = FixedEncoder(fields)
+                payloads = _fixed_payloads(topic, segments[topic], n, encoder.dtype.itemsize)
+                decoded = _decode(topic, encoder, payloads)
                 rows[:, layout["t"]] = decoded["t"][:, None]
                 for name, _size in fields:
                     rows[:, layout[name]] = decoded[name].reshape(n, -1)
