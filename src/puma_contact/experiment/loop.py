@@ -247,6 +247,24 @@ def compile_notice() -> bool:
     return True
 
 
+class Chunk(NamedTuple):
+    """The ticks of one chunk: their clock, their references, and the clock after them."""
+
+    times: np.ndarray
+    ref: ReferenceBlock
+    t_end: float
+
+
+def chunk_sizes(ticks: int, block_ticks: int) -> Iterator[int]:
+    """The loop's chunks of a run: at most CHUNK_TICKS ticks, never across the end of a block."""
+    done = row = 0
+    while done < ticks:
+        n = min(CHUNK_TICKS, block_ticks - row, ticks - done)
+        yield n
+        done += n
+        row = (row + n) % block_ticks
+
+
 def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
     """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way."""
     if n == 0:
@@ -286,38 +304,44 @@ class Experiment:
         metrics = MetricsAccumulator(L, metrics_settings(s))
         kept: list[np.ndarray] = []
         state = {"row": 0, "ticks": 0}
-        writer = BackgroundSinks(sinks) if sinks else None
-
-        def flush(last: bool = False) -> None:
-            rows = block[: state["row"]]
-            state["row"] = 0
-            metrics.update(rows)
-            if keep_rows or writer is not None:
-                rows = rows.copy()  # the loop reuses its block; the kept rows and the sinks share the copy
-            if keep_rows:
-                kept.append(rows)
-            if writer is not None:
-                writer.submit(rows, last)
 
         compiled = isinstance(self.controller, CompiledController)
         if compiled:
             # Compile (once per install) or load the compiled loop before the clock starts,
             # so that the run's speed is the loop's own.
             compiling, begin = compile_notice(), time.perf_counter()
-            self._compiled_chunk(block, 0, 0)
+            self._compiled_chunk(block, 0, self._references(0.0, 0))
             if compiling:
                 print(f"puma-contact: compiled in {time.perf_counter() - begin:.0f} s", file=sys.stderr, flush=True)
         run_chunk = self._compiled_chunk if compiled else self._python_chunk
+        # The metrics, the sinks and the next chunk's references run in a thread beside the
+        # loop (sinks.py), on a copy of each block: the loop reuses its buffer.
+        helper = BackgroundSinks(sinks, tally=metrics.update)
+
+        def flush(last: bool = False) -> None:
+            rows = block[: state["row"]].copy()
+            state["row"] = 0
+            if keep_rows:
+                kept.append(rows)
+            helper.submit(rows, last)
+
+        sizes = chunk_sizes(self.ticks, len(block))
+        plant.sync_clock()
         start = time.perf_counter()
         status, reason = "completed", ""
         try:
             with self._python_callback():
-                while state["ticks"] < self.ticks:
+                n = next(sizes, 0)
+                upcoming = helper.prefetch(self._references, float(plant.arrays.scalars[TIME]), n) if n else None
+                while upcoming is not None:
                     if StopRequest.signal_name:
                         raise KeyboardInterrupt
-                    n = min(CHUNK_TICKS, len(block) - state["row"], self.ticks - state["ticks"])
+                    refs = upcoming.result()
+                    n = next(sizes, 0)
+                    # The chunk after this one, if this one runs to its end.
+                    upcoming = helper.prefetch(self._references, refs.t_end, n) if n else None
                     try:
-                        done, fault = run_chunk(block, state["row"], n)
+                        done, fault = run_chunk(block, state["row"], refs)
                     except BaseException:
                         # A Python controller raised inside the callback: keep its completed ticks.
                         done = self._tick_state.get("i", 0)
@@ -341,7 +365,7 @@ class Experiment:
             status, reason = "interrupted", f"{by} at t={plant.time:.3f} s"
         finally:
             flush(last=True)
-            error = writer.close() if writer is not None else None
+            error = helper.close()
         if isinstance(error, RunFault):  # the last full blocks could not be written
             if status == "completed":
                 status, reason = "fault", str(error)
@@ -353,16 +377,17 @@ class Experiment:
             s, L, metrics.result(), status, reason, state["ticks"], state["ticks"] * s["control_period"], wall, rows
         )
 
-    def _references(self, n: int) -> tuple[np.ndarray, ReferenceBlock]:
-        self.plant.sync_clock()
-        times = tick_times(self.plant.arrays.scalars[TIME], self.settings["dt"], self.substeps, n)
-        return times, self.task.reference_block(times)
+    def _references(self, t0: float, n: int) -> Chunk:
+        """The n ticks from clock t0: their times and references, and the clock after them."""
+        times = tick_times(t0, self.settings["dt"], self.substeps, n + 1)
+        return Chunk(times[:n], self.task.reference_block(times[:n]), float(times[n]))
 
-    def _compiled_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
-        """n ticks in compiled code: (ticks completed, the fault that stopped them or "")."""
+    def _compiled_chunk(self, block: np.ndarray, row0: int, chunk: Chunk) -> tuple[int, str]:
+        """A chunk's ticks in compiled code: (ticks completed, the fault that stopped them or "")."""
         plant, ctrl = self.plant, self.controller
         assert isinstance(ctrl, CompiledController)
-        times, ref = self._references(n)
+        times, ref = chunk.times, chunk.ref
+        plant.sync_clock()
         done, code, index, value = run_ticks(
             plant.fns,
             plant.arrays,
@@ -401,10 +426,12 @@ class Experiment:
         with control_callback(self._on_control):
             yield
 
-    def _python_chunk(self, block: np.ndarray, row0: int, n: int) -> tuple[int, str]:
-        """n ticks with the controller called from MuJoCo's control callback."""
-        _, ref = self._references(n)
-        tick: dict[str, Any] = {"i": 0, "k": 0, "block": block, "row0": row0, "ref": ref, "fault": ""}
+    def _python_chunk(self, block: np.ndarray, row0: int, chunk: Chunk) -> tuple[int, str]:
+        """A chunk's ticks with the controller called from MuJoCo's control callback."""
+        n = len(chunk.times)
+        if n and chunk.times[0] != self.plant.data.time:
+            raise RuntimeError(f"plant clock {self.plant.data.time!r} differs from the reference's {chunk.times[0]!r}")
+        tick: dict[str, Any] = {"i": 0, "k": 0, "block": block, "row0": row0, "ref": chunk.ref, "fault": ""}
         self._tick_state = tick
         for _ in range(n * self.substeps):
             self.plant.step()

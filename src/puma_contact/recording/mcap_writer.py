@@ -31,7 +31,6 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
-    Message,
     Metadata,
     MetadataIndex,
     Schema,
@@ -49,6 +48,7 @@ _HEADER = [
     ("publish_time", "<u8"),
 ]
 _HEADER_SIZE = 31  # opcode, record length, channel id, sequence, log and publish time
+_MESSAGE = struct.Struct("<BQHIQQ")  # the same header, for one message
 _INDEX_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("records_length", "<u4")])
 
 
@@ -169,13 +169,13 @@ class McapWriter:
                 self._counts[channel] += len(records)
             parts.append(records.tobytes())
             offset += len(parts[-1])
-        builder = RecordBuilder()
+        # The other messages one by one, packed here: mcap's Message.write costs about 12 us each.
         for channel, log_time, data in self._pending:
-            start = builder.count
-            Message(channel_id=channel, log_time=log_time, data=data, publish_time=log_time, sequence=0).write(builder)
-            index[channel].append(np.array([[log_time, offset + start]], dtype=np.uint64))
+            index[channel].append(np.array([[log_time, offset]], dtype=np.uint64))
             self._counts[channel] += 1
-        parts.append(builder.end())
+            parts.append(_MESSAGE.pack(Opcode.MESSAGE, _HEADER_SIZE - 9 + len(data), channel, 0, log_time, log_time))
+            parts.append(data)
+            offset += _HEADER_SIZE + len(data)
         return b"".join(parts), index
 
     def flush(self) -> None:

@@ -35,9 +35,10 @@ FORCE_ARROW_SCALE = 0.005  # m per N: 20 N is a 10 cm arrow
 TRAIL_EVERY = 50  # ticks between trail points (20 Hz)
 # A stream that only goes to a file is sent in batches of this many ticks (5 s at 1 kHz):
 # larger chunks than block by block, which the viewer loads faster (`rerun rrd stats`: 207
-# chunks for 30 s against a lower bound of 36), while most batches are still sent from the
-# sinks' thread during the run (one 30 s batch was all sent at the end, after the loop).
-# Live streams are sent block by block so that the viewer follows the run.
+# chunks for 30 s against a lower bound of 36), and less work: Rerun's cost is mostly per
+# send, so a 5 s run sent as one batch took 4.30x the floor against 4.86x in five (median of
+# 9 interleaved pairs). Live streams are sent block by block so that the viewer follows the
+# run.
 SAVE_BATCH_TICKS = 5_000
 TORQUE_SERIES = (
     ("commanded", "tau{i} commanded", [230, 120, 30]),
@@ -182,8 +183,9 @@ class RerunSink:
             self.rec.spawn(connect=not sinks, hide_welcome_screen=True, default_blueprint=bp)
             if sinks:  # spawn() replaces the sinks; stream to the viewer as well
                 self.rec.set_sinks(*sinks, rr.GrpcSink("rerun+http://127.0.0.1:9876/proxy"), default_blueprint=bp)
-        model = scene_from_files(mjcf)
-        self._poses = BodyPoses(model, settings["wall"])
+        self._model = scene_from_files(mjcf)
+        self._poses = BodyPoses(self._model, settings["wall"])
+        self._static_logged = False  # at the first block, from the sinks' thread
         period = settings["control_period"]
         self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * period)))
         self._limits = np.array(settings["torque_limit"])
@@ -192,10 +194,12 @@ class RerunSink:
         self._batch_ticks = 1 if live else SAVE_BATCH_TICKS
         self._trail_ticks = settings["recording"]["block_ticks"]
         self._pending: list[np.ndarray] = []
-        self._log_static(model)
 
-    def _log_static(self, model) -> None:
-        rec = self.rec
+    def _log_static(self) -> None:
+        """The scene, the desired path and the series' styles (static), logged once: from
+        the sinks' thread at the first block, while the loop runs."""
+        rec, model = self.rec, self._model
+        self._static_logged = True
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for s in shapes(model):
             base = "world" if s.body == "world" else f"world/{s.body}"
@@ -218,9 +222,11 @@ class RerunSink:
             series(f"signals/force/{name}", label, color)
 
     def __call__(self, rows: np.ndarray) -> None:
+        if not self._static_logged:
+            self._log_static()
         if len(rows) == 0:
             return
-        self._pending.append(rows.copy())
+        self._pending.append(rows)  # the loop's copy, which does not change
         if sum(len(r) for r in self._pending) >= self._batch_ticks:
             self._send()
 
@@ -298,6 +304,8 @@ class RerunSink:
 
         With serve_wait the stream stays open (the server keeps its buffer for viewers that
         join late) until `serve_until_stopped` returns."""
+        if not self._static_logged:  # the run ended before its first block
+            self._log_static()
         self._send()
         self.rec.set_time(TIMELINE, duration=_ns(sim_time))
         level = rr.TextLogLevel.INFO if status == "completed" else rr.TextLogLevel.ERROR

@@ -7,6 +7,8 @@ replay of its recording compute them the same way, from the MJCF attached to the
 
 from __future__ import annotations
 
+import copy
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -37,9 +39,16 @@ class Shape:
 
 
 def scene_from_files(files: dict[str, str]) -> mujoco.MjModel:
-    """Compile the scene from MJCF texts (the recording's attachments or the package's files)."""
-    assets = {name: text.encode() for name, text in files.items() if name != SCENE_FILE}
-    return mujoco.MjModel.from_xml_string(files[SCENE_FILE], assets)
+    """Compile the scene from MJCF texts (the recording's attachments or the package's files);
+    a copy of its own."""
+    return copy.copy(_scene(tuple(sorted(files.items()))))
+
+
+@functools.lru_cache(maxsize=8)  # a run's recorder and viewer compile the same texts: 1.5 ms each
+def _scene(files: tuple[tuple[str, str], ...]) -> mujoco.MjModel:
+    texts = dict(files)
+    assets = {name: text.encode() for name, text in texts.items() if name != SCENE_FILE}
+    return mujoco.MjModel.from_xml_string(texts[SCENE_FILE], assets)
 
 
 _KINDS = {
