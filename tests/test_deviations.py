@@ -12,7 +12,7 @@ from puma_contact.control.parts.hybrid import position_error
 from puma_contact.experiment.loop import Experiment
 from puma_contact.interfaces import Measurement
 from puma_contact.robot.model import NominalModel
-from puma_contact.settings import resolve
+from puma_contact.settings import control_settings, resolve
 from puma_contact.tasks.tasks import Reference
 
 QUIET = {"d_scale": 0.0, "tau_d_scale": 0.0, "duration": 4.0, "controller": "pd"}
@@ -61,7 +61,7 @@ def test_d8_observer_takes_a_static_push_for_no_disturbance():
     Without the contact-force term in Psi tau the same data would read as a disturbance.
     """
     s = resolve(overrides={"controller": "arhfpc", "d_scale": 0.0})
-    ctrl = ARHFPC(s)
+    ctrl = ARHFPC(control_settings(s))
     ctrl.reset()
     q = np.array([0.0, -0.03, 0.03])
     nom = NominalModel()

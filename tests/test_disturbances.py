@@ -16,7 +16,7 @@ from scipy.integrate import quad
 
 from puma_contact.plant import disturbances
 from puma_contact.plant.plant import Plant
-from puma_contact.settings import resolve
+from puma_contact.settings import plant_settings, resolve
 
 PAPER_FRICTION = dict(phi1=0.2, gamma1=1.0, phi2=0.5, gamma2=0.5, phi3=0.5, gamma3=0.5)
 TIMES = np.linspace(-3.0, 40.0, 431)
@@ -110,7 +110,7 @@ def test_mismatched_integral_derivative_is_d():
 
 
 def make_plant(**overrides) -> Plant:
-    return Plant(resolve(overrides=overrides))
+    return Plant(plant_settings(resolve(overrides=overrides)))
 
 
 def set_state(plant: Plant, t: float, q: np.ndarray, qd: np.ndarray) -> None:

@@ -11,7 +11,7 @@ from puma_contact.experiment import runner
 from puma_contact.experiment.loop import Experiment
 from puma_contact.plant.plant import Plant
 from puma_contact.recording.readback import read_recording
-from puma_contact.settings import resolve
+from puma_contact.settings import plant_settings, resolve
 from puma_contact.tasks.tasks import make_task
 
 SPRING = {"wall.model": "spring", "controller": "pd", "duration": 0.5}
@@ -67,10 +67,10 @@ def test_two_sided_spring_pulls_on_the_free_side_and_one_sided_does_not(tmp_path
 def test_spring_force_acts_on_the_tcp_out_of_the_wall(side):
     """The generalized force of the applied wrench is J_tcp^T F with F = -into lambda e_z."""
     q, into = np.array([0.2, -0.3, 0.4]), 1.0 if side == "above" else -1.0
-    probe = Plant(resolve(overrides=SPRING))
+    probe = Plant(plant_settings(resolve(overrides=SPRING)))
     probe.reset(q)
     x_e = probe.tcp_position()[2] - into * 0.05  # the TCP 5 cm inside the wall
-    plant = Plant(resolve(overrides={**SPRING, "wall.side": side, "wall.x_e": x_e, "tau_d_scale": 0.0}))
+    plant = Plant(plant_settings(resolve(overrides={**SPRING, "wall.side": side, "wall.x_e": x_e, "tau_d_scale": 0.0})))
     plant.reset(q)
     plant.step()
     m, d = plant.model, plant.data
@@ -112,10 +112,10 @@ def test_table_below_is_pressed_downwards_within_the_joint_ranges():
 
 def test_motor_inertia_and_joint_limits_can_be_removed():
     s = resolve(overrides={"robot.motor_inertia": False, "robot.joint_limits": False})
-    plant = Plant(s)
+    plant = Plant(plant_settings(s))
     assert (plant.model.dof_armature[:3] == 0.0).all()
     assert (plant.model.jnt_limited[:3] == 0).all()
-    default = Plant(resolve())
+    default = Plant(plant_settings(resolve()))
     np.testing.assert_allclose(default.model.dof_armature[:3], [0.784030, 2.324815, 0.576873])
     from puma_contact.control import make_controller
 

@@ -26,7 +26,7 @@ from puma_contact.control.parts.filters import filter_decay
 from puma_contact.control.state import ControllerParams
 from puma_contact.experiment.loop import Experiment
 from puma_contact.plant.plant import FORCE, SLIP_TIME, TIME, Plant, PlantArrays
-from puma_contact.settings import resolve
+from puma_contact.settings import plant_settings, resolve
 
 CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
 CASES = [(c, s, t) for c in CONTROLLERS for s in (1, 3) for t in ("plate_sweep", "paper_joint")]
@@ -278,7 +278,7 @@ PLANT_CASES = [{}, {"tau_d_amplitude": 5.0}, {"disturbance_seed": 3}, {"d_scale"
 def test_plant_step_matches_the_reference_step(overrides):
     s, samples = plant_steps(overrides)
     assert any(force > 0 for *_, force in samples)  # the contact is in the samples
-    assert step_errors(Plant(s), samples) < STEP_TOLERANCE
+    assert step_errors(Plant(plant_settings(s)), samples) < STEP_TOLERANCE
 
 
 DISTURBANCE_COEFFICIENTS = ("friction", "tau_d_amplitude", "d_scale")
@@ -287,7 +287,7 @@ DISTURBANCE_COEFFICIENTS = ("friction", "tau_d_amplitude", "d_scale")
 @pytest.mark.parametrize("field", DISTURBANCE_COEFFICIENTS)
 def test_the_step_check_fails_when_a_disturbance_coefficient_changes_by_1e_6(field):
     s, samples = plant_steps({}, steps=300, every=10)
-    plant = Plant(s)
+    plant = Plant(plant_settings(s))
     value = getattr(plant.arrays, field)
     indices = range(value.size) if isinstance(value, np.ndarray) else range(1)
     for i in indices:

@@ -15,7 +15,7 @@ from puma_contact.experiment.loop import Experiment
 from puma_contact.interfaces import RunFault, StopRequest
 from puma_contact.recording.readback import read_recording
 from puma_contact.robot.model import load_scene_model
-from puma_contact.settings import fault_settings, resolve
+from puma_contact.settings import fault_settings, plant_settings, resolve
 
 PD_RUN = {"scenario": 1, "controller": "pd", "d_scale": 1.0, "duration": 0.5}
 
@@ -389,7 +389,7 @@ def test_contact_loss_fault_fires_after_exactly_the_allowed_time():
 
     s = pd_settings()
     s["faults"]["max_contact_loss"] = 0.05
-    plant = Plant(s)
+    plant = Plant(plant_settings(s))
     plant.reset(make_task(s).initial_q())
     checks = fault_checks(fault_settings(s), plant)
     t0 = s["metrics"]["contact_grace"]

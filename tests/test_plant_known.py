@@ -9,7 +9,7 @@ import pytest
 
 from puma_contact.experiment.loop import Experiment
 from puma_contact.plant.plant import Plant
-from puma_contact.settings import resolve
+from puma_contact.settings import plant_settings, resolve
 
 COMMON_PERIOD = 4 * np.pi  # 2.5, 3.5 and 4.5 rad/s repeat together every 2 pi / 0.5 s
 
@@ -88,7 +88,7 @@ LIMIT = [80.0, 90.0, 40.0]  # beyond the MJCF's own ctrlrange [50, 50, 30]
 
 
 def test_torque_limits_above_the_mjcf_set_the_ctrlrange_and_the_applied_force():
-    plant = Plant(resolve(overrides={"torque_limit": LIMIT}))
+    plant = Plant(plant_settings(resolve(overrides={"torque_limit": LIMIT})))
     np.testing.assert_array_equal(plant.model.actuator_ctrlrange[:3], [[-80, 80], [-90, 90], [-40, 40]])
     plant.reset(np.zeros(3))
     for torque, applied in (([70.0, -85.0, 35.0], [70.0, -85.0, 35.0]), ([200.0, -200.0, 200.0], [80.0, -90.0, 40.0])):

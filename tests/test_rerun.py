@@ -472,11 +472,12 @@ def test_recording_killed_before_its_first_block(work):
     from puma_contact.experiment.loop import Experiment
     from puma_contact.experiment.runner import mjcf_files
     from puma_contact.recording.recorder import McapRecorder
-    from puma_contact.settings import resolve
+    from puma_contact.settings import recording_settings, resolve
 
     s = resolve(overrides={"duration": 1.0, "controller": "pd"})
     exp = Experiment(s)
-    recorder = McapRecorder(work / "early_src.mcap", exp.layout, exp.controller.internal_groups, s, mjcf_files())
+    config = recording_settings(s)
+    recorder = McapRecorder(work / "early_src.mcap", exp.layout, exp.controller.internal_groups, config, mjcf_files())
     # what a SIGKILL right after the recorder was opened leaves on disk
     shutil.copyfile(work / "early_src.mcap", work / "early.mcap")
     recorder.close("completed", "", 0.0, 0)

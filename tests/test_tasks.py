@@ -9,7 +9,7 @@ from kinematics import Kinematics
 
 from puma_contact.plant.plant import Plant
 from puma_contact.robot.model import load_robot_model
-from puma_contact.settings import SettingsError, resolve
+from puma_contact.settings import SettingsError, plant_settings, resolve
 from puma_contact.tasks import tasks
 
 TIMES = np.concatenate([np.linspace(0.0, 31.4, 157), [0.5, np.pi, 2 * np.pi, 10 * np.pi]])
@@ -159,7 +159,7 @@ def test_plate_sweep_start_is_nearly_undeflected():
     """
     s = resolve(overrides={"task": "plate_sweep"})
     q0 = tasks.make_task(s).initial_q()
-    plant = Plant(s)
+    plant = Plant(plant_settings(s))
     plant.reset(q0)
     tilt = q0[1] + q0[2]
     assert plant.plate_deflection() == pytest.approx(0.01 * (1 - np.cos(tilt)), abs=1e-9)
@@ -189,7 +189,7 @@ def test_paper_joint_formula_and_start(kin):
 def test_paper_joint_start_is_above_the_wall():
     """q = 0 puts the TCP at 1.2136 m > x_e: the plate starts deflected to touch it (section 5)."""
     s = resolve(overrides={"task": "paper_joint"})
-    plant = Plant(s)
+    plant = Plant(plant_settings(s))
     plant.reset(tasks.make_task(s).initial_q())
     assert plant.plate_deflection() == pytest.approx(1.21363 - 1.0, abs=1e-4)
     assert plant.tcp_position()[2] == pytest.approx(1.21363, abs=1e-5)

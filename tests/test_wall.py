@@ -16,7 +16,7 @@ from kinematics import Kinematics
 
 from puma_contact.plant.plant import Plant
 from puma_contact.robot.model import NominalModel, load_robot_model
-from puma_contact.settings import resolve
+from puma_contact.settings import plant_settings, resolve
 from puma_contact.tasks.tasks import ArmGeometry
 
 QUIET = {"d_scale": 0.0, "tau_d_scale": 0.0}
@@ -60,7 +60,7 @@ def geom_name(m: mujoco.MjModel, i: int) -> str:
 
 @pytest.mark.parametrize("k_e", [100.0, 300.0])
 def test_pressed_plate_at_rest_gives_k_e_times_deflection(k_e, arm, nominal):
-    plant = Plant(resolve(overrides={"wall.k_e": k_e, **QUIET}))
+    plant = Plant(plant_settings(resolve(overrides={"wall.k_e": k_e, **QUIET})))
     assert plant.model.jnt_stiffness[plant.model.joint("plate_z").id] == k_e
     offset = 15.0 / k_e  # about 15 N of contact force, well inside the torque limits
     q_hold = pose(arm, plant.x_e + offset)
@@ -85,7 +85,7 @@ def test_k_e_is_a_plant_setting_only(arm, nominal):
     """Same pose, k_e 100 vs 300: three times the force for (almost) the same deflection."""
     forces, defl = [], []
     for k_e in (100.0, 300.0):
-        plant = Plant(resolve(overrides={"wall.k_e": k_e, **QUIET}))
+        plant = Plant(plant_settings(resolve(overrides={"wall.k_e": k_e, **QUIET})))
         q_hold = pose(arm, plant.x_e + 0.03)
         plant.reset(q_hold)
         hold(plant, nominal, q_hold, 1000)
@@ -96,12 +96,12 @@ def test_k_e_is_a_plant_setting_only(arm, nominal):
     # The controller's belief about k_e (the task's z_c) follows the setting, but the plant's
     # spring is set from wall.k_e alone.
     s = resolve(overrides={"wall.k_e": 300.0})
-    assert s["wall"]["k_e"] == 300.0 and Plant(s).k_e == 300.0
+    assert s["wall"]["k_e"] == 300.0 and Plant(plant_settings(s)).k_e == 300.0
 
 
 @pytest.mark.parametrize("x_e", [0.95, 1.05])
 def test_x_e_is_a_plant_setting(x_e, arm, nominal):
-    plant = Plant(resolve(overrides={"wall.x_e": x_e, **QUIET}))
+    plant = Plant(plant_settings(resolve(overrides={"wall.x_e": x_e, **QUIET})))
     q_hold = pose(arm, x_e + 0.1)
     plant.reset(q_hold)
     hold(plant, nominal, q_hold, 1000)
@@ -110,7 +110,7 @@ def test_x_e_is_a_plant_setting(x_e, arm, nominal):
 
 
 def test_probe_out_of_contact_reads_exactly_zero(arm, nominal):
-    plant = Plant(resolve(overrides=QUIET))
+    plant = Plant(plant_settings(resolve(overrides=QUIET)))
     q_hold = pose(arm, plant.x_e - 0.2)
     plant.reset(q_hold)
     assert plant.plate_deflection() == 0.0
@@ -125,7 +125,7 @@ def test_probe_out_of_contact_reads_exactly_zero(arm, nominal):
 
 def test_plate_never_below_rest_on_slow_release(arm, nominal):
     """Press, then pull away at 5 cm/s: the plate returns to x_e and stays there (1e-4 m)."""
-    plant = Plant(resolve(overrides=QUIET))
+    plant = Plant(plant_settings(resolve(overrides=QUIET)))
     x_e = plant.x_e
     high = pose(arm, x_e + 0.05)
 
@@ -145,7 +145,7 @@ def test_plate_never_below_rest_on_slow_release(arm, nominal):
 def test_a_freed_plate_dips_at_most_2_mm_and_comes_to_rest(arm, nominal):
     """Press 0.15 m, then pull the probe away as fast as the joint PD can. The default plate
     is undamped (D17): it swings onto its rest stop, which stops it."""
-    plant = Plant(resolve(overrides=QUIET))
+    plant = Plant(plant_settings(resolve(overrides=QUIET)))
     assert plant.model.dof_damping[plant.model.joint("plate_z").dofadr[0]] == 0.0
     high, low = pose(arm, plant.x_e + 0.15), pose(arm, plant.x_e - 0.2)
     plant.reset(high)
@@ -164,7 +164,7 @@ def test_a_freed_plate_dips_at_most_2_mm_and_comes_to_rest(arm, nominal):
 
 
 def test_critical_damping_keeps_a_freed_plate_above_its_rest(arm, nominal):
-    plant = Plant(resolve(overrides={**QUIET, "wall.damping_ratio": 1.0}))
+    plant = Plant(plant_settings(resolve(overrides={**QUIET, "wall.damping_ratio": 1.0})))
     high, low = pose(arm, plant.x_e + 0.15), pose(arm, plant.x_e - 0.2)
     plant.reset(high)
     log = []
@@ -174,7 +174,7 @@ def test_critical_damping_keeps_a_freed_plate_above_its_rest(arm, nominal):
 
 def test_plate_lower_limit_holds_against_a_pull(arm, nominal):
     """Pulling the plate down (negative applied force) leaves it at x_e: it is a one-sided wall."""
-    plant = Plant(resolve(overrides=QUIET))
+    plant = Plant(plant_settings(resolve(overrides=QUIET)))
     q_hold = pose(arm, plant.x_e - 0.2)
     plant.reset(q_hold)
     dof = plant.model.jnt_dofadr[plant.model.joint("plate_z").id]
@@ -193,7 +193,7 @@ def test_plate_lower_limit_holds_against_a_pull(arm, nominal):
 
 
 def test_only_probe_tip_and_plate_can_collide():
-    m = Plant(resolve()).model
+    m = Plant(plant_settings(resolve())).model
     tip, plate = m.geom("probe_tip").id, m.geom("plate").id
     for g in range(m.ngeom):
         assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0, geom_name(m, g)
@@ -202,7 +202,7 @@ def test_only_probe_tip_and_plate_can_collide():
 
 
 def test_random_torques_touch_only_the_plate(arm, nominal):
-    plant = Plant(resolve())  # full disturbances as in a run
+    plant = Plant(plant_settings(resolve()))  # full disturbances as in a run
     m = plant.model
     q_hold = pose(arm, plant.x_e + 0.05)
     plant.reset(q_hold)
@@ -223,7 +223,7 @@ def test_random_torques_touch_only_the_plate(arm, nominal):
 
 
 def test_measured_force_sums_contact_normal_forces(arm, nominal):
-    plant = Plant(resolve(overrides=QUIET))
+    plant = Plant(plant_settings(resolve(overrides=QUIET)))
     q_hold = pose(arm, plant.x_e + 0.08)
     plant.reset(q_hold)
     hold(plant, nominal, q_hold, 200)
@@ -253,7 +253,7 @@ def test_measured_force_is_one_physics_step_late_on_a_moving_probe(arm, nominal)
     it measures; the difference is about k_e v dt = 0.01 N per step."""
     # no friction either: the copies below then see the applied force the step will see
     frictionless = {"friction.phi1": 0.0, "friction.phi2": 0.0, "friction.phi3": 0.0}
-    plant = Plant(resolve(overrides={**QUIET, **frictionless, "wall.damping_ratio": 0.0}))
+    plant = Plant(plant_settings(resolve(overrides={**QUIET, **frictionless, "wall.damping_ratio": 0.0})))
     start = plant.x_e + 0.03
     plant.reset(pose(arm, start))
     hold(plant, nominal, pose(arm, start), 300)
@@ -277,14 +277,14 @@ def test_measured_force_is_one_physics_step_late_on_a_moving_probe(arm, nominal)
 
 
 def test_frictionless_by_default():
-    m = Plant(resolve()).model
+    m = Plant(plant_settings(resolve())).model
     pair = m.pair("probe_plate").id
     assert m.pair_dim[pair] == 1
 
 
 @pytest.mark.parametrize("mu", [0.1, 0.6])
 def test_wall_friction_switches_pair_to_condim_3(mu):
-    m = Plant(resolve(overrides={"wall.friction": mu})).model
+    m = Plant(plant_settings(resolve(overrides={"wall.friction": mu}))).model
     pair = m.pair("probe_plate").id
     assert m.pair_dim[pair] == 3
     np.testing.assert_array_equal(m.pair_friction[pair, :2], [mu, mu])
@@ -292,7 +292,7 @@ def test_wall_friction_switches_pair_to_condim_3(mu):
 
 def _sliding_tangential_force(mu: float, arm, nominal) -> tuple[float, float]:
     """Press and swing the waist: (mean |tangential| / normal, mean normal) of the contact."""
-    plant = Plant(resolve(overrides={"wall.friction": mu, **QUIET}))
+    plant = Plant(plant_settings(resolve(overrides={"wall.friction": mu, **QUIET})))
     q0 = pose(arm, plant.x_e + 0.1)
     plant.reset(q0)
     hold(plant, nominal, q0, 300)
@@ -323,7 +323,7 @@ def test_tcp_is_the_touching_point_when_probe_is_vertical(arm):
     kin = Kinematics()
     q = np.array([0.0, 0.2, -0.2])
     tcp = kin.tcp(q)
-    plant = Plant(resolve())
+    plant = Plant(plant_settings(resolve()))
     plant.reset(q)
     tip = plant.model.geom("probe_tip").id
     top = plant.data.geom_xpos[tip, 2] + plant.model.geom_size[tip, 0]

@@ -433,6 +433,92 @@ class FaultSettings:
     control_period: float  # s
 
 
+@dataclass(frozen=True)
+class WallSettings:
+    """The environment: the [wall] table (docs/experiment.md, Environment models)."""
+
+    x_e: float  # m: rest height of the face
+    k_e: float  # N/m
+    friction: float  # probe-wall friction coefficient
+    damping_ratio: float
+    model: str  # plate | spring
+    one_sided: bool  # spring only: never pulls
+    side: str  # above | below
+
+    @property
+    def into(self) -> float:
+        """+1 when the wall is above the robot (pressed upward), -1 for a table below."""
+        return 1.0 if self.side == "above" else -1.0
+
+    @classmethod
+    def of(cls, wall: dict[str, Any]) -> WallSettings:
+        """From a [wall] table; a recording made before a key existed gets its default."""
+        return cls(
+            float(wall["x_e"]),
+            float(wall["k_e"]),
+            float(wall.get("friction", 0.0)),
+            float(wall.get("damping_ratio", 0.0)),
+            str(wall.get("model", "plate")),
+            bool(wall.get("one_sided", False)),
+            str(wall.get("side", "above")),
+        )
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """What the plant reads: the physics step, the wall, the robot's options, the torque
+    limits, joint friction (2) and the disturbances (65)-(67)."""
+
+    dt: float  # s
+    wall: WallSettings
+    motor_inertia: bool
+    joint_limits: bool
+    torque_limit: tuple[float, ...]  # N m per joint
+    friction: tuple[float, ...]  # phi1, gamma1, phi2, gamma2, phi3, gamma3
+    tau_d_amplitude: float  # N m, times tau_d_scale
+    d_scale: float
+    disturbance_seed: int
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """What a built-in controller reads: its period, the hybrid mode, the task's kind and
+    direction, its nominal model's uncertainty (7) and the gain tables."""
+
+    control_period: float  # s
+    hybrid: str  # projected | literal
+    cartesian: bool  # the task is a TCP path (plate_sweep), not a joint path
+    into: float  # +1 wall above, -1 below
+    dM: float
+    dC: float
+    dG: float
+    motor_inertia: bool
+    force_pi: dict[str, Any]
+    arhfpc: dict[str, Any]
+    pd: dict[str, Any]
+    smc: dict[str, Any]
+    backstepping: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RecordingSettings:
+    """What a recorder or viewer reads, and the run's flat resolved settings, which it stores
+    as the recording's metadata (a record of the run, not read)."""
+
+    controller: str
+    control_period: float  # s
+    block_ticks: int
+    view_rate: float  # Hz
+    torque_limit: tuple[float, ...]  # N m per joint
+    wall: WallSettings
+    metadata: dict[str, Any]  # the flat resolved settings
+
+    @property
+    def view_every(self) -> int:
+        """Ticks between two samples of the 3D views (at view_rate)."""
+        return max(1, round(1.0 / (self.view_rate * self.control_period)))
+
+
 def metrics_settings(settings: Settings) -> MetricsSettings:
     m = settings["metrics"]
     return MetricsSettings(
@@ -453,4 +539,47 @@ def fault_settings(settings: Settings) -> FaultSettings:
         float(f["max_contact_loss"]),
         float(settings["metrics"]["contact_grace"]),
         float(settings["control_period"]),
+    )
+
+
+def plant_settings(settings: Settings) -> PlantSettings:
+    f = settings["friction"]
+    return PlantSettings(
+        float(settings["dt"]),
+        WallSettings.of(settings["wall"]),
+        bool(settings["robot"]["motor_inertia"]),
+        bool(settings["robot"]["joint_limits"]),
+        tuple(float(x) for x in settings["torque_limit"]),
+        tuple(float(f[k]) for k in ("phi1", "gamma1", "phi2", "gamma2", "phi3", "gamma3")),
+        float(settings["tau_d_amplitude"] * settings["tau_d_scale"]),
+        float(settings["d_scale"]),
+        int(settings["disturbance_seed"]),
+    )
+
+
+def control_settings(settings: Settings) -> ControlSettings:
+    u = settings["uncertainty"]
+    return ControlSettings(
+        float(settings["control_period"]),
+        str(settings["hybrid"]),
+        settings["task"] == "plate_sweep",
+        WallSettings.of(settings["wall"]).into,
+        float(u["dM"]),
+        float(u["dC"]),
+        float(u["dG"]),
+        bool(settings["robot"]["motor_inertia"]),
+        *(copy.deepcopy(settings[t]) for t in ("force_pi", "arhfpc", "pd", "smc", "backstepping")),
+    )
+
+
+def recording_settings(settings: Settings) -> RecordingSettings:
+    r = settings["recording"]
+    return RecordingSettings(
+        str(settings["controller"]),
+        float(settings["control_period"]),
+        int(r["block_ticks"]),
+        float(r["view_rate"]),
+        tuple(float(x) for x in settings["torque_limit"]),
+        WallSettings.of(settings["wall"]),
+        flatten(settings),
     )

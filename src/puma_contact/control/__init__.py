@@ -5,7 +5,7 @@ from __future__ import annotations
 from puma_contact.control import arhfpc, smc
 from puma_contact.control.base import CompiledController, HybridController
 from puma_contact.control.state import ARHFPC_KIND, BACKSTEPPING_KIND, PD_KIND, SMC_KIND
-from puma_contact.settings import Settings
+from puma_contact.settings import Settings, control_settings
 
 
 class ARHFPC(CompiledController):
@@ -34,7 +34,7 @@ class BacksteppingController(CompiledController):
     name, kind = "backstepping", BACKSTEPPING_KIND
 
 
-CONTROLLERS: dict[str, type[HybridController]] = {
+CONTROLLERS: dict[str, type[CompiledController]] = {
     "arhfpc": ARHFPC,
     "pd": PDController,
     "smc": SMCController,
@@ -43,9 +43,11 @@ CONTROLLERS: dict[str, type[HybridController]] = {
 
 
 def make_controller(settings: Settings) -> HybridController:
+    """The run's controller: a built-in one gets its section of the settings, a plugin (an
+    entry point or a class given to the Python API) the whole resolved settings."""
     name = settings["controller"]
-    if name not in CONTROLLERS:  # a plugin: entry point or a class given to the Python API
+    if name not in CONTROLLERS:
         from puma_contact.plugins import find_controller
 
         return find_controller(name)(settings)
-    return CONTROLLERS[name](settings)
+    return CONTROLLERS[name](control_settings(settings))

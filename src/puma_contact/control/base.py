@@ -23,14 +23,13 @@ from puma_contact.control.parts.hybrid import HYBRID_MODES, force_torque, positi
 from puma_contact.control.state import controller_params, new_state, reset_state
 from puma_contact.interfaces import Measurement
 from puma_contact.robot.model import N_JOINTS, NominalModel
-from puma_contact.settings import Settings
-from puma_contact.tasks.tasks import Reference, wall_direction
+from puma_contact.settings import ControlSettings, Settings, control_settings
+from puma_contact.tasks.tasks import Reference
 
 
-def nominal_model(settings: Settings) -> NominalModel:
+def nominal_model(config: ControlSettings) -> NominalModel:
     """The controller's own model of the robot, with scenario 3's uncertainty (7)."""
-    u = settings["uncertainty"]
-    return NominalModel(u["dM"], u["dC"], u["dG"], motor_inertia=settings["robot"]["motor_inertia"])
+    return NominalModel(config.dM, config.dC, config.dG, motor_inertia=config.motor_inertia)
 
 
 class HybridController:
@@ -56,12 +55,15 @@ class HybridController:
         return sum(size for _, size in self.internal_groups)
 
     def __init__(self, settings: Settings) -> None:
-        self.nominal = nominal_model(settings)
-        self.period = settings["control_period"]
-        self.literal = HYBRID_MODES[settings["hybrid"]]
-        self.cartesian = settings["task"] == "plate_sweep"
-        self.into = wall_direction(settings)
-        f = settings["force_pi"]
+        # A controller of your own gets the whole resolved settings (it may read any table,
+        # its own included); the shared part reads only its section.
+        config = control_settings(settings)
+        self.nominal = nominal_model(config)
+        self.period = config.control_period
+        self.literal = HYBRID_MODES[config.hybrid]
+        self.cartesian = config.cartesian
+        self.into = config.into
+        f = config.force_pi
         self.kp0, self.ki0 = f["kp0"], f["ki0"]
         self.anti_windup, self.integral_limit = ANTI_WINDUP[f["anti_windup"]], f["integral_limit"]
         self.reset()
@@ -122,10 +124,10 @@ class CompiledController(HybridController):
 
     kind = -1
 
-    def __init__(self, settings: Settings) -> None:
-        self.nominal = nominal_model(settings)
-        self.period = settings["control_period"]
-        self.params = controller_params(settings, self.kind)
+    def __init__(self, config: ControlSettings) -> None:
+        self.nominal = nominal_model(config)
+        self.period = config.control_period
+        self.params = controller_params(config, self.kind)
         self.state = new_state(len(self.params.centres))
         self.reset()
 

@@ -16,8 +16,7 @@ from puma_contact.control.parts.hybrid import HYBRID_MODES
 from puma_contact.control.parts.observers import OBSERVERS
 from puma_contact.control.parts.rbf import diagonal_centres
 from puma_contact.robot.model import N_JOINTS
-from puma_contact.settings import Settings
-from puma_contact.tasks.tasks import wall_direction
+from puma_contact.settings import ControlSettings
 
 # Controller kinds of the compiled path.
 ARHFPC_KIND, PD_KIND, SMC_KIND, BACKSTEPPING_KIND = 0, 1, 2, 3
@@ -127,12 +126,12 @@ def rbf_input_scale(p: dict) -> np.ndarray:
     return np.repeat(top / np.array(p["rbf_input_range"], dtype=float), N_JOINTS)
 
 
-def controller_params(settings: Settings, kind: int) -> ControllerParams:
-    """The compiled controller's parameters from the settings (validated there)."""
-    period = settings["control_period"]
+def controller_params(config: ControlSettings, kind: int) -> ControllerParams:
+    """The compiled controller's parameters from its section of the settings (validated there)."""
+    period = config.control_period
     fuzzy = kind == ARHFPC_KIND
-    force = settings["arhfpc"] if fuzzy else settings["force_pi"]
-    p = settings["arhfpc"]
+    force = config.arhfpc if fuzzy else config.force_pi
+    p = config.arhfpc
     nodes = p["rbf_nodes"] if fuzzy else 0
     three = np.zeros(N_JOINTS)
 
@@ -142,24 +141,24 @@ def controller_params(settings: Settings, kind: int) -> ControllerParams:
     return ControllerParams(
         kind=kind,
         period=period,
-        literal=HYBRID_MODES[settings["hybrid"]],
-        cartesian=settings["task"] == "plate_sweep",
-        into=wall_direction(settings),
+        literal=HYBRID_MODES[config.hybrid],
+        cartesian=config.cartesian,
+        into=config.into,
         fuzzy=fuzzy,
-        anti_windup=ANTI_WINDUP[settings["force_pi"]["anti_windup"]],
-        integral_limit=float(settings["force_pi"]["integral_limit"]),
+        anti_windup=ANTI_WINDUP[config.force_pi["anti_windup"]],
+        integral_limit=float(config.force_pi["integral_limit"]),
         kp0=float(force["kp0"]),
         ki0=float(force["ki0"]),
         error_scale=float(p["fuzzy_error_scale"]),
         rate_scale=float(p["fuzzy_rate_scale"]),
         dkp_step=float(p["dkp_step"]),
         dki_step=float(p["dki_step"]),
-        pd_kp=float(settings["pd"]["kp"]),
-        pd_kd=float(settings["pd"]["kd"]),
-        ks1=arr(settings["smc"]["ks1"]),
-        ks2=arr(settings["smc"]["ks2"]),
-        kb1=arr(settings["backstepping"]["kb1"]),
-        kb2=arr(settings["backstepping"]["kb2"]),
+        pd_kp=float(config.pd["kp"]),
+        pd_kd=float(config.pd["kd"]),
+        ks1=arr(config.smc["ks1"]),
+        ks2=arr(config.smc["ks2"]),
+        kb1=arr(config.backstepping["kb1"]),
+        kb2=arr(config.backstepping["kb2"]),
         k0=arr(p["k0"]) if fuzzy else three,
         k1=arr(p["k1"]),
         k2=arr(p["k2"]),

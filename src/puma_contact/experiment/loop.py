@@ -66,7 +66,7 @@ from puma_contact.plant.plant import (
 from puma_contact.recording.signals import BASE_GROUPS, Layout
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
-from puma_contact.settings import Settings, fault_settings, metrics_settings
+from puma_contact.settings import Settings, fault_settings, metrics_settings, plant_settings
 from puma_contact.tasks.tasks import ReferenceBlock, make_task
 
 CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
@@ -279,7 +279,7 @@ class Experiment:
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
-        self.plant = Plant(settings)
+        self.plant = Plant(plant_settings(settings))
         self.task = make_task(settings)
         self.controller = make_controller(settings)
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)

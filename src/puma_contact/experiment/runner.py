@@ -13,7 +13,8 @@ from puma_contact.recording.outputs import check_new_file, existing_ancestor, fr
 from puma_contact.recording.recorder import McapRecorder
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.robot.resources import assets_dir
-from puma_contact.settings import Settings, SettingsError
+from puma_contact.settings import Settings, SettingsError, recording_settings
+from puma_contact.tasks.tasks import desired_path
 
 MJCF_FILES = ("scene.xml", "puma560.xml")
 # Bytes per simulated second = BASE + PER_VIEW_HZ * recording.view_rate, about 10 % above
@@ -111,7 +112,8 @@ def run_recorded(
     ctrl = experiment.controller
     mjcf = mjcf_files()
     # The recording is claimed first (exclusively): a second writer stops here, before Rerun.
-    recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, settings, mjcf, force)
+    config = recording_settings(settings)
+    recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, config, mjcf, force)
     viewer, claimed = None, False
     rrd = Path(rerun.save) if rerun is not None and rerun.save else None
     try:
@@ -121,7 +123,8 @@ def run_recorded(
         if rerun is not None and rerun.any:
             from puma_contact.recording.rerun_log import RerunSink
 
-            viewer = RerunSink(rerun, settings, experiment.layout, mjcf)
+            path_d = desired_path(experiment.task, settings["duration"])
+            viewer = RerunSink(rerun, config, experiment.layout, mjcf, path_d)
     except BaseException:  # if Rerun cannot start, no recording is left behind
         recorder.close("error", "Rerun could not start", 0.0, 0)
         path.unlink(missing_ok=True)
@@ -133,7 +136,7 @@ def run_recorded(
         from puma_contact.recording.foxglove import FoxgloveServer
 
         try:
-            live = FoxgloveServer(rerun.foxglove_port, settings, experiment.layout, ctrl.internal_groups, mjcf)
+            live = FoxgloveServer(rerun.foxglove_port, config, experiment.layout, ctrl.internal_groups, mjcf)
         except BaseException:  # the port cannot be served: no recording is left behind
             recorder.close("error", "Foxglove could not start", 0.0, 0)
             path.unlink(missing_ok=True)

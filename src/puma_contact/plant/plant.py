@@ -32,7 +32,7 @@ from puma_contact.plant import disturbances
 from puma_contact.robot.geometry import plate_origin_z
 from puma_contact.robot.mjc import mj_functions
 from puma_contact.robot.model import N_JOINTS, load_scene_model
-from puma_contact.settings import Settings
+from puma_contact.settings import PlantSettings, WallSettings
 
 # Slots of PlantArrays.scalars.
 TIME, FORCE, SLIP_TIME, WALL_FORCE = range(4)
@@ -159,39 +159,38 @@ def model_force(pl: PlantArrays) -> float:
 class Plant:
     """The simulated robot pressing the wall."""
 
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, config: PlantSettings) -> None:
         self.model = load_scene_model()
         self.data = mujoco.MjData(self.model)
         m = self.model
-        wall, robot = settings["wall"], settings["robot"]
+        wall = config.wall
         self._plate_body = m.body("plate").id
         self._plate_joint = m.joint("plate_z")
         self._plate_qpos = int(self._plate_joint.qposadr[0])
         self._tip = m.geom("probe_tip").id
         self._tcp = m.site("tcp").id
-        self.into = 1.0 if wall["side"] == "above" else -1.0
-        self.spring = wall["model"] == "spring"
-        m.opt.timestep = settings["dt"]
+        self.into = wall.into
+        self.spring = wall.model == "spring"
+        m.opt.timestep = config.dt
         self._place_plate(wall)
         pair = m.pair("probe_plate").id
-        if wall["friction"] > 0:
+        if wall.friction > 0:
             m.pair_dim[pair] = 3
-            m.pair_friction[pair, :2] = wall["friction"]
+            m.pair_friction[pair, :2] = wall.friction
         if self.spring:
             # No plate in the loop: the environment is the force on the TCP alone.
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-        if not robot["motor_inertia"]:
+        if not config.motor_inertia:
             m.dof_armature[:N_JOINTS] = 0.0
-        self.joint_limits = robot["joint_limits"]
+        self.joint_limits = config.joint_limits
         if not self.joint_limits:
             m.jnt_limited[:N_JOINTS] = 0
         self._q_range = m.jnt_range[:N_JOINTS].copy()
-        self.x_e = wall["x_e"]
-        self.k_e = wall["k_e"]
-        self.torque_limit = np.array(settings["torque_limit"], dtype=float)
+        self.x_e = wall.x_e
+        self.k_e = wall.k_e
+        self.torque_limit = np.array(config.torque_limit, dtype=float)
         m.actuator_ctrlrange[:N_JOINTS] = np.column_stack([-self.torque_limit, self.torque_limit])
-        f = settings["friction"]
-        shift_d, shift_tau = disturbances.time_offsets(settings["disturbance_seed"])
+        shift_d, shift_tau = disturbances.time_offsets(config.disturbance_seed)
         d = self.data
         self.fns = mj_functions()
         self.arrays = PlantArrays(
@@ -205,14 +204,14 @@ class Plant:
             d.xipos,
             d.site_xpos,
             d.sensordata,
-            float(settings["dt"]),
-            np.array([f["phi1"], f["gamma1"], f["phi2"], f["gamma2"], f["phi3"], f["gamma3"]], dtype=float),
-            float(settings["tau_d_amplitude"] * settings["tau_d_scale"]),
-            float(settings["d_scale"]),
+            config.dt,
+            np.array(config.friction, dtype=float),
+            config.tau_d_amplitude,
+            config.d_scale,
             shift_d,
             shift_tau,
             self.spring,
-            bool(wall["one_sided"]),
+            wall.one_sided,
             self.into,
             float(self.x_e),
             float(self.k_e),
@@ -225,15 +224,15 @@ class Plant:
         )
         self._warnings = self.data.warning.number
 
-    def _place_plate(self, wall: dict) -> None:
+    def _place_plate(self, wall: WallSettings) -> None:
         """The plate's face at z = x_e, on the robot's side; it deflects into the wall only."""
         m = self.model
         m.body_pos[self._plate_body, 2] = plate_origin_z(m, wall)
         travel = PLATE_TRAVEL * self.into
         m.jnt_range[self._plate_joint.id] = sorted((0.0, travel))
-        m.jnt_stiffness[self._plate_joint.id] = wall["k_e"]
+        m.jnt_stiffness[self._plate_joint.id] = wall.k_e
         plate_mass = m.body_subtreemass[self._plate_body]
-        damping = wall["damping_ratio"] * 2.0 * np.sqrt(wall["k_e"] * plate_mass)
+        damping = wall.damping_ratio * 2.0 * np.sqrt(wall.k_e * plate_mass)
         m.dof_damping[self._plate_joint.dofadr[0]] = damping
 
     # Named accessors.

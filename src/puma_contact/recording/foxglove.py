@@ -17,7 +17,9 @@ from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 
+from puma_contact.recording.signals import Layout
 from puma_contact.robot.geometry import Shape
+from puma_contact.settings import RecordingSettings
 
 WORLD_FRAME = "world"
 
@@ -175,7 +177,12 @@ class FoxgloveServer:
     FINAL_GRACE = 0.5  # s the server stays up after the final status, so clients receive it
 
     def __init__(
-        self, port: int, settings: dict, layout, controller_groups: tuple[tuple[str, int], ...], mjcf: dict[str, str]
+        self,
+        port: int,
+        config: RecordingSettings,
+        layout: Layout,
+        controller_groups: tuple[tuple[str, int], ...],
+        mjcf: dict[str, str],
     ) -> None:
         import json
 
@@ -187,8 +194,8 @@ class FoxgloveServer:
 
         # A block (1 s of simulated time) arrives in one burst of ticks x topics messages; the
         # server drops what does not fit in a client's queue, so it holds a few blocks.
-        topics = topic_groups(layout, settings["controller"], controller_groups)
-        backlog = 4 * settings["recording"]["block_ticks"] * (len(topics) + 1)
+        topics = topic_groups(layout, config.controller, controller_groups)
+        backlog = 4 * config.block_ticks * (len(topics) + 1)
         try:
             self.server = foxglove.start_server(
                 name="puma_contact", host="127.0.0.1", port=port, message_backlog_size=backlog
@@ -226,10 +233,10 @@ class FoxgloveServer:
         self._scene = channel(SCENE_TOPIC, SceneUpdate)
         model = scene_from_files(mjcf)
         self._scene_data = scene_update(shapes(model))
-        self._poses = BodyPoses(model, settings["wall"], with_tcp=True)
+        self._poses = BodyPoses(model, config.wall, with_tcp=True)
         self._transforms = FrameTransformsEncoder(self._poses.frames)
-        self._period = settings["control_period"]
-        self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * self._period)))
+        self._period = config.control_period
+        self._view_every = config.view_every
         self._last = 0
         self._scene.log(self._scene_data, log_time=0)
 

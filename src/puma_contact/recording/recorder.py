@@ -17,6 +17,7 @@ import platform
 import time
 from importlib import metadata as importlib_metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from puma_contact.recording.outputs import OutputError, describe, open_exclusive
 from puma_contact.recording.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
 from puma_contact.recording.signals import TOPICS, Layout
 from puma_contact.robot.geometry import BodyPoses, scene_from_files, shapes
-from puma_contact.settings import Settings, flatten
+from puma_contact.settings import RecordingSettings, Settings, flatten
 
 CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its internals differ
 STATUS_TOPIC = "/run/status"
@@ -72,7 +73,12 @@ def library_versions() -> dict[str, str]:
 
 def settings_hash(settings: Settings) -> str:
     """Hash of resolved settings: a run's identity for --resume (stored in its recording)."""
-    return hashlib.sha256(json.dumps(flatten(settings), sort_keys=True).encode()).hexdigest()[:16]
+    return flat_hash(flatten(settings))
+
+
+def flat_hash(flat: dict[str, Any]) -> str:
+    """settings_hash of the flat (dotted) resolved settings."""
+    return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def topic_groups(layout: Layout, controller: str, controller_groups: tuple[tuple[str, int], ...]) -> dict[str, tuple]:
@@ -91,7 +97,7 @@ class McapRecorder:
         path: Path,
         layout: Layout,
         controller_groups: tuple[tuple[str, int], ...],
-        settings: Settings,
+        config: RecordingSettings,
         mjcf: dict[str, str],
         force: bool = False,
     ) -> None:
@@ -99,20 +105,24 @@ class McapRecorder:
         self._file = open_exclusive("--out", self.path, force)
         self.write_error: str | None = None
         try:
-            self._start(layout, controller_groups, settings, mjcf)
+            self._start(layout, controller_groups, config, mjcf)
         except OSError as exc:  # a full disk before the run: nothing worth keeping
             self._file.close()
             self.path.unlink(missing_ok=True)
             raise OutputError(f"--out {self.path}: the recording could not be written ({describe(exc)})") from None
 
     def _start(
-        self, layout: Layout, controller_groups: tuple[tuple[str, int], ...], settings: Settings, mjcf: dict[str, str]
+        self,
+        layout: Layout,
+        controller_groups: tuple[tuple[str, int], ...],
+        config: RecordingSettings,
+        mjcf: dict[str, str],
     ) -> None:
         self._writer = McapWriter(self._file, compression=COMPRESSION)
         self._writer.start(profile="", library=f"puma_contact {__version__}")
         self._layout = layout
         self._channels: dict[str, tuple[int, FixedEncoder]] = {}
-        for topic, fields in topic_groups(layout, settings["controller"], controller_groups).items():
+        for topic, fields in topic_groups(layout, config.controller, controller_groups).items():
             name = message_name(topic)
             schema = self._writer.register_schema(
                 name=f"puma_contact.{name}", encoding="protobuf", data=file_descriptor_set(name, fields)
@@ -128,14 +138,13 @@ class McapRecorder:
         self._tf_channel = self._foxglove_channel(TF_TOPIC, FrameTransforms)
         scene_channel = self._foxglove_channel(SCENE_TOPIC, SceneUpdate)
         model = scene_from_files(mjcf)
-        self._poses = BodyPoses(model, settings["wall"], with_tcp=True)
+        self._poses = BodyPoses(model, config.wall, with_tcp=True)
         self._transforms = FrameTransformsEncoder(self._poses.frames)
-        self._period = settings["control_period"]
-        self._block_ticks = settings["recording"]["block_ticks"]
-        self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * self._period)))
+        self._period = config.control_period
+        self._block_ticks = config.block_ticks
+        self._view_every = config.view_every
         self._writer.add_message(scene_channel, 0, scene_update(shapes(model)), 0)
-        flat = flatten(settings)
-        self._writer.add_metadata("settings", {k: json.dumps(v) for k, v in flat.items()})
+        self._writer.add_metadata("settings", {k: json.dumps(v) for k, v in config.metadata.items()})
         self._writer.add_metadata("versions", library_versions())
         self._writer.add_metadata(
             "run",
@@ -143,7 +152,7 @@ class McapRecorder:
                 "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                 "layout": json.dumps(layout.groups),
                 "controller_groups": json.dumps(controller_groups),
-                "settings_hash": settings_hash(settings),
+                "settings_hash": flat_hash(config.metadata),
             },
         )
         now = time.time_ns()

@@ -16,7 +16,8 @@ from pathlib import Path
 from puma_contact.recording.outputs import describe
 from puma_contact.recording.readback import RecordingError, read_recording
 from puma_contact.recording.targets import RerunTargets
-from puma_contact.settings import SettingsError, unflatten, validate
+from puma_contact.settings import SettingsError, recording_settings, unflatten, validate
+from puma_contact.tasks.tasks import desired_path, make_task
 
 REPLAY_BLOCK = 1000  # ticks per logged block (not the recorded block_ticks, which may be damaged)
 
@@ -66,7 +67,9 @@ def _log(path: Path, rec, settings: dict, targets: RerunTargets) -> tuple[str, s
     from puma_contact.recording.rerun_log import RerunSink
 
     try:
-        sink = RerunSink(targets, settings, rec.layout, rec.attachments_text(), recording_id=path.stem)
+        path_d = desired_path(make_task(settings), settings["duration"])
+        config = recording_settings(settings)
+        sink = RerunSink(targets, config, rec.layout, rec.attachments_text(), path_d, recording_id=path.stem)
     except Exception as exc:
         raise RecordingError(
             f"{path}: the recording's MJCF or layout cannot be shown ({type(exc).__name__}: {exc})".splitlines()[0]

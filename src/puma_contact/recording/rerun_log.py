@@ -26,8 +26,7 @@ from puma_contact.interfaces import StopRequest
 from puma_contact.recording.signals import Layout
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.robot.geometry import BodyPoses, Shape, scene_from_files, shapes, wxyz_to_xyzw
-from puma_contact.settings import Settings
-from puma_contact.tasks.tasks import make_task
+from puma_contact.settings import RecordingSettings
 
 APP_ID = "puma_contact"
 TIMELINE = "sim_time"
@@ -159,12 +158,15 @@ class RerunSink:
     def __init__(
         self,
         targets: RerunTargets,
-        settings: Settings,
+        config: RecordingSettings,
         layout: Layout,
         mjcf: dict[str, str],
+        desired_path: np.ndarray,
         recording_id: str | None = None,
     ) -> None:
-        self.settings, self.layout = settings, layout
+        self.layout = layout
+        self._period = config.control_period
+        self._desired_path = desired_path
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         self._serve_wait = targets.serve_wait and targets.serve_port is not None
         self._has_observer = "d_hat" in layout.slices
@@ -184,15 +186,14 @@ class RerunSink:
             if sinks:  # spawn() replaces the sinks; stream to the viewer as well
                 self.rec.set_sinks(*sinks, rr.GrpcSink("rerun+http://127.0.0.1:9876/proxy"), default_blueprint=bp)
         self._model = scene_from_files(mjcf)
-        self._poses = BodyPoses(self._model, settings["wall"])
+        self._poses = BodyPoses(self._model, config.wall)
         self._static_logged = False  # at the first block, from the sinks' thread
-        period = settings["control_period"]
-        self._view_every = max(1, round(1.0 / (settings["recording"]["view_rate"] * period)))
-        self._limits = np.array(settings["torque_limit"])
+        self._view_every = config.view_every
+        self._limits = np.array(config.torque_limit)
         self._trail: list[np.ndarray] = []
         live = targets.connect or targets.serve_port is not None or targets.spawn
         self._batch_ticks = 1 if live else SAVE_BATCH_TICKS
-        self._trail_ticks = settings["recording"]["block_ticks"]
+        self._trail_ticks = config.block_ticks
         self._pending: list[np.ndarray] = []
 
     def _log_static(self) -> None:
@@ -204,9 +205,11 @@ class RerunSink:
         for s in shapes(model):
             base = "world" if s.body == "world" else f"world/{s.body}"
             _log_shape(rec, f"{base}/{s.name}", s)
-        task = make_task(self.settings)
-        path = task.reference_block(np.arange(0.0, self.settings["duration"], 0.05)).tcp
-        rec.log("world/desired_path", rr.LineStrips3D([path], radii=0.002, colors=[[40, 160, 40]]), static=True)
+        rec.log(
+            "world/desired_path",
+            rr.LineStrips3D([self._desired_path], radii=0.002, colors=[[40, 160, 40]]),
+            static=True,
+        )
 
         def series(path: str, name: str, color: list[int]) -> None:
             rec.log(path, rr.SeriesLines(names=name, colors=[color]), static=True)
@@ -259,7 +262,7 @@ class RerunSink:
 
     def _log_scene(self, a: dict[str, np.ndarray]) -> None:
         rec = self.rec
-        ticks = np.round(a["t"] / self.settings["control_period"]).astype(np.int64)
+        ticks = np.round(a["t"] / self._period).astype(np.int64)
         view = ticks % self._view_every == 0
         if view.any():
             t = a["t"][view]

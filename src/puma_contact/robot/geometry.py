@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import functools
 from dataclasses import dataclass
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -80,12 +81,25 @@ def shapes(m: mujoco.MjModel) -> list[Shape]:
     return out
 
 
-def plate_origin_z(m: mujoco.MjModel, wall: dict) -> float:
+class Wall(Protocol):
+    """Where the wall is and how it moves (settings.WallSettings has these)."""
+
+    @property
+    def x_e(self) -> float: ...  # m
+
+    @property
+    def model(self) -> str: ...  # plate | spring
+
+    @property
+    def side(self) -> str: ...  # above | below
+
+
+def plate_origin_z(m: mujoco.MjModel, wall: Wall) -> float:
     """Height of the plate body's origin: its face at x_e on the robot's side (below the
     plate when the wall is above, on top of it for a table)."""
-    if wall.get("side", "above") == "above":
-        return float(wall["x_e"])
-    return float(wall["x_e"] - 2.0 * m.geom_size[m.geom("plate").id, 2])
+    if wall.side == "above":
+        return float(wall.x_e)
+    return float(wall.x_e - 2.0 * m.geom_size[m.geom("plate").id, 2])
 
 
 class BodyPoses:
@@ -93,11 +107,11 @@ class BodyPoses:
     (q, wall deflection) samples. The plate moves into the wall by the deflection; with the
     `spring` environment there is no plate in the loop and it stays at rest."""
 
-    def __init__(self, m: mujoco.MjModel, wall: dict, with_tcp: bool = False) -> None:
+    def __init__(self, m: mujoco.MjModel, wall: Wall, with_tcp: bool = False) -> None:
         self._m, self._d = m, mujoco.MjData(m)
         m.body_pos[m.body("plate").id, 2] = plate_origin_z(m, wall)
-        into = 1.0 if wall.get("side", "above") == "above" else -1.0
-        self._plate_travel = 0.0 if wall.get("model", "plate") == "spring" else into
+        into = 1.0 if wall.side == "above" else -1.0
+        self._plate_travel = 0.0 if wall.model == "spring" else into
         self._plate_qpos = int(m.joint("plate_z").qposadr[0])
         self._tcp = m.site("tcp").id if with_tcp else None
         self.bodies = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)]

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from puma_contact.robot.model import N_JOINTS, load_robot_model
-from puma_contact.settings import Settings, SettingsError
+from puma_contact.settings import Settings, SettingsError, WallSettings
 
 
 class Reference(NamedTuple):
@@ -127,11 +127,6 @@ class ArmGeometry:
         return (w1, w2 - w1), (a1, a2 - a1)
 
 
-def wall_direction(settings: Settings) -> float:
-    """+1 when the wall is above the robot (pressed upward), -1 for a table below."""
-    return 1.0 if settings["wall"]["side"] == "above" else -1.0
-
-
 class Task:
     """A desired trajectory: `reference_block(t)` for many instants, `reference(t)` for one."""
 
@@ -169,7 +164,7 @@ class PlateSweep(Task):
         self._c, self._a, self._wr = p["reach_center"], p["reach_amplitude"], p["reach_frequency"]
         self.force = settings["lambda_d"]
         self.x_e = settings["wall"]["x_e"]
-        self.into = wall_direction(settings)  # also the elbow branch: +1 up, -1 the other
+        self.into = WallSettings.of(settings["wall"]).into  # also the elbow branch: +1 up, -1 the other
         self.height = self.x_e + self.into * self.force / settings["k_e_nominal"]
         self.arm = ArmGeometry.from_model(load_robot_model())
         for reach in (self._c - self._a, self._c + self._a):
@@ -242,6 +237,11 @@ def static_holding_torque(task: PlateSweep, nominal, reach: float) -> np.ndarray
     q2, q3 = task.arm.inverse(reach, task.height, task.into)
     nominal.update(np.array([0.0, float(q2), float(q3)]), np.zeros(N_JOINTS))
     return nominal.G + task.into * task.force * nominal.jac[2]
+
+
+def desired_path(task: Task, duration: float, step: float = 0.05) -> np.ndarray:
+    """The desired TCP position every `step` seconds of a run, (n, 3) (the viewers draw it)."""
+    return task.reference_block(np.arange(0.0, duration, step)).tcp
 
 
 TASKS: dict[str, type[Task]] = {"plate_sweep": PlateSweep, "paper_joint": PaperJoint}
