@@ -21,7 +21,7 @@ import numpy as np
 
 from puma_contact.experiment.metrics import MetricsAccumulator
 from puma_contact.recording.signals import BASE_GROUPS, Layout
-from puma_contact.settings import Settings, metrics_settings, plant_settings
+from puma_contact.settings import Settings, metrics_settings
 from puma_contact.tasks.tasks import make_task
 from reference.controllers import make_controller
 from reference.faults import FaultMonitor, RunFault
@@ -86,7 +86,7 @@ class Experiment:
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
-        self.plant = Plant(plant_settings(settings))
+        self.plant = Plant(settings)
         self.task = make_task(settings)
         self.controller = make_controller(settings)
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
