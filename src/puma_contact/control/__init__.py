@@ -34,7 +34,7 @@ class BacksteppingController(CompiledController):
     name, kind = "backstepping", BACKSTEPPING_KIND
 
 
-CONTROLLERS: dict[str, type[CompiledController]] = {
+CONTROLLERS: dict[str, type[HybridController]] = {
     "arhfpc": ARHFPC,
     "pd": PDController,
     "smc": SMCController,
@@ -43,11 +43,16 @@ CONTROLLERS: dict[str, type[CompiledController]] = {
 
 
 def make_controller(settings: Settings) -> HybridController:
-    """The run's controller: a built-in one gets its section of the settings, a plugin (an
-    entry point or a class given to the Python API) the whole resolved settings."""
+    """The run's controller. A compiled (built-in) one gets its section of the settings; one
+    written in Python, such as a plugin (an entry point or a class given to the Python API),
+    gets the whole resolved settings."""
     name = settings["controller"]
-    if name not in CONTROLLERS:
+    if name in CONTROLLERS:
+        cls: type[HybridController] = CONTROLLERS[name]
+    else:
         from puma_contact.plugins import find_controller
 
-        return find_controller(name)(settings)
-    return CONTROLLERS[name](control_settings(settings))
+        cls = find_controller(name)
+    if issubclass(cls, CompiledController):
+        return cls(control_settings(settings))
+    return cls(settings)

@@ -37,7 +37,7 @@ class ControllerParams(NamedTuple):
     literal: bool  # hybrid mode: literal (paper) or projected (D1)
     cartesian: bool  # the task is defined in Cartesian space (plate_sweep)
     into: float  # the constrained direction into the wall: +1 up (wall above), -1 down (table)
-    fuzzy: bool  # fuzzy-scheduled force gains (42)-(45), else fixed PI (41)
+    fuzzy: bool  # fuzzy-scheduled force gains (42)-(43) in (44), else fixed PI (41)
     anti_windup: int  # force.NO_ANTI_WINDUP, CLAMP or CONDITIONAL (D21)
     integral_limit: float  # N s, for CLAMP
     kp0: float

@@ -4,8 +4,9 @@ Per physics step the plant applies its disturbances and steps; the control tick 
 every n-th step (n = control_period / dt) and otherwise leaves the torque as it is
 (zero-order hold). The commanded torque is saturated (9) before it reaches the motors and
 the controller is told the applied torque. Each control tick writes one row of the record
-(signals.py); full blocks go to the metrics, the in-memory copy and the sinks (recorders,
-viewers), which write in a thread of their own while the loop goes on (sinks.py).
+(signals.py). Each full block is copied once: the copy is kept (if asked) and handed to a
+thread of its own (sinks.py), where the metrics and the sinks (recorders, viewers) take it
+while the loop goes on; that thread also computes the next chunk's references meanwhile.
 
 Two paths run the same step:
 - compiled (the built-in controllers): `run_ticks` steps the plant, evaluates the
@@ -153,7 +154,7 @@ def joints_at_limit(fc: FaultChecks) -> int:
     return count
 
 
-@njit(cache=True, nogil=True)  # the sinks' thread writes while it runs
+@njit(cache=True, nogil=True)  # the sinks' thread works while it runs
 def run_ticks(
     fns: MjFunctions,
     pl: PlantArrays,

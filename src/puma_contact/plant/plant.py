@@ -73,7 +73,8 @@ class PlantArrays(NamedTuple):
 
 @njit(cache=True, inline="always")
 def apply_disturbances(pl: PlantArrays) -> None:
-    """Before the step: the matched disturbance and friction as -(tau_d + F_f), (1)-(2)."""
+    """Before the step: tau_d (66)/(67) and the friction F_f (2) applied as -(tau_d + F_f)
+    in (1); d (65), scaled by d_scale, kept as ground truth for the slip (4) after the step."""
     t0 = pl.scalars[TIME]
     f = pl.friction
     d, tau_d, friction = pl.truth[:3], pl.truth[3:6], pl.truth[6:]

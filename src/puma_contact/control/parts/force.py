@@ -1,4 +1,5 @@
-"""The force loop along the constrained direction: PI (41) with fixed or fuzzy gains (42)-(45).
+"""The force loop along the constrained direction: PI (41) with fixed gains, or (44) with
+the fuzzy-scheduled gains (42)-(43); its torque J^T S2 lambda is (45).
 
 Sign (deviation D4): the commanded force into the wall is F_z = -(Kp e + Ki int e dt) with
 e = lambda - lambda_d, so the robot pushes harder when it presses too little.
