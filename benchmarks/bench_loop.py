@@ -21,6 +21,7 @@ as a subprocess. --profile CONTROLLER runs cProfile on one closed-loop simulate(
     python -m pip install ".[test]"                  # once, in any environment
     python benchmarks/bench_loop.py                    # defaults: 5 s, 5 rounds, grid on
     python benchmarks/bench_loop.py --profile arhfpc   # cProfile, top 25 by tottime
+    python benchmarks/bench_loop.py --table benchmarks/results/bench_loop.json benchmarks/results/bench_loop_30s.json
 """
 
 from __future__ import annotations
@@ -475,6 +476,32 @@ def profile(controller: str, duration: float, overrides: dict | None = None, top
 # ---------------------------------------------------------------- main
 
 
+def results_table(reports: list[dict]) -> str:
+    """x floor, median (min-max over rounds), per variant and result file, with the targets;
+    then each file's full compare, if it has one."""
+
+    def cell(stat: dict) -> str:
+        x = stat["x_floor"]
+        return f"{x['median']:.2f}x ({x['min']:.2f}-{x['max']:.2f})"
+
+    heads = [f"{r['config']['duration_s']:g} s runs ({r['config']['rounds']} rounds)" for r in reports]
+    lines = ["| variant | " + " | ".join(heads) + " | target |", "|---" * (len(reports) + 2) + "|"]
+    for name in reports[0]["config"]["order"]:
+        if name == FLOOR:
+            continue
+        cells = [cell(r["loop"][name]) if name in r["loop"] else "" for r in reports]
+        target = f"{TARGETS[name]:g}x" if name in TARGETS else ""
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {target} |")
+    for r in reports:
+        if r.get("full_compare"):
+            full = r["full_compare"]
+            lines.append(
+                f"\n`compare --duration 30 --jobs 2` (12 runs, figures included): {full['wall_s']:.1f} s wall "
+                f"(target < 20 s); load average before {r['load_average']['before'][0]:.2f}."
+            )
+    return "\n".join(lines)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
@@ -515,6 +542,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         metavar="CONTROLLER",
         help="only: cProfile one closed-loop simulate() of CONTROLLER, print the top 25 by tottime",
     )
+    p.add_argument(
+        "--table",
+        nargs="+",
+        type=Path,
+        metavar="JSON",
+        help="only: print the markdown table of benchmarks/README.md from these result files",
+    )
     args = p.parse_args(argv)
     if args.rounds < 1 or args.warmup < 0 or args.duration <= 0 or args.grid_duration <= 0:
         p.error("--rounds >= 1, --warmup >= 0, durations > 0")
@@ -526,6 +560,9 @@ def main(argv: list[str] | None = None) -> int:
     overrides = dict(parse_override(text) for text in args.set)
     if args.profile:
         print(profile(args.profile, args.duration, overrides))
+        return 0
+    if args.table:
+        print(results_table([json.loads(path.read_text()) for path in args.table]))
         return 0
 
     started = _dt.datetime.now().astimezone()

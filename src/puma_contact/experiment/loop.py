@@ -28,6 +28,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -327,22 +328,27 @@ class Experiment:
             helper.submit(rows, last)
 
         sizes = chunk_sizes(self.ticks, len(block))
+
+        def after(chunk: Chunk | None) -> Future | None:
+            """The references of the chunk after `chunk` (if it runs to its end), computed
+            in the sinks' thread."""
+            if chunk is None or not (n := next(sizes, 0)):
+                return None
+            return helper.prefetch(self._references, chunk.t_end, n)
+
         plant.sync_clock()
         start = time.perf_counter()
         status, reason = "completed", ""
         try:
             with self._python_callback():
                 n = next(sizes, 0)
-                upcoming = helper.prefetch(self._references, float(plant.arrays.scalars[TIME]), n) if n else None
-                while upcoming is not None:
+                chunk = self._references(float(plant.arrays.scalars[TIME]), n) if n else None
+                upcoming = after(chunk)
+                while chunk is not None:
                     if StopRequest.signal_name:
                         raise KeyboardInterrupt
-                    refs = upcoming.result()
-                    n = next(sizes, 0)
-                    # The chunk after this one, if this one runs to its end.
-                    upcoming = helper.prefetch(self._references, refs.t_end, n) if n else None
                     try:
-                        done, fault = run_chunk(block, state["row"], refs)
+                        done, fault = run_chunk(block, state["row"], chunk)
                     except BaseException:
                         # A Python controller raised inside the callback: keep its completed ticks.
                         done = self._tick_state.get("i", 0)
@@ -353,6 +359,10 @@ class Experiment:
                     state["ticks"] += done
                     if fault:
                         raise RunFault(fault)
+                    # The next chunk's references are ready; the one after it is queued before
+                    # this block, so that the sinks' thread computes it first.
+                    chunk = upcoming.result() if upcoming is not None else None
+                    upcoming = after(chunk)
                     if state["row"] == len(block):
                         flush()
                         if progress:
