@@ -12,6 +12,7 @@ from puma_contact.control.base import HybridController
 from puma_contact.control.pd import pd_law
 from puma_contact.experiment import runner
 from puma_contact.experiment.loop import Experiment
+from puma_contact.experiment.metrics import compute_metrics
 from puma_contact.interfaces import RunFault, StopRequest
 from puma_contact.recording.readback import read_recording
 from puma_contact.robot.model import load_scene_model
@@ -282,6 +283,33 @@ def test_a_sink_that_fails_ends_the_run_as_a_fault_one_block_later():
     assert result.status == "fault"
     assert result.reason == "writing the recording failed at t=0.100 s (no space left)"
     assert 200 <= result.ticks < 500  # raised at a block after the failed one, not at the end
+
+
+def test_the_metrics_count_every_block_also_after_a_sink_failed():
+    exp = Experiment(pd_settings(duration=0.5, **{"recording.block_ticks": 100}))
+
+    def full_disk(rows):
+        if len(rows) and rows[0, exp.layout["t"]][0] >= 0.1 - 1e-9:
+            raise RunFault("writing the recording failed at t=0.100 s")
+
+    result = exp.simulate(sinks=(full_disk,))
+    assert result.status == "fault" and result.ticks >= 200
+    # the same metrics as over all the kept rows, to rounding (the blocks sum in another order)
+    whole = compute_metrics(result.rows, exp.layout, exp.settings)
+    assert result.metrics.keys() == whole.keys()
+    for name, value in result.metrics.items():
+        np.testing.assert_allclose(value, whole[name], rtol=1e-12, err_msg=name)
+
+
+def test_the_references_computed_ahead_are_the_tasks_own_at_the_ticks_times():
+    # 150-tick blocks: chunks of 150 ticks, whose references the sinks' thread computes
+    exp = Experiment(resolve(overrides={"controller": "pd", "duration": 0.5, "recording.block_ticks": 150}))
+    result = exp.simulate()
+    a = result.arrays()
+    ref = exp.task.reference_block(a["t"])
+    np.testing.assert_array_equal(a["q_d"], ref.q)
+    np.testing.assert_array_equal(a["qdd_d"], ref.qdd)
+    np.testing.assert_array_equal(a["tcp_d"], ref.tcp)
 
 
 def test_a_sink_that_fails_at_the_last_block_still_makes_the_run_a_fault():

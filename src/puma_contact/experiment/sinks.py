@@ -33,7 +33,8 @@ class BackgroundSinks:
         self._sinks = sinks
         self._tally = tally
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue(maxsize=DEPTH)
-        self._error: BaseException | None = None
+        self._failed = False  # a sink raised: no sink gets another block
+        self._error: BaseException | None = None  # what it raised, until the loop takes it
         self._thread = threading.Thread(target=self._work, name="puma-contact-sinks", daemon=True)
         self._thread.start()
 
@@ -44,22 +45,22 @@ class BackgroundSinks:
     def _write(self, rows: np.ndarray) -> None:
         if self._tally is not None:
             self._tally(rows)
-        if self._error is not None:
-            return  # a sink failed: the loop stops at its next block
+        if self._failed:
+            return  # the loop stops at its next block
         try:
             for sink in self._sinks:
                 sink(rows)
         except BaseException as exc:  # handed to the loop's thread
-            self._error = exc
+            self._failed, self._error = True, exc
 
     def submit(self, rows: np.ndarray, last: bool = False) -> None:
         """Queue a block (waiting while DEPTH jobs are queued); it must not change afterwards.
-        Before any but the last block, a sink's earlier exception is raised instead; `close`
-        returns it after the last."""
+        After any but the last block, a sink's earlier exception is raised (the tally still
+        gets the block); `close` returns it after the last."""
+        self._queue.put(lambda: self._write(rows))
         if self._error is not None and not last:
             error, self._error = self._error, None
             raise error
-        self._queue.put(lambda: self._write(rows))
 
     def prefetch(self, fn: Callable[..., Any], *args: Any) -> Future:
         """Queue fn(*args) after the jobs queued before; its result (or exception) comes in
