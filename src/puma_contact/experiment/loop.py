@@ -31,11 +31,13 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar, cast
 
 import mujoco
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from puma_contact.control import make_controller
 from puma_contact.control.base import CompiledController
@@ -76,6 +78,7 @@ CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bu
 
 
 EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}
+T = TypeVar("T")
 
 
 def install_stop_handlers() -> None:
@@ -155,6 +158,43 @@ def joints_at_limit(fc: FaultChecks) -> int:
     return count
 
 
+@intrinsic
+def _borrowed(typingctx, value):
+    """The same array, or tuple of arrays and numbers, without numba's reference counting.
+
+    Every view, and every inlined call that takes a tuple of arrays, increfs and decrefs each
+    array atomically: run_ticks had 536 incref sites, and perf put the two atomic
+    instructions at 11-15 % of a run's samples. run_ticks's caller holds the arrays for the
+    whole call, so inside it they can be borrowed: with a null meminfo, numba's incref and
+    decref of them do nothing (86 incref sites are left, for the loop's own arrays).
+    """
+
+    def strip(context, builder, ty, member):
+        if isinstance(ty, types.Array):
+            array = context.make_array(ty)(context, builder, value=member)
+            array.meminfo = cgutils.get_null_value(array.meminfo.type)
+            array.parent = cgutils.get_null_value(array.parent.type)
+            return array._getvalue()
+        context.nrt.incref(builder, ty, member)  # anything else stays owned as usual
+        return member
+
+    def codegen(context, builder, signature, args):
+        ty: Any = signature.args[0]
+        (arg,) = args
+        if not isinstance(ty, types.BaseTuple):
+            return strip(context, builder, ty, arg)
+        out = arg
+        for i, member_ty in enumerate(cast(Any, ty)):  # a numba tuple type iterates over its members
+            out = builder.insert_value(out, strip(context, builder, member_ty, builder.extract_value(arg, i)), i)
+        return out
+
+    return value(value), codegen
+
+
+# The intrinsic as run_ticks calls it: borrowed(array or tuple) -> the same, not counted.
+borrowed = cast(Callable[[T], T], _borrowed)
+
+
 @njit(cache=True, nogil=True)  # the sinks' thread works while it runs
 def run_ticks(
     fns: MjFunctions,
@@ -182,6 +222,9 @@ def run_ticks(
     not completed: its row is not counted and its physics step is not finished.
     """
     n = ref_t.size
+    pl, nom, par, st, fc = borrowed(pl), borrowed(nom), borrowed(par), borrowed(st), borrowed(fc)
+    ref_q, ref_qd, ref_qdd, ref_tcp = borrowed(ref_q), borrowed(ref_qd), borrowed(ref_qdd), borrowed(ref_tcp)
+    rows = borrowed(rows)
     tau_cmd, tau = np.empty(N_JOINTS), np.empty(N_JOINTS)
     # Views: the state does not change between mj_step1 and mj_step2.
     q, qd = pl.qpos[:N_JOINTS], pl.qvel[:N_JOINTS]
