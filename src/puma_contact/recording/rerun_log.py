@@ -171,6 +171,7 @@ class RerunSink:
         self._serve_wait = targets.serve_wait and targets.serve_port is not None
         self._has_observer = "d_hat" in layout.slices
         bp = blueprint(self._has_observer)
+        live = targets.connect or targets.serve_port is not None or targets.spawn
         sinks: list[Any] = []
         if targets.save:
             sinks.append(rr.FileSink(str(targets.save)))
@@ -179,8 +180,11 @@ class RerunSink:
         if targets.serve_port is not None:
             self.server = rr.GrpcServerSink(bind_ip="127.0.0.1", port=targets.serve_port)
             sinks.append(self.server)
+        # A viewer gets its layout when it connects. A file gets it with the static scene,
+        # from the sinks' thread: sending it costs about 3 ms, a third of this constructor.
+        self._blueprint = None if live else bp
         if sinks:
-            self.rec.set_sinks(*sinks, default_blueprint=bp)
+            self.rec.set_sinks(*sinks, default_blueprint=bp if live else None)
         if targets.spawn:
             self.rec.spawn(connect=not sinks, hide_welcome_screen=True, default_blueprint=bp)
             if sinks:  # spawn() replaces the sinks; stream to the viewer as well
@@ -191,7 +195,6 @@ class RerunSink:
         self._view_every = config.view_every
         self._limits = np.array(config.torque_limit)
         self._trail: list[np.ndarray] = []
-        live = targets.connect or targets.serve_port is not None or targets.spawn
         self._batch_ticks = 1 if live else SAVE_BATCH_TICKS
         self._trail_ticks = config.block_ticks
         self._pending: list[np.ndarray] = []
@@ -201,6 +204,8 @@ class RerunSink:
         the sinks' thread at the first block, while the loop runs."""
         rec, model = self.rec, self._model
         self._static_logged = True
+        if self._blueprint is not None:
+            rec.send_blueprint(self._blueprint, make_active=False, make_default=True)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for s in shapes(model):
             base = "world" if s.body == "world" else f"world/{s.body}"
