@@ -35,9 +35,8 @@ TRAIL_EVERY = 50  # ticks between trail points (20 Hz)
 # A stream that only goes to a file is sent in batches of this many ticks (5 s at 1 kHz):
 # larger chunks than block by block, which the viewer loads faster (`rerun rrd stats`: 207
 # chunks for 30 s against a lower bound of 36), and less work: Rerun's cost is mostly per
-# send, so a 5 s run sent as one batch took 4.30x the floor against 4.86x in five (median of
-# 9 interleaved pairs). Live streams are sent block by block so that the viewer follows the
-# run.
+# send, 5.4-7.4 ms per 1000 ticks against 12 ms per 5000 (benchmarks/timeline.py). Live
+# streams are sent block by block so that the viewer follows the run.
 SAVE_BATCH_TICKS = 5_000
 TORQUE_SERIES = (
     ("commanded", "tau{i} commanded", [230, 120, 30]),
