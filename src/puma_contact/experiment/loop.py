@@ -285,7 +285,7 @@ def compile_notice() -> bool:
     if compiled_loop_is_cached():
         return False
     print(
-        "puma-contact: compiling the control loop for this installation (once, about 30-60 s) ...",
+        "puma-contact: compiling the control loop for this installation (once, about 20-60 s) ...",
         file=sys.stderr,
         flush=True,
     )
