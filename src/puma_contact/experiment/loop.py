@@ -379,13 +379,12 @@ class Experiment:
                 return None
             return helper.prefetch(self._references, chunk.t_end, n)
 
-        plant.sync_clock()
         start = time.perf_counter()
         status, reason = "completed", ""
         try:
             with self._python_callback():
                 n = next(sizes, 0)
-                chunk = self._references(float(plant.arrays.scalars[TIME]), n) if n else None
+                chunk = self._references(plant.time, n) if n else None
                 upcoming = after(chunk)
                 while chunk is not None:
                     if StopRequest.signal_name:

@@ -166,16 +166,7 @@ def run_compare(
     progress=None,
 ) -> tuple[list[dict[str, Any]], str, list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
-    cells = compare_cells(controllers, scenarios, overrides, folder, options)
-    rows = run_grid(
-        cells,
-        options.jobs,
-        progress,
-        backend=options.backend,
-        scheduler=options.scheduler,
-        results=folder / RESULTS_CSV,
-        resume=options.resume,
-    )
+    rows = _run_cells(compare_cells(controllers, scenarios, overrides, folder, options), folder, options, progress)
     work = []
     for scenario in scenarios:
         # The figures show one run per controller: the first repeat.
@@ -193,6 +184,19 @@ def run_compare(
     write_atomic(folder / "table.csv", rows_to_csv(rows))
     write_atomic(folder / "table.md", table)
     return rows, table, figures
+
+
+def _run_cells(cells: list[Cell], folder: Path, options: GridOptions, progress) -> list[dict[str, Any]]:
+    """Run a grid's cells with its options, its results.csv in `folder`."""
+    return run_grid(
+        cells,
+        options.jobs,
+        progress,
+        backend=options.backend,
+        scheduler=options.scheduler,
+        results=folder / RESULTS_CSV,
+        resume=options.resume,
+    )
 
 
 def sweep_cells(
@@ -219,16 +223,7 @@ def run_sweep(
     command: str | None = None,
 ) -> tuple[list[dict[str, Any]], list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
-    cells = sweep_cells(param, values, controllers, overrides, folder, options)
-    rows = run_grid(
-        cells,
-        options.jobs,
-        progress,
-        backend=options.backend,
-        scheduler=options.scheduler,
-        results=folder / RESULTS_CSV,
-        resume=options.resume,
-    )
+    rows = _run_cells(sweep_cells(param, values, controllers, overrides, folder, options), folder, options, progress)
     name = param.replace(".", "_")
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
     check_stop()  # a signal in this phase stops the command too; the table comes last

@@ -28,7 +28,7 @@ import numpy as np
 
 from puma_contact.plant import disturbances
 from puma_contact.robot.model import N_JOINTS, load_robot_model
-from puma_contact.settings import Settings, flatten
+from puma_contact.settings import Settings, WallSettings, flatten
 from puma_contact.tasks.tasks import make_task
 
 D_SCALE_BOUND = 4.0  # the largest d_scale searched
@@ -53,7 +53,7 @@ def wall_force(settings: Settings, tcp_z: np.ndarray, force: np.ndarray, cartesi
     model's force at q_d: k_e times the penetration along the normal, which pulls on the free
     side for the two-sided spring and is clamped at 0 for the plate or a one-sided spring."""
     wall = settings["wall"]
-    normal = -1.0 if wall["side"] == "above" else 1.0  # out of the wall, along world z
+    normal = -WallSettings.of(wall).into  # out of the wall, along world z
     if cartesian:
         magnitude = force
     else:
@@ -218,8 +218,7 @@ def _off_the_wall(settings: Settings, terms: TorqueTerms, cartesian: bool) -> fl
     does not follow wall.side); 0 for joint-space tasks, which may leave the wall."""
     if not cartesian:
         return 0.0
-    wall = settings["wall"]
-    depth = terms.tcp_z - wall["x_e"] if wall["side"] == "above" else wall["x_e"] - terms.tcp_z
+    depth = WallSettings.of(settings["wall"]).into * (terms.tcp_z - settings["wall"]["x_e"])
     return float((depth <= 0.0).sum() * settings["control_period"])
 
 

@@ -107,15 +107,21 @@ def write_new(path: Path, data: bytes, replace: bool = False) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        if replace:
-            os.replace(tmp, path)
-        else:
-            try:
-                os.link(tmp, path)
-            except FileExistsError:
-                raise OutputError(f"{path}: the file exists (another writer?; use --force to overwrite)") from None
+        try:
+            link_into_place(Path(tmp), path, replace)
+        except FileExistsError:
+            raise OutputError(f"{path}: the file exists (another writer?; use --force to overwrite)") from None
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+def link_into_place(tmp: Path, path: Path, replace: bool) -> None:
+    """Give a finished temporary file its name: renamed over `path` with replace, else linked
+    (FileExistsError if `path` exists; the caller removes `tmp`)."""
+    if replace:
+        os.replace(tmp, path)
+    else:
+        os.link(tmp, path)
 
 
 class FolderLock:

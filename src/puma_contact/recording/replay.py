@@ -13,7 +13,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from puma_contact.recording.outputs import describe
+from puma_contact.recording.outputs import describe, link_into_place
 from puma_contact.recording.readback import RecordingError, read_recording
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.settings import SettingsError, recording_settings, unflatten, validate
@@ -50,13 +50,10 @@ def replay_mcap(path: Path, targets: RerunTargets, force: bool = False) -> str:
     try:
         line, warning = _log(path, rec, settings, targets)
         if tmp is not None and save is not None:
-            if force:
-                os.replace(tmp, save)
-            else:
-                try:
-                    os.link(tmp, save)
-                except FileExistsError:
-                    raise SettingsError(f"--save {save}: the file exists (use --force to overwrite)") from None
+            try:
+                link_into_place(tmp, save, force)
+            except FileExistsError:
+                raise SettingsError(f"--save {save}: the file exists (use --force to overwrite)") from None
     finally:
         if tmp is not None:
             tmp.unlink(missing_ok=True)

@@ -93,6 +93,9 @@ class Wall(Protocol):
     @property
     def side(self) -> str: ...  # above | below
 
+    @property
+    def into(self) -> float: ...  # +1 above, -1 below
+
 
 def plate_origin_z(m: mujoco.MjModel, wall: Wall) -> float:
     """Height of the plate body's origin: its face at x_e on the robot's side (below the
@@ -110,8 +113,7 @@ class BodyPoses:
     def __init__(self, m: mujoco.MjModel, wall: Wall, with_tcp: bool = False) -> None:
         self._m, self._d = m, mujoco.MjData(m)
         m.body_pos[m.body("plate").id, 2] = plate_origin_z(m, wall)
-        into = 1.0 if wall.side == "above" else -1.0
-        self._plate_travel = 0.0 if wall.model == "spring" else into
+        self._plate_travel = 0.0 if wall.model == "spring" else wall.into
         self._plate_qpos = int(m.joint("plate_z").qposadr[0])
         self._tcp = m.site("tcp").id if with_tcp else None
         self.bodies = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)]
