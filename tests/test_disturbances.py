@@ -114,10 +114,9 @@ def make_plant(**overrides) -> Plant:
 
 
 def set_state(plant: Plant, t: float, q: np.ndarray, qd: np.ndarray) -> None:
-    """A state well out of contact (TCP below the plate), moving, at time t."""
+    """A state well out of contact (TCP below the plate), the motors moving at qd, at time t."""
     plant.reset(q)
-    plant.data.time = t
-    plant.data.qvel[:3] = qd
+    plant.set_motion(t, qd)
     mujoco.mj_forward(plant.model, plant.data)
 
 
@@ -133,7 +132,8 @@ STATES = [
 @pytest.mark.parametrize("t0, qd0", STATES)
 @pytest.mark.parametrize("scenario, amplitude", [(1, 1.5), (2, 5.0)])
 def test_plant_applies_matched_disturbance_and_friction(t0, qd0, scenario, amplitude):
-    plant = make_plant(scenario=scenario)
+    # Without the slip, whose own generalised force (apply_slip) would add to qfrc_applied.
+    plant = make_plant(scenario=scenario, d_scale=0.0)
     set_state(plant, t0, Q_FREE, qd0)
     plant.actuate(np.array([1.0, -2.0, 3.0]))
     plant.step()
@@ -141,7 +141,7 @@ def test_plant_applies_matched_disturbance_and_friction(t0, qd0, scenario, ampli
     tau_d = np.array(tau_d_ref(t0, amplitude))
     np.testing.assert_allclose(plant.data.qfrc_applied[:3], -(tau_d + friction), rtol=0, atol=1e-12)
     assert plant.data.qfrc_applied[3] == 0.0  # the plate gets no disturbance
-    np.testing.assert_allclose(plant.truth[:3], d_ref(t0), atol=1e-12)
+    np.testing.assert_array_equal(plant.truth[:3], 0.0)
     np.testing.assert_allclose(plant.truth[3:6], tau_d, atol=1e-12)
     np.testing.assert_allclose(plant.truth[6:], friction, atol=1e-12)
     assert plant.time == pytest.approx(t0 + 0.001, abs=1e-12)
@@ -165,7 +165,9 @@ def test_applied_force_is_what_mujoco_integrates():
 
 
 @pytest.mark.parametrize("t0, qd0", STATES)
-def test_slip_is_exact_integral_of_d(t0, qd0):
+def test_slip_is_motion_whose_integral_is_exact(t0, qd0):
+    """x1' = x2 + d (4): the links move at x2 plus the step's slip rate, the positions take the
+    exact integral of d, and x2 itself keeps the dynamics of (1), as without the slip."""
     with_slip, without = make_plant(d_scale=1.0), make_plant(d_scale=0.0)
     for p in (with_slip, without):
         set_state(p, t0, Q_FREE, qd0)
@@ -177,14 +179,41 @@ def test_slip_is_exact_integral_of_d(t0, qd0):
     dq = with_slip.data.qpos[:3] - without.data.qpos[:3]
     np.testing.assert_allclose(dq, want, rtol=0, atol=1e-12)
     assert np.abs(dq).max() > 1e-4  # ~1 mrad per step: the check is not vacuous
-    # The slip is kinematic only: velocities, plate and torques are untouched.
-    np.testing.assert_array_equal(with_slip.data.qvel, without.data.qvel)
+    # The slip is motion: MuJoCo's joint velocity (what the contact sees) carries its rate ...
+    np.testing.assert_allclose(with_slip.data.qvel[:3] - without.data.qvel[:3], np.array(want) / 0.001, atol=1e-9)
+    # ... while the motors' rate x2 (what the rate sensor reads) is the same as without it.
+    np.testing.assert_allclose(with_slip.measure().qd, without.measure().qd, rtol=0, atol=1e-12)
     assert with_slip.data.qpos[3] == without.data.qpos[3]
     # The truth logs d (scaled) for the plant with d_scale = 1 and zero for d_scale = 0.
     np.testing.assert_allclose(with_slip.truth[:3], d_ref(t0), atol=1e-12)
     assert without.truth[:3].tolist() == [0.0, 0.0, 0.0]
     # The controller's encoder (measure) includes the slip.
     np.testing.assert_array_equal(with_slip.measure().q, with_slip.data.qpos[:3])
+
+
+def test_x2_keeps_the_dynamics_of_1_over_many_steps_of_slip():
+    """Over 300 steps the motors' rate x2 with the slip follows (1) at the slipped positions:
+    MuJoCo's bias force at the links' velocity x2 + s is taken back to C(q, x2) x2 + G. Without
+    that correction x2 drifts by the Coriolis torque of the slip rate (checked: > 1e-3 rad/s)."""
+    plant = make_plant(d_scale=1.0, tau_d_scale=0.0, **{"robot.joint_limits": False})  # joint 2's stop at 115
+    set_state(plant, 0.4, Q_FREE, np.array([0.3, -0.2, 0.1]))
+    m, d = plant.model, plant.data
+    nominal = mujoco.MjData(m)
+    worst = 0.0
+    for _ in range(300):
+        x2 = plant.measure().qd
+        # The same step of x2 from the same positions, computed without any slip.
+        nominal.qpos[:], nominal.qvel[:] = d.qpos, d.qvel
+        nominal.qvel[:3] = x2
+        nominal.time = d.time
+        nominal.qfrc_applied[:] = 0.0
+        nominal.qfrc_applied[:3] = -disturbances.joint_friction(x2, **PAPER_FRICTION)
+        nominal.ctrl[:] = d.ctrl
+        mujoco.mj_step(m, nominal)
+        plant.step()
+        worst = max(worst, float(np.abs(plant.measure().qd - nominal.qvel[:3]).max()))
+    assert worst < 1e-9
+    assert np.abs(plant.measure().q - Q_FREE).max() > 0.1  # the slip moved the links
 
 
 @pytest.mark.parametrize("scale", [0.0, 0.25, 1.0, 2.5])
@@ -194,6 +223,7 @@ def test_d_scale_scales_slip_linearly(scale):
     for p in (base, scaled):
         set_state(p, t0, Q_FREE, qd0)
         p.step()
+    np.testing.assert_allclose(scaled.measure().qd, base.measure().qd, rtol=0, atol=1e-12)
     slip = disturbances.mismatched_integral(base.time) - disturbances.mismatched_integral(t0)
     np.testing.assert_allclose(scaled.data.qpos[:3] - base.data.qpos[:3], scale * slip, rtol=0, atol=1e-13)
     np.testing.assert_allclose(scaled.truth[:3], scale * np.array(d_ref(t0)), atol=1e-12)
@@ -203,7 +233,7 @@ def test_d_scale_scales_slip_linearly(scale):
 @pytest.mark.parametrize("scenario, amplitude", [(1, 1.5), (2, 5.0)])
 def test_tau_d_scale_scales_matched_term_linearly(scale, scenario, amplitude):
     t0, qd0 = 1.9, np.array([0.7, -0.2, 0.4])
-    plant = make_plant(scenario=scenario, tau_d_scale=scale)
+    plant = make_plant(scenario=scenario, tau_d_scale=scale, d_scale=0.0)  # no slip force in qfrc_applied
     set_state(plant, t0, Q_FREE, qd0)
     plant.step()
     tau_d = scale * np.array(tau_d_ref(t0, amplitude))
@@ -221,7 +251,7 @@ def test_tau_d_amplitude_setting_overrides_scenario():
 
 def test_friction_settings_reach_the_plant():
     params = dict(phi1=0.0, gamma1=1.0, phi2=0.0, gamma2=0.5, phi3=2.0, gamma3=0.5)
-    plant = make_plant(**{f"friction.{k}": v for k, v in params.items()}, tau_d_scale=0.0)
+    plant = make_plant(**{f"friction.{k}": v for k, v in params.items()}, tau_d_scale=0.0, d_scale=0.0)
     qd0 = np.array([0.3, -0.6, 1.2])
     set_state(plant, 0.0, Q_FREE, qd0)
     plant.step()
@@ -231,7 +261,7 @@ def test_friction_settings_reach_the_plant():
 
 def test_disturbances_follow_sim_time_over_steps():
     """Over several steps qfrc_applied always uses the time and velocity before the step."""
-    plant = make_plant(scenario=2)
+    plant = make_plant(scenario=2, d_scale=0.0)  # no slip force in qfrc_applied
     set_state(plant, 0.0, Q_FREE, np.array([0.5, 0.5, -0.5]))
     rng = np.random.default_rng(3)
     for _ in range(50):

@@ -190,10 +190,11 @@ def perturbed(params: ControllerParams, name: str, joint: int) -> ControllerPara
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
     # Three runs of 1 s, so that every gain acts in at least one of them: at d_scale 0 the
-    # network's basis is not vanishingly small; at d_scale 1 every joint saturates; at 0.1
-    # the saturation excess is small enough that theta leaves the omega sphere, where K0 acts.
+    # network's basis is not vanishingly small; at d_scale 1 every joint saturates; at 0.2
+    # joint 3 saturates on about a tenth of the ticks and its theta reaches the omega sphere,
+    # where K0 acts (at 0.1 it stays below 2e-3, where a change of 1e-6 is lost in rounding).
     runs = []
-    for d_scale in (0.0, 0.1, 1.0):
+    for d_scale in (0.0, 0.2, 1.0):
         s = settings_of(controller, 1, "plate_sweep", 1.0, d_scale=d_scale)
         result = ReferenceExperiment(s).simulate()
         fast = make_controller(s)
@@ -242,27 +243,27 @@ def plant_steps(overrides: dict, steps: int = 1500, every: int = 7):
         ctrl.advance(tau)
         before = np.empty(size)
         mujoco.mj_getState(m, d, before, STATE)
-        force_before = plant.wall_force()
+        force_before, slip_before = plant.wall_force(), plant._slip_rate.copy()
         plant.step()
         if k % every == 0:
-            samples.append(
-                (before, force_before, d.qpos.copy(), d.qvel.copy(), d.time, plant.truth.copy(), plant.wall_force())
-            )
+            after = (d.qpos.copy(), d.qvel.copy(), d.time, plant.truth.copy(), plant.wall_force())
+            samples.append((before, force_before, slip_before, *after))
     return s, samples
 
 
-def fast_step(plant: Plant, before: np.ndarray, force_before: float) -> None:
+def fast_step(plant: Plant, before: np.ndarray, force_before: float, slip_before: np.ndarray) -> None:
     m, d = plant.model, plant.data
     mujoco.mj_setState(m, d, before, STATE)
     scalars = plant.arrays.scalars
     scalars[TIME], scalars[FORCE], scalars[SLIP_TIME] = d.time, force_before, -1.0
+    plant.arrays.slip_rate[:] = slip_before  # the slip rate in the state's joint velocity
     plant.step()
 
 
 def step_errors(plant: Plant, samples) -> float:
     worst = 0.0
-    for before, force_before, qpos, qvel, time, truth, force in samples:
-        fast_step(plant, before, force_before)
+    for before, force_before, slip_before, qpos, qvel, time, truth, force in samples:
+        fast_step(plant, before, force_before, slip_before)
         d = plant.data
         assert d.time == time
         for got, want in ((d.qpos, qpos), (d.qvel, qvel), (plant.truth, truth), (plant.wall_force(), force)):

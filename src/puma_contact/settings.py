@@ -420,6 +420,8 @@ class MetricsSettings:
     contact_grace: float  # s before a contact loss counts
     control_period: float  # s
     torque_limit: tuple[float, ...]  # N m per joint
+    plate_mass: float  # kg of the wall's plate (0 for the spring environment, which has none)
+    two_sided: bool  # the wall pulls on its free side: no contact to lose, time in tension instead
 
 
 @dataclass(frozen=True)
@@ -520,7 +522,10 @@ class RecordingSettings:
 
 
 def metrics_settings(settings: Settings) -> MetricsSettings:
-    m = settings["metrics"]
+    from puma_contact.robot.model import plate_mass  # MuJoCo, only where metrics are made
+
+    m, wall = settings["metrics"], settings["wall"]
+    spring = wall["model"] == "spring"
     return MetricsSettings(
         float(m["transient"]),
         float(m["settle_band"]),
@@ -528,6 +533,8 @@ def metrics_settings(settings: Settings) -> MetricsSettings:
         float(m["contact_grace"]),
         float(settings["control_period"]),
         tuple(float(x) for x in settings["torque_limit"]),
+        0.0 if spring else plate_mass(),
+        spring and not wall["one_sided"],
     )
 
 

@@ -1,9 +1,13 @@
 """The plant: MuJoCo scene, wall, disturbances and sensors (EXPERIMENT.md sections 2-3).
 
 Equation (1), M q'' + C q' + G + tau_d + F_f = tau + J^T lambda: MuJoCo integrates M, C, G
-and the contact; every physics step the plant adds -(tau_d + F_f) as an applied joint force
-and, after the step, the mismatched slip of (4), x1' = x2 + d: the exact integral of d(t)
-over the step is added to the joint positions. Controllers see only `measure()`.
+and the contact; every physics step the plant adds -(tau_d + F_f) as an applied joint force.
+The mismatched slip of (4), x1' = x2 + d, is motion: MuJoCo's joint velocity is the links'
+own, x2 + s, with s the step's mean slip rate; a generalised force keeps (1) for x2 (see
+`_slip_force`). Controllers see only `measure()`.
+
+The slip as motion replaced the slip as a jump of the positions after each step (issue 21),
+here and in the package alike; the rest of this copy is frozen.
 """
 
 from __future__ import annotations
@@ -64,6 +68,9 @@ class Plant:
         self._contact_force = np.zeros(6)
         self._slip_time = -1.0  # time (shifted) at which _slip_start was evaluated
         self._slip_start = np.zeros(N_JOINTS)
+        self._slip_rate = np.zeros(N_JOINTS)  # s in MuJoCo's joint velocity x2 + s
+        self._bias = np.zeros(self.model.nv)
+        self._inertial = np.zeros(self.model.nv)
         self.truth = np.zeros(3 * N_JOINTS)  # d, tau_d, F_f of the step under way (plant only)
 
     # Named accessors.
@@ -104,6 +111,8 @@ class Plant:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:N_JOINTS] = q0
+        self._slip_rate = self._d_scale * disturbances.mismatched_disturbance(d.time + self._shift_d)
+        d.qvel[:N_JOINTS] = self._slip_rate
         mujoco.mj_kinematics(m, d)
         tip_top = d.geom_xpos[self._tip, 2] + m.geom_size[self._tip, 0]
         d.qpos[self._plate_qpos] = max(0.0, tip_top - self.x_e)
@@ -113,17 +122,17 @@ class Plant:
 
     def measure(self) -> Measurement:
         d = self.data
-        return Measurement(float(d.time), d.qpos[:N_JOINTS].copy(), d.qvel[:N_JOINTS].copy(), self._force)
+        return Measurement(float(d.time), d.qpos[:N_JOINTS].copy(), d.qvel[:N_JOINTS] - self._slip_rate, self._force)
 
     def actuate(self, torque: np.ndarray) -> None:
         """Set the motor torques (already saturated by the loop); held until changed."""
         self.data.ctrl[:N_JOINTS] = torque
 
     def step(self) -> None:
-        """One physics step with the matched disturbances, then the mismatched slip."""
+        """One physics step with the matched disturbances and the mismatched slip."""
         m, d = self.model, self.data
         t0 = d.time
-        qd = d.qvel[:N_JOINTS]
+        qd = d.qvel[:N_JOINTS] - self._slip_rate
         friction = disturbances.joint_friction(qd, **self._friction)
         tau_d = disturbances.matched_disturbance(t0 + self._shift_tau, self._tau_d_amplitude)
         d.qfrc_applied[:N_JOINTS] = -(tau_d + friction)
@@ -131,14 +140,34 @@ class Plant:
         self.truth[:3] = self._d_scale * disturbances.mismatched_disturbance(td)
         self.truth[3:6] = tau_d
         self.truth[6:] = friction
-        mujoco.mj_step(m, d)
+        slip_next = self._slip_rate
         if self._d_scale:
             # The antiderivative at the step's end is the next step's start: keep it.
             start = self._slip_start if self._slip_time == td else disturbances.mismatched_integral(td)
-            self._slip_time = d.time + self._shift_d
+            self._slip_time = t0 + m.opt.timestep + self._shift_d
             self._slip_start = disturbances.mismatched_integral(self._slip_time)
-            d.qpos[:N_JOINTS] += self._d_scale * (self._slip_start - start)
+            slip_next = self._d_scale * (self._slip_start - start) / m.opt.timestep
+        mujoco.mj_step1(m, d)
+        if self._d_scale:
+            d.qfrc_applied[:N_JOINTS] += self._slip_force(slip_next)
+        mujoco.mj_step2(m, d)
+        self._slip_rate = slip_next
         self._force = self._read_contact_force()
+
+    def _slip_force(self, slip_next: np.ndarray) -> np.ndarray:
+        """M (s_next - s) / h, so that the links end the step at x2 + s_next, plus MuJoCo's bias
+        at the links' velocity less (1)'s at x2."""
+        m, d = self.model, self.data
+        change = np.zeros(m.nv)
+        change[:N_JOINTS] = (slip_next - self._slip_rate) / m.opt.timestep
+        mujoco.mj_mulM(m, d, self._inertial, change)
+        links = d.qvel.copy()
+        d.qvel[:N_JOINTS] = links[:N_JOINTS] - self._slip_rate
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 0, self._bias)
+        d.qvel[:] = links
+        mujoco.mj_comVel(m, d)
+        return (self._inertial + d.qfrc_bias - self._bias)[:N_JOINTS]
 
     def _read_contact_force(self) -> float:
         """Sum of the contact normal forces of the step just taken."""

@@ -63,8 +63,10 @@ from puma_contact.plant.plant import (
     PlantArrays,
     after_step,
     apply_disturbances,
+    apply_slip,
     apply_wall,
     model_force,
+    motor_velocity,
     wall_deflection,
 )
 from puma_contact.recording.signals import BASE_GROUPS, Layout
@@ -225,9 +227,8 @@ def run_ticks(
     pl, nom, par, st, fc = borrowed(pl), borrowed(nom), borrowed(par), borrowed(st), borrowed(fc)
     ref_q, ref_qd, ref_qdd, ref_tcp = borrowed(ref_q), borrowed(ref_qd), borrowed(ref_qdd), borrowed(ref_tcp)
     rows = borrowed(rows)
-    tau_cmd, tau = np.empty(N_JOINTS), np.empty(N_JOINTS)
-    # Views: the state does not change between mj_step1 and mj_step2.
-    q, qd = pl.qpos[:N_JOINTS], pl.qvel[:N_JOINTS]
+    tau_cmd, tau, qd = np.empty(N_JOINTS), np.empty(N_JOINTS), np.empty(N_JOINTS)
+    q = pl.qpos[:N_JOINTS]  # a view: the positions do not change between mj_step1 and mj_step2
     for i in range(n):
         for k in range(substeps):
             apply_disturbances(pl)
@@ -237,6 +238,7 @@ def run_ticks(
                 if t != ref_t[i]:
                     return i, CLOCK_MISMATCH, 0, t
                 force = pl.scalars[FORCE]
+                motor_velocity(pl, qd)
                 controller_compute(
                     fns, nom, par, st, q, qd, force, ref_q[i], ref_qd[i], ref_qdd[i], ref_tcp[i], ref_force[i], tau_cmd
                 )
@@ -269,6 +271,7 @@ def run_ticks(
                 code, index, value = check_faults(fc, t, force)
                 if code != NO_FAULT:
                     return i, code, index, value
+            apply_slip(fns, pl)
             apply_wall(pl)
             ccall(fns.step2, (pl.m, pl.d))
             after_step(pl)

@@ -29,6 +29,8 @@ class MetricsAccumulator:
         self._period = m.control_period
         self._limit = np.array(m.torque_limit)
         self._has_observer = "d_hat" in layout.slices
+        self._plate_mass = m.plate_mass
+        self._two_sided = m.two_sided
         self.n = 0
         self._rse = 0.0
         self._rse_joint = 0.0
@@ -44,7 +46,12 @@ class MetricsAccumulator:
         self._n_sat_joint = np.zeros(3, dtype=np.int64)
         self._obs2 = 0.0
         self._n_lost = 0
+        self._n_tension = 0
         self._n_limit = 0
+        self._sensor2 = 0.0
+        self._inertia2 = 0.0
+        self._n_inertia = 0
+        self._last_deflections = np.full(2, math.nan)  # the two rows before this block
 
     def update(self, rows: np.ndarray) -> None:
         if len(rows) == 0:
@@ -64,6 +71,17 @@ class MetricsAccumulator:
         late = t >= self._transient
         self._n_late += int(late.sum())
         self._f2 += float(np.sum(ferr[late] ** 2))
+        # The sensor against the wall's own spring force k_e * deflection, and the plate's
+        # inertial force that may legitimately separate them: its mass times the second
+        # difference of the recorded deflection (the two rows before this block included).
+        force = rows[:, L["force"]][:, 0]
+        self._sensor2 += float(np.sum((force[late] - rows[late, L["force_model"]][:, 0]) ** 2))
+        deflection = np.concatenate([self._last_deflections, rows[:, L["deflection"]][:, 0]])
+        self._last_deflections = deflection[-2:]
+        accel = (deflection[2:] - 2.0 * deflection[1:-1] + deflection[:-2]) / self._period**2
+        inertia = self._plate_mass * accel[late & np.isfinite(accel)]
+        self._inertia2 += float(np.sum(inertia**2))
+        self._n_inertia += len(inertia)
         if late.any():
             self._fmax = max(self._fmax, float(np.abs(ferr[late]).max()))
         outside = np.flatnonzero(np.abs(ferr) > self._band)
@@ -84,7 +102,11 @@ class MetricsAccumulator:
             err = rows[:, L["d"]] - rows[:, L["d_hat"]]
             self._obs2 += float(np.sum(err * err))
         self._n_limit += int(np.sum(rows[:, L["at_limit"]][:, 0] > 0))
-        self._n_lost += int(np.sum((t >= self._grace) & (rows[:, L["force"]][:, 0] <= 0.0)))
+        after_grace = t >= self._grace
+        if self._two_sided:  # a spring that pulls on the free side is never left
+            self._n_tension += int(np.sum(after_grace & (force < 0.0)))
+        else:
+            self._n_lost += int(np.sum(after_grace & (force <= 0.0)))
 
     def result(self) -> dict[str, float | bool]:
         n = max(self.n, 1)
@@ -113,6 +135,9 @@ class MetricsAccumulator:
             "limit_share": self._n_limit / n,
             "contact_lost": self._n_lost > 0,
             "contact_lost_time": self._n_lost * self._period,
+            "tension_time": self._n_tension * self._period,
+            "sensor_model_rms": math.sqrt(self._sensor2 / nl) if self._n_late else math.nan,
+            "plate_inertia_rms": math.sqrt(self._inertia2 / self._n_inertia) if self._n_inertia else math.nan,
         }
         return out
 

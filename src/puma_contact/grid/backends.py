@@ -55,6 +55,9 @@ METRIC_KEYS = (
     "observer_rms",
     "contact_lost",
     "contact_lost_time",
+    "tension_time",
+    "sensor_model_rms",
+    "plate_inertia_rms",
 )
 BACKENDS = ("local", "dask")
 DASK_CONNECT_TIMEOUT = "5s"

@@ -21,7 +21,7 @@ from puma_contact.grid.backends import (
     run_grid,
     write_atomic,
 )
-from puma_contact.grid.feasibility import d_max_for
+from puma_contact.grid.feasibility import d_max_for, ideal_tracker
 from puma_contact.grid.figures import scenario_figures, sweep_figures
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
@@ -40,8 +40,12 @@ DIAGNOSTICS = (
     ("observer_rms", "RMS d-d^ [rad/s]"),
     ("contact_lost", "contact lost"),
     ("contact_lost_time", "time lost [s]"),
+    ("tension_time", "spring pulls [s]"),
+    ("sensor_model_rms", "RMS force - k_e δ [N]"),
+    ("plate_inertia_rms", "RMS plate inertia [N]"),
 )
 RESULTS_CSV = "results.csv"
+IDEAL = "ideal tracker"  # the reference row of exact joint tracking (feasibility.ideal_tracker)
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,7 @@ def _cell_text(rows: list[dict[str, Any]], key: str, failed_as_status: bool = Fa
 
     A run that ended early keeps the metrics of the part it ran; with failed_as_status
     (the I_RSE table) it shows its status instead, since a shorter run is not comparable."""
-    failed = [r for r in rows if r["status"] != "completed"]
+    failed = [r for r in rows if r["status"] not in ("completed", "reference")]
     if len(rows) == 1:
         r = rows[0]
         return f"{r['status']}: {r['reason']}" if failed and failed_as_status else fmt(r[key])
@@ -121,20 +125,34 @@ def _status_text(rows: list[dict[str, Any]]) -> str:
     return ", ".join(sorted({r["status"] + (f" ({r['reason']})" if r["reason"] else "") for r in rows}))
 
 
-def compare_table(rows: list[dict[str, Any]], command: str) -> str:
+def compare_table(rows: list[dict[str, Any]], command: str, ideal: dict[int, dict[str, Any]] | None = None) -> str:
     """Markdown: I_RSE per controller and scenario (the paper's Table 4), then diagnostics.
 
-    With repeats, each entry is the mean ± standard deviation over the repeats."""
+    With repeats, each entry is the mean ± standard deviation over the repeats. `ideal` (per
+    scenario) adds the reference row of exact joint tracking, from the task and the
+    environment alone."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["controller"], r["scenario"]), []).append(r)
+    if ideal:
+        controllers.append(IDEAL)
+        for scenario in scenarios:
+            groups[(IDEAL, scenario)] = [dict(ideal[scenario], status="reference", reason="exact joint tracking")]
     repeats = max(len(g) for g in groups.values())
     note = f" Mean ± standard deviation over {repeats} repeats with seeded disturbance phases." if repeats > 1 else ""
     lines = [
         f"Command: `{command}`, {time.strftime('%Y-%m-%d')}. Metrics: docs/experiment.md, section Metrics; "
         f"force metrics after the transient, contact loss after the grace time.{note}",
+        *(
+            [
+                f"The {IDEAL} row is exact joint tracking of the task in this environment (q = q_d, the "
+                "environment model's force at q_d, the torque tau* it needs; `puma-contact feasibility`)."
+            ]
+            if ideal
+            else []
+        ),
         "",
         "## I_RSE (68) per controller and scenario (the paper's Table 4)",
         "",
@@ -180,7 +198,10 @@ def run_compare(
     # a signal in this phase stops the command too, and the tables come last.
     figures = [path for paths in map_in_processes(scenario_figures, work, options.jobs) for path in paths]
     check_stop()
-    table = compare_table(rows, command)
+    scenario_settings = [(settings_mod.resolve(overrides=dict(overrides, scenario=s)),) for s in scenarios]
+    ideal = dict(zip(scenarios, map_in_processes(ideal_tracker, scenario_settings, options.jobs), strict=True))
+    check_stop()
+    table = compare_table(rows, command, ideal)
     write_atomic(folder / "table.csv", rows_to_csv(rows))
     write_atomic(folder / "table.md", table)
     return rows, table, figures

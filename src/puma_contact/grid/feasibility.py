@@ -253,6 +253,35 @@ def analyse(settings: Settings) -> dict[str, Any]:
     }
 
 
+def ideal_tracker(settings: Settings) -> dict[str, float | bool]:
+    """The metrics of exact joint tracking of the task in this environment, from the task and
+    the environment alone: q = q_d at every tick, the force the environment model gives at
+    q_d (k_e times the TCP's penetration; clamped at 0 for the plate and a one-sided spring),
+    and tau*(t) as the commanded torque (so its saturation share is how often exact tracking
+    needs more than the limits). The plate's own inertia and the contact's micrometre
+    penetration are left out."""
+    from puma_contact.experiment.metrics import compute_metrics  # the run metrics' own definitions
+    from puma_contact.recording.signals import BASE_GROUPS, Layout
+
+    terms = torque_terms(settings)
+    n = len(terms.t) - 1  # the run's ticks: 0, T, ..., duration - T
+    task = make_task(settings)
+    wall = WallSettings.of(settings["wall"])
+    force = -wall.into * wall_force(settings, terms.tcp_z[:n], np.zeros(n), cartesian=False)[:, 2]
+    tau = terms.tau(settings["d_scale"])[:n]
+    layout = Layout(BASE_GROUPS)
+    rows = np.zeros((n, layout.width))
+    cols = layout.slices
+    rows[:, cols["t"]] = terms.t[:n, None]
+    rows[:, cols["q"]] = rows[:, cols["q_d"]] = terms.q[:n]
+    rows[:, cols["qd"]] = rows[:, cols["qd_d"]] = terms.qd[:n]
+    rows[:, cols["force"]] = rows[:, cols["force_model"]] = force[:, None]
+    rows[:, cols["deflection"]] = force[:, None] / settings["wall"]["k_e"]
+    rows[:, cols["force_d"]] = np.array([task.reference(float(t)).force for t in terms.t[:n]])[:, None]
+    rows[:, cols["tau_cmd"]] = rows[:, cols["tau"]] = tau
+    return compute_metrics(rows, layout, settings)
+
+
 def report(result: dict[str, Any]) -> str:
     """The lines printed by `puma-contact feasibility`."""
     s = result["settings"]

@@ -1,16 +1,24 @@
 """The plant: MuJoCo scene, wall, disturbances and sensors (EXPERIMENT.md sections 2-3, 11).
 
 Equation (1), M q'' + C q' + G + tau_d + F_f = tau + J^T lambda: MuJoCo integrates M, C, G
-and the contact; every physics step the plant adds -(tau_d + F_f) as an applied joint force
-and, after the step, the mismatched slip of (4), x1' = x2 + d: the exact integral of d(t)
-over the step is added to the joint positions. Controllers see only `measure()`.
+and the contact; every physics step the plant adds -(tau_d + F_f) as an applied joint force.
+
+The mismatched slip of (4), x1' = x2 + d, is motion, not a jump of the positions between
+steps: MuJoCo's joint velocity is the links' own, x2 + s, where s is the slip rate (the mean
+of d over the step, so that the positions take the exact integral of d). The contact, the
+plate and the joint stops therefore see the links move as they do. x2 keeps the paper's
+dynamics: `apply_slip` adds M (s_next - s) / h, which moves the slip rate on to the next
+step's, and C(q, x2 + s)(x2 + s) - C(q, x2) x2, which takes MuJoCo's bias force at the links'
+velocity back to (1)'s at x2. The joint-rate sensor reads x2 (`motor_velocity`).
+Controllers see only `measure()`.
 
 A physics step is MuJoCo's own two halves with the plant's parts around them:
-`apply_disturbances`, `mj_step1` (kinematics and velocities; MuJoCo's control callback runs
-at its end, and so does the compiled loop's control tick), `apply_wall` (the `spring`
-environment's force from the current TCP position), `mj_step2` (actuation, contact,
-integration), `after_step` (slip, force sensor). The parts are compiled functions on the
-arrays of `PlantArrays`, called by the compiled loop and by `Plant.step` alike.
+`apply_disturbances` (tau_d, F_f, the step's slip rate), `mj_step1` (kinematics and
+velocities; MuJoCo's control callback runs at its end, and so does the compiled loop's
+control tick), `apply_slip`, `apply_wall` (the `spring` environment's force from the
+current TCP position), `mj_step2` (actuation, contact, integration), `after_step` (the slip
+rate moves on, the force sensor). The parts are compiled functions on the arrays of
+`PlantArrays`, called by the compiled loop and by `Plant.step` alike.
 
 Wall models (`wall.model`): `plate`, a spring-mounted plate body touched through a stiff
 MuJoCo contact, measured by the scene's contact sensor; `spring`, the paper's own
@@ -30,7 +38,7 @@ from numba import njit
 from puma_contact.interfaces import Measurement
 from puma_contact.plant import disturbances
 from puma_contact.robot.geometry import plate_origin_z
-from puma_contact.robot.mjc import mj_functions
+from puma_contact.robot.mjc import MjFunctions, ccall, mj_functions
 from puma_contact.robot.model import N_JOINTS, load_scene_model
 from puma_contact.settings import PlantSettings, WallSettings
 
@@ -48,6 +56,7 @@ class PlantArrays(NamedTuple):
     qvel: np.ndarray
     ctrl: np.ndarray
     qfrc_applied: np.ndarray
+    qfrc_bias: np.ndarray
     xfrc_applied: np.ndarray
     xipos: np.ndarray
     site_xpos: np.ndarray
@@ -68,22 +77,79 @@ class PlantArrays(NamedTuple):
     plate_qpos: int
     scalars: np.ndarray  # TIME, FORCE, SLIP_TIME, WALL_FORCE
     slip_start: np.ndarray  # antiderivative of d at SLIP_TIME
+    slip_rate: np.ndarray  # s: the slip rate in MuJoCo's joint velocity, rad/s
+    slip_next: np.ndarray  # the slip rate of the step under way: its mean of d, rad/s
+    work: np.ndarray  # (3, nv): apply_slip's buffers
     truth: np.ndarray  # d, tau_d, F_f of the step under way (plant only)
 
 
 @njit(cache=True, inline="always")
+def motor_velocity(pl: PlantArrays, out: np.ndarray) -> np.ndarray:
+    """x2 of (4), the joint rate the friction and the rate sensor see: the links' velocity
+    (MuJoCo's) less the slip rate in it."""
+    for i in range(N_JOINTS):
+        out[i] = pl.qvel[i] - pl.slip_rate[i]
+    return out
+
+
+@njit(cache=True, inline="always")
 def apply_disturbances(pl: PlantArrays) -> None:
-    """Before the step: tau_d (66)/(67) and the friction F_f (2) applied as -(tau_d + F_f)
-    in (1); d (65), scaled by d_scale, kept as ground truth for the slip (4) after the step."""
+    """Before the step: tau_d (66)/(67) and the friction F_f (2) at x2 applied as
+    -(tau_d + F_f) in (1); d (65), scaled by d_scale, kept as ground truth; the step's slip rate."""
     t0 = pl.scalars[TIME]
     f = pl.friction
     d, tau_d, friction = pl.truth[:3], pl.truth[3:6], pl.truth[6:]
-    disturbances.joint_friction(pl.qvel[:N_JOINTS], f[0], f[1], f[2], f[3], f[4], f[5], friction)
+    disturbances.joint_friction(motor_velocity(pl, pl.work[0, :N_JOINTS]), f[0], f[1], f[2], f[3], f[4], f[5], friction)
     disturbances.matched_disturbance(t0 + pl.shift_tau, pl.tau_d_amplitude, tau_d)
     disturbances.mismatched_disturbance(t0 + pl.shift_d, d)
     for i in range(N_JOINTS):
         pl.qfrc_applied[i] = -(tau_d[i] + friction[i])
         d[i] = pl.d_scale * d[i]
+    if pl.d_scale != 0.0:
+        slip_over_step(pl, t0)
+
+
+@njit(cache=True, inline="always")
+def slip_over_step(pl: PlantArrays, t0: float) -> None:
+    """The slip rate of the step from t0: d_scale times the exact integral of d over it, per dt."""
+    td = t0 + pl.shift_d
+    # The antiderivative at the step's end is the next step's start: keep it.
+    if pl.scalars[SLIP_TIME] != td:
+        disturbances.mismatched_integral(td, pl.slip_start)
+    start0, start1, start2 = pl.slip_start[0], pl.slip_start[1], pl.slip_start[2]
+    pl.scalars[SLIP_TIME] = t0 + pl.dt + pl.shift_d  # as MuJoCo advances d->time
+    end = disturbances.mismatched_integral(pl.scalars[SLIP_TIME], pl.slip_start)
+    scale = pl.d_scale / pl.dt
+    pl.slip_next[0] = scale * (end[0] - start0)
+    pl.slip_next[1] = scale * (end[1] - start1)
+    pl.slip_next[2] = scale * (end[2] - start2)
+
+
+@njit(cache=True, inline="always")
+def apply_slip(fns: MjFunctions, pl: PlantArrays) -> None:
+    """After the velocities: the generalised force that keeps (1) for x2 while MuJoCo's joint
+    velocity is the links', x2 + s.
+
+    M (s_next - s) / h takes the links' velocity to x2 + s_next by the step's end, so that
+    the positions advance by h (x2 + s_next): x2's own step plus the exact slip. MuJoCo's
+    bias force is C(q, x2 + s)(x2 + s) + G; adding it and subtracting the RNE at x2 leaves
+    (1)'s C(q, x2) x2 + G.
+    """
+    if pl.d_scale == 0.0:
+        return
+    change, inertial, bias = pl.work[0], pl.work[1], pl.work[2]
+    change[:] = 0.0
+    for i in range(N_JOINTS):
+        change[i] = (pl.slip_next[i] - pl.slip_rate[i]) / pl.dt
+    ccall(fns.mul_m, (pl.m, pl.d, inertial.ctypes.data, change.ctypes.data))
+    v0, v1, v2 = pl.qvel[0], pl.qvel[1], pl.qvel[2]
+    motor_velocity(pl, pl.qvel)
+    ccall(fns.com_vel, (pl.m, pl.d))
+    ccall(fns.rne, (pl.m, pl.d, np.int32(0), bias.ctypes.data))
+    pl.qvel[0], pl.qvel[1], pl.qvel[2] = v0, v1, v2  # exactly as mj_step1 saw them
+    ccall(fns.com_vel, (pl.m, pl.d))
+    for i in range(N_JOINTS):
+        pl.qfrc_applied[i] += inertial[i] + pl.qfrc_bias[i] - bias[i]
 
 
 @njit(cache=True, inline="always")
@@ -120,21 +186,10 @@ def apply_wall(pl: PlantArrays) -> None:
 
 @njit(cache=True, inline="always")
 def after_step(pl: PlantArrays) -> None:
-    """After the step: the slip of (4) over the step, then the force sensor's reading."""
-    t0 = pl.scalars[TIME]
-    t1 = t0 + pl.dt  # as MuJoCo advances d->time
-    pl.scalars[TIME] = t1
+    """After the step: the clock, the slip rate of the step just taken, the force sensor."""
+    pl.scalars[TIME] = pl.scalars[TIME] + pl.dt  # as MuJoCo advances d->time
     if pl.d_scale != 0.0:
-        td = t0 + pl.shift_d
-        # The antiderivative at the step's end is the next step's start: keep it.
-        if pl.scalars[SLIP_TIME] != td:
-            disturbances.mismatched_integral(td, pl.slip_start)
-        start0, start1, start2 = pl.slip_start[0], pl.slip_start[1], pl.slip_start[2]
-        pl.scalars[SLIP_TIME] = t1 + pl.shift_d
-        end = disturbances.mismatched_integral(pl.scalars[SLIP_TIME], pl.slip_start)
-        pl.qpos[0] += pl.d_scale * (end[0] - start0)
-        pl.qpos[1] += pl.d_scale * (end[1] - start1)
-        pl.qpos[2] += pl.d_scale * (end[2] - start2)
+        pl.slip_rate[:] = pl.slip_next
     if pl.spring:
         pl.scalars[FORCE] = pl.scalars[WALL_FORCE]
     else:
@@ -201,6 +256,7 @@ class Plant:
             d.qvel,
             d.ctrl,
             d.qfrc_applied,
+            d.qfrc_bias,
             d.xfrc_applied,
             d.xipos,
             d.site_xpos,
@@ -221,6 +277,9 @@ class Plant:
             self._plate_qpos,
             np.zeros(4),
             np.zeros(N_JOINTS),
+            np.zeros(N_JOINTS),
+            np.zeros(N_JOINTS),
+            np.zeros((3, m.nv)),
             np.zeros(3 * N_JOINTS),
         )
         self._warnings = self.data.warning.number
@@ -279,10 +338,12 @@ class Plant:
         return float(self.arrays.scalars[FORCE])
 
     def reset(self, q0: np.ndarray) -> None:
-        """Start at rest at q0; if the probe would start inside the plate, deflect the plate."""
+        """Start at q0 with x2 = 0 (the links move with the slip); if the probe would start
+        inside the plate, deflect the plate."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:N_JOINTS] = q0
+        self.set_motion(d.time, np.zeros(N_JOINTS))
         mujoco.mj_kinematics(m, d)
         tip_front = d.geom_xpos[self._tip, 2] + self.into * m.geom_size[self._tip, 0]
         d.qpos[self._plate_qpos] = self.into * max(0.0, self.into * (tip_front - self.x_e))
@@ -290,22 +351,33 @@ class Plant:
         s = self.arrays.scalars
         s[TIME], s[FORCE], s[SLIP_TIME], s[WALL_FORCE] = d.time, 0.0, -1.0, 0.0
 
+    def set_motion(self, t: float, qd: np.ndarray) -> None:
+        """Set the clock to t and the motors' rate x2 to qd; the links then move at x2 plus
+        the slip rate at t (call `mujoco.mj_forward` after changing the state)."""
+        pl = self.arrays
+        self.data.time = t
+        pl.slip_rate[:] = pl.d_scale * disturbances.mismatched_disturbance(t + pl.shift_d)
+        self.data.qvel[:N_JOINTS] = qd + pl.slip_rate
+        self.sync_clock()
+
     def measure(self) -> Measurement:
         d = self.data
-        return Measurement(float(d.time), d.qpos[:N_JOINTS].copy(), d.qvel[:N_JOINTS].copy(), self.wall_force())
+        qd = motor_velocity(self.arrays, np.empty(N_JOINTS))
+        return Measurement(float(d.time), d.qpos[:N_JOINTS].copy(), qd, self.wall_force())
 
     def actuate(self, torque: np.ndarray) -> None:
         """Set the motor torques (already saturated by the loop); held until changed."""
         self.data.ctrl[:N_JOINTS] = torque
 
     def step(self) -> None:
-        """One physics step with the matched disturbances, then the mismatched slip.
+        """One physics step with the disturbances and the slip.
 
         MuJoCo's control callback, if one is installed, runs inside `mj_step1`."""
         pl = self.arrays
         self.sync_clock()
         apply_disturbances(pl)
         mujoco.mj_step1(self.model, self.data)
+        apply_slip(self.fns, pl)
         apply_wall(pl)
         mujoco.mj_step2(self.model, self.data)
         after_step(pl)

@@ -44,6 +44,7 @@ class MjFunctions(NamedTuple):
     rne: int  # mj_rne(m, d, flg_acc, result)
     jac_site: int  # mj_jacSite(m, d, jacp, jacr, site)
     contact_force: int  # mj_contactForce(m, d, id, result)
+    mul_m: int  # mj_mulM(m, d, res, vec)
 
 
 @functools.cache  # one library per process
@@ -60,6 +61,7 @@ def mj_functions() -> MjFunctions:
         "mj_rne",
         "mj_jacSite",
         "mj_contactForce",
+        "mj_mulM",
     )
     return MjFunctions(*(int(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value or 0) for n in names))
 

@@ -40,6 +40,13 @@ def load_scene_model() -> mujoco.MjModel:
     return copy.copy(_compiled("scene.xml"))
 
 
+def plate_mass() -> float:
+    """The wall plate's mass (assets/scene.xml), kg: its inertia is what may separate the
+    contact's force from the plate's spring force."""
+    m = _compiled("scene.xml")
+    return float(m.body_subtreemass[m.body("plate").id])
+
+
 class NominalArrays(NamedTuple):
     """The nominal model's MuJoCo pointers, views of its MjData and the computed terms."""
 
