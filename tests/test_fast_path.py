@@ -189,13 +189,14 @@ def perturbed(params: ControllerParams, name: str, joint: int) -> ControllerPara
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
-    # Three runs of 1 s, so that every gain acts in at least one of them: at d_scale 0 the
-    # network's basis is not vanishingly small; at d_scale 1 every joint saturates; at 0.2
-    # joint 3 saturates on about a tenth of the ticks and its theta reaches the omega sphere,
-    # where K0 acts (at 0.1 it stays below 2e-3, where a change of 1e-6 is lost in rounding).
+    # Four runs of 1 s, so that every gain acts in at least one of them: at d_scale 0 the
+    # network's basis is not vanishingly small; at d_scale 1 every joint saturates; at 0.1
+    # the saturation excess is small enough that theta leaves the omega sphere, where K0 acts;
+    # with joint 3's limit at 15 N m its theta does too (at 30 N m it stays below 2e-3, where
+    # a change of 1e-6 of K0 is lost in rounding).
     runs = []
-    for d_scale in (0.0, 0.2, 1.0):
-        s = settings_of(controller, 1, "plate_sweep", 1.0, d_scale=d_scale)
+    for d_scale, extra in ((0.0, {}), (0.1, {}), (1.0, {}), (0.1, {"torque_limit": [50.0, 50.0, 15.0]})):
+        s = settings_of(controller, 1, "plate_sweep", 1.0, d_scale=d_scale, **extra)
         result = ReferenceExperiment(s).simulate()
         fast = make_controller(s)
         tau, internals = replay_ticks(fast, result.arrays(), result.layout)
