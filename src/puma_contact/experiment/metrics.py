@@ -50,7 +50,6 @@ class MetricsAccumulator:
         self._n_limit = 0
         self._sensor2 = 0.0
         self._inertia2 = 0.0
-        self._n_inertia = 0
         self._last_deflections = np.full(2, math.nan)  # the two rows before this block
 
     def update(self, rows: np.ndarray) -> None:
@@ -72,16 +71,16 @@ class MetricsAccumulator:
         self._n_late += int(late.sum())
         self._f2 += float(np.sum(ferr[late] ** 2))
         # The sensor against the wall's own spring force k_e * deflection, and the plate's
-        # inertial force that may legitimately separate them: its mass times the second
-        # difference of the recorded deflection (the two rows before this block included).
+        # inertial force that may legitimately separate them while the probe presses it: its
+        # mass times the second difference of the recorded deflection (the two rows before
+        # this block included). Off the contact the plate's stop impacts are not the sensor's.
         force = rows[:, L["force"]][:, 0]
         self._sensor2 += float(np.sum((force[late] - rows[late, L["force_model"]][:, 0]) ** 2))
         deflection = np.concatenate([self._last_deflections, rows[:, L["deflection"]][:, 0]])
         self._last_deflections = deflection[-2:]
         accel = (deflection[2:] - 2.0 * deflection[1:-1] + deflection[:-2]) / self._period**2
-        inertia = self._plate_mass * accel[late & np.isfinite(accel)]
-        self._inertia2 += float(np.sum(inertia**2))
-        self._n_inertia += len(inertia)
+        pressed = late & (force > 0.0) & np.isfinite(accel)
+        self._inertia2 += float(np.sum((self._plate_mass * accel[pressed]) ** 2))
         if late.any():
             self._fmax = max(self._fmax, float(np.abs(ferr[late]).max()))
         outside = np.flatnonzero(np.abs(ferr) > self._band)
@@ -137,7 +136,7 @@ class MetricsAccumulator:
             "contact_lost_time": self._n_lost * self._period,
             "tension_time": self._n_tension * self._period,
             "sensor_model_rms": math.sqrt(self._sensor2 / nl) if self._n_late else math.nan,
-            "plate_inertia_rms": math.sqrt(self._inertia2 / self._n_inertia) if self._n_inertia else math.nan,
+            "plate_inertia_rms": math.sqrt(self._inertia2 / nl) if self._n_late else math.nan,
         }
         return out
 
