@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from puma_contact.grid.feasibility import ideal_tracker
 from puma_contact.recording.readback import read_recording
+from puma_contact.settings import resolve
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTINGS = {  # name: (title, extra command-line options)
@@ -33,6 +35,7 @@ SETTINGS = {  # name: (title, extra command-line options)
 SWEEP = [0.0, 0.1, 0.25, 0.5, 1.0]
 
 
+DOCUMENT = ROOT / "docs" / "results.md"
 REUSE = False  # --reuse: outputs already in the work folder are not made again
 
 
@@ -89,55 +92,117 @@ def claim_smallest_i_rse(rows: list[dict]) -> str:
     return f"{verdict}: smallest in {wins}/3" + (f" ({'; '.join(notes)})" if notes else "")
 
 
+def ideal_observer(d: np.ndarray, start: np.ndarray, gain: np.ndarray, period: float) -> np.ndarray:
+    """The printed MDO (31) with a perfect model, on the recorded d: d^' = L (d' - d^) (D2),
+    stepped as the controller steps it (forward Euler per control period) from its own start."""
+    out = np.empty_like(d)
+    out[0] = start
+    for k in range(len(d) - 1):
+        out[k + 1] = out[k] + gain * (d[k + 1] - d[k]) - period * gain * out[k]
+    return out
+
+
 def claim_observer(folder: Path) -> str:
     rec = read_recording(folder / "s1_arhfpc.mcap")
     a = rec.arrays()
+    s = rec.settings
+    gain = np.array(s["arhfpc"]["observer_gain"], dtype=float)
+    ideal = ideal_observer(a["d"], a["d_hat"][0], gain, s["control_period"])
     late = a["t"] >= 1.0
-    err = np.sqrt(np.mean((a["d"][late] - a["d_hat"][late]) ** 2))
-    size = np.sqrt(np.mean(a["d"][late] ** 2))
-    verdict = "holds" if err <= 0.2 * size else "refuted"
-    return f"{verdict}: RMS d-d^ {err:.3g} of RMS d {size:.3g} rad/s ({100 * err / size:.0f} %)"
-
-
-def largest_step(folder: Path, controller: str) -> float:
-    """The largest 1 ms change of the applied torque, as a share of the joint's limit."""
-    limit = np.array([50.0, 50.0, 30.0])
-    a = read_recording(folder / f"s1_{controller}.mcap").arrays()
-    return float((np.abs(np.diff(a["tau"], axis=0)) / limit).max())
-
-
-def claim_continuous(d1: Path, d0: Path) -> str:
-    at1, at0 = largest_step(d1, "arhfpc"), largest_step(d0, "arhfpc")
-    verdict = "holds" if at1 <= 0.1 else "refuted"
+    rms = lambda x: float(np.sqrt(np.mean(x[late] ** 2)))  # noqa: E731
+    size, err, floor = rms(a["d"]), rms(a["d"] - a["d_hat"]), rms(a["d"] - ideal)
+    excess = rms(a["d_hat"] - ideal)
+    verdict = "holds" if excess <= 0.2 * size else "refuted"
     return (
-        f"{verdict}: largest 1 ms step of the applied torque {100 * at1:.0f} % of its limit "
-        f"(SMC {100 * largest_step(d1, 'smc'):.0f} %; at d_scale 0: {100 * at0:.0f} %)"
+        f"{verdict}: RMS d^ - d^_ideal {excess:.3g} rad/s, {100 * excess / size:.0f} % of RMS d {size:.3g} "
+        f"(RMS d - d^ {100 * err / size:.0f} %; the ideal observer's own floor {100 * floor / size:.0f} %)"
     )
 
 
-def claim_network(on: dict, off: dict, folder: Path) -> str:
+def step_share(a: dict, limit: np.ndarray) -> tuple[float, float]:
+    """(share of control ticks whose applied torque changes by more than 10 % of a joint's limit,
+    the largest change as a share of the limit)."""
+    steps = np.abs(np.diff(a["tau"], axis=0)) / limit
+    return float(np.mean(steps.max(axis=1) > 0.1)), float(steps.max())
+
+
+def claim_continuous(d1: Path, d0: Path, fast: dict[str, Path]) -> str:
+    """The applied torque's steps per control tick at 1 kHz (the compare runs) and at 5 kHz
+    (dt = control_period = 0.2 ms, the same runs otherwise): the method against the sampling."""
+    limit = np.array(read_recording(d1 / "s1_arhfpc.mcap").settings["torque_limit"])
+    shares = {}
+    for label, path in (("1k_d1", d1 / "s1_arhfpc.mcap"), ("1k_d0", d0 / "s1_arhfpc.mcap"), *fast.items()):
+        shares[label] = step_share(read_recording(path).arrays(), limit)
+    verdict = "holds" if shares["1k_d1"][0] == 0.0 else "refuted"
+    names = {"1k_d1": "1 kHz", "5k_d1": "5 kHz", "1k_d0": "1 kHz d_scale 0", "5k_d0": "5 kHz d_scale 0"}
+    text = ", ".join(f"{name} {100 * shares[key][0]:.1f} %" for key, name in names.items())
+    why = ""
+    if verdict == "refuted" and shares["5k_d1"][0] == 0.0:
+        why = "; why: the sampling (none at 5 kHz)"
+    return f"{verdict}: ticks with a step over 10 % of the limit: {text}{why}"
+
+
+def claim_network(on: dict, off: dict, folder: Path, normalised: tuple[dict, dict]) -> str:
     a = read_recording(folder / "s2_arhfpc.mcap").arrays()
     network = float(np.abs(a["network"]).max())
     i_on, i_off = num(on, "i_rse"), num(off, "i_rse")
+    n_on, n_off = (num(r, "i_rse") for r in normalised)
     verdict = "holds" if i_on < 0.99 * i_off else "refuted"
-    return f"{verdict}: I_RSE {i_on:.3g} with the network, {i_off:.3g} without; max \\|W^T S\\| {network:.2g} N m"
+    return (
+        f"{verdict}: I_RSE {i_on:.3g} with the network, {i_off:.3g} without; max \\|W^T S\\| {network:.2g} N m; "
+        f"with normalised inputs (an active network): {n_on:.3g} with, {n_off:.3g} without"
+    )
 
 
-def claim_bounded(rows: list[dict]) -> str:
+BOUNDED_SIGNALS = (("tau_cmd", "tau_cmd"), ("theta", "theta"), ("w_norm", "W"), ("d_hat", "d^"))
+
+
+def claim_bounded(rows: list[dict], folder: Path) -> str:
+    """Growth is evidence against boundedness: the late half's peak of each signal against the
+    early half's (after the transient), over the three ARHFPC runs."""
     mine = [r for r in rows if r["controller"] == "arhfpc"]
     faults = [r for r in mine if r["status"] != "completed"]
-    worst = max(max(num(r, f"max_tau{i}") for i in (1, 2, 3)) for r in mine)
-    verdict = "holds" if not faults and worst <= 500.0 else "refuted"
-    return f"{verdict}: max \\|tau_cmd\\| {worst:.3g} N m" + (
+    growth, peaks = 1.0, []
+    for r in mine:
+        a = read_recording(folder / r["recording"]).arrays()
+        t = a["t"]
+        middle = 0.5 * (2.0 + t[-1])
+        early, late = (t >= 2.0) & (t < middle), t >= middle
+        for key, name in BOUNDED_SIGNALS:
+            size = np.abs(a[key]) if a[key].ndim == 1 else np.linalg.norm(a[key], axis=1)
+            e, l_ = float(size[early].max()), float(size[late].max())
+            growth = max(growth, l_ / max(e, 1e-12))
+            if r["scenario"] == "1":
+                peaks.append(f"{name} {e:.3g} -> {l_:.3g}")
+    verdict = "holds" if not faults and growth <= 2.0 else "refuted"
+    return f"{verdict}: largest late/early peak ratio {growth:.2g} (s1: {', '.join(peaks)})" + (
         f"; {len(faults)} of 3 runs ended in a fault" if faults else ""
     )
 
 
 def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
-    rms, lost = num(row, "force_rms"), num(row, "contact_lost_time")
-    ok = rms <= 2.0 and (two_sided or lost == 0)
-    text = f"force RMS error {rms:.3g} N after 2 s" + ("" if two_sided else f", contact lost {lost:.3g} s")
+    rms = num(row, "force_rms")
+    if two_sided:  # a spring that pulls is never left: report the time in tension
+        ok = rms <= 2.0
+        text = f"force RMS error {rms:.3g} N after 2 s, the spring pulls for {num(row, 'tension_time'):.3g} s"
+    else:
+        lost = num(row, "contact_lost_time")
+        ok = rms <= 2.0 and lost == 0
+        text = f"force RMS error {rms:.3g} N after 2 s, contact lost {lost:.3g} s"
     return f"{'holds' if ok else 'refuted'}: {text} (at d_scale 0: {num(row0, 'force_rms'):.3g} N)"
+
+
+def why(cell: str, ideal: dict, d_max: float) -> str:
+    """Where a refutation comes from: the task (exact tracking itself misses the force), the
+    limits (the task is infeasible at d_scale 1: d_max < 1), or the method (neither)."""
+    if not cell.startswith("refuted") or "why:" in cell:
+        return cell
+    causes = []
+    if float(ideal["force_rms"]) > 2.0:
+        causes.append(f"the task (exact tracking: force RMS error {float(ideal['force_rms']):.3g} N)")
+    if d_max < 1.0:
+        causes.append(f"the limits (d_max {d_max:.3g})")
+    return f"{cell}; why: {' and '.join(causes) if causes else 'the method'}"
 
 
 CLAIMS = [
@@ -145,19 +210,30 @@ CLAIMS = [
         "ARHFPC has the smallest I_RSE in scenarios 1, 2 and 3 (Table 4)",
         "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1",
     ),
-    ("The MDO tracks d quickly (Fig. 2)", "RMS of d - d^ after 1 s at most 20 % of RMS d, scenario 1, d_scale 1"),
+    (
+        "The MDO tracks d quickly (Fig. 2)",
+        "RMS of d^ - d^_ideal after 1 s at most 20 % of RMS d, scenario 1, d_scale 1; d^_ideal is the printed "
+        "observer with a perfect model on the recorded d (D2: it passes L s/(s+L) d, so d - d^_ideal is its floor)",
+    ),
     (
         "ARHFPC's control input is continuous (Figs. 5 and 10)",
-        "no 1 ms step of the applied torque larger than 10 % of the joint's limit, scenario 1, d_scale 1",
+        "no control tick whose applied torque steps by more than 10 % of the joint's limit, scenario 1, d_scale 1, "
+        "at 1 kHz; the same at 5 kHz (`--set dt=0.0002 --set control_period=0.0002`) separates the sampling",
     ),
     (
         "The network's compensation helps under large disturbances (V.B)",
-        "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`)",
+        "I_RSE in scenario 2 at least 1 % below the same run with the network off (`--set arhfpc.adaptation_gain=0`); "
+        "beside it the same pair with `--set arhfpc.rbf_inputs=normalised`",
     ),
-    ("All signals stay bounded (IV)", "all three ARHFPC runs complete without a fault, max |tau_cmd| <= 500 N m"),
+    (
+        "All signals stay bounded (IV)",
+        "all three ARHFPC runs complete without a fault, and no peak of |tau_cmd|, |theta|, |W| or |d^| in the "
+        "second half after the transient more than twice the first half's",
+    ),
     (
         "The force follows lambda_d",
-        "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss",
+        "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss "
+        "(a two-sided spring is never left: the time it pulls is given instead)",
     ),
 ]
 
@@ -173,7 +249,10 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
         log,
     )
     feasibility = json.loads((base / "feasibility" / "feasibility.json").read_text())
-    out = {"feasibility": feasibility, "folders": {}}
+    config = extra[extra.index("--config") + 1] if "--config" in extra else None
+    # The compare tables' ideal-tracker row of scenario 1 at d_scale 1 (the same function).
+    ideal = ideal_tracker(resolve(scenario=1, config=config, overrides={"duration": duration}))
+    out = {"feasibility": feasibility, "folders": {}, "ideal": ideal}
     for label, more in (("d1", []), ("d0", ["--set", "d_scale=0"])):
         folder = base / f"compare_{label}"
         sh(["compare", *common, *more, "--out", str(folder)], log)
@@ -195,6 +274,24 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
         log,
     )
     out["folders"]["off"] = off
+    for label, more in (("normalised_on", []), ("normalised_off", ["--set", "arhfpc.adaptation_gain=0"])):
+        folder = base / label
+        sh(
+            ["compare", "--controllers", "arhfpc", "--scenarios", "2", *common, "--set", "arhfpc.rbf_inputs=normalised"]
+            + [*more, "--out", str(folder)],
+            log,
+        )
+        out["folders"][label] = folder
+    fast = {}
+    for label, more in (("5k_d1", []), ("5k_d0", ["--set", "d_scale=0"])):
+        path = base / f"{label}.mcap"
+        sh(
+            ["run", "--controller", "arhfpc", "--scenario", "1", "--duration", f"{duration:g}", *extra, *more]
+            + ["--set", "dt=0.0002", "--set", "control_period=0.0002", "--out", str(path)],
+            log,
+        )
+        fast[label] = path
+    out["fast"] = fast
     values = list(SWEEP)
     d_max = feasibility["d_max"]
     if d_max >= 0.05:  # around the edge of what is possible
@@ -291,22 +388,23 @@ def claims(results: dict) -> list[list[str]]:
             elif title.startswith("The MDO"):
                 cell = claim_observer(d1)
             elif title.startswith("ARHFPC's control input"):
-                cell = claim_continuous(d1, r["folders"]["d0"])
+                cell = claim_continuous(d1, r["folders"]["d0"], r["fast"])
             elif title.startswith("The network"):
                 cell = claim_network(
                     pick(rows, controller="arhfpc", scenario=2),
                     pick(rows_of(r["folders"]["off"]), controller="arhfpc", scenario=2),
                     d1,
+                    tuple(rows_of(r["folders"][k])[0] for k in ("normalised_on", "normalised_off")),
                 )
             elif title.startswith("All signals"):
-                cell = claim_bounded(rows)
+                cell = claim_bounded(rows, d1)
             else:
                 cell = claim_force(
                     pick(rows, controller="arhfpc", scenario=1),
                     pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1),
                     name == "paper_sim",
                 )
-            row.append(cell)
+            row.append(why(cell, r["ideal"], r["feasibility"]["d_max"]))
         row.append(rule)
         table.append(row)
     return table
@@ -372,10 +470,19 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
             parts += [f"### Compare at {text}", "", table.strip(), ""]
         sweep = r["folders"]["sweep"]
         csv_name = next(sweep.glob("sweep_*.csv")).name
-        parts += ["### d_scale sweep, scenario 1", "", f"From `{csv_name}` (d_max is drawn on the figures):", ""]
+        parts += [
+            "### d_scale sweep, scenario 1",
+            "",
+            f"From `{csv_name}` (d_max is drawn on the figures). sensor_model_rms is the RMS of the measured force "
+            "less the wall's own spring force k_e * deflection after the transient, plate_inertia_rms the RMS of "
+            "the plate's mass times its acceleration while pressed: the force the plate's inertia may put between "
+            "them (0 for the spring environment, whose force is k_e * penetration by definition).",
+            "",
+        ]
         with (sweep / csv_name).open() as fcsv:
             data = list(csv.DictReader(fcsv))
-        keys = ["controller", "value", "status", "i_rse", "force_rms", "contact_lost_time", "saturation_share"]
+        keys = ["controller", "value", "status", "i_rse", "force_rms", "contact_lost_time", "tension_time"]
+        keys += ["saturation_share", "sensor_model_rms", "plate_inertia_rms"]
         parts += [markdown_table(keys, [[row.get(k, "") for k in keys] for row in data]), ""]
         for png in copy_figures(sweep, f"{name}_sweep"):
             parts += [f"![{png}](figures/results/{png})", ""]
@@ -394,12 +501,35 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
     return "\n".join(parts) + "\n"
 
 
+README_BEGIN, README_END = "<!-- results: begin -->", "<!-- results: end -->"
+
+
+def headline(table: list[list[str]]) -> list[str]:
+    """Five lines for the top of the README: what the tool shows about the paper, from the claims table."""
+    names = list(SETTINGS)
+    lines = []
+    for row in table[:1] + table[1:3] + table[4:6]:
+        verdicts = ", ".join(
+            f"{SETTINGS[n][0].split(' (')[0]}: {row[1 + i].split(':')[0]}" for i, n in enumerate(names)
+        )
+        verdicts = verdicts.replace("the ", "")
+        lines.append(f"- **{row[0]}**: {verdicts} ([why](docs/results.md#which-of-the-papers-claims-hold))")
+    return lines
+
+
+def write_headline(lines: list[str]) -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    start, end = text.index(README_BEGIN) + len(README_BEGIN), text.index(README_END)
+    readme.write_text(text[:start] + "\n" + "\n".join(lines) + "\n" + text[end:])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--work", type=Path, default=ROOT / "recordings" / "results")
-    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
+    parser.add_argument("--out", type=Path, default=DOCUMENT)
     parser.add_argument(
         "--reuse", action="store_true", help="keep the outputs already in --work (only rewrite the document)"
     )
@@ -417,6 +547,9 @@ def main() -> int:
     results["variants"] = run_variants(args.work, args.duration, args.jobs, logs["variants"])
     args.out.write_text(document(results, logs, args.duration, started))
     print(f"wrote {args.out}", file=sys.stderr)
+    if args.out == DOCUMENT:  # the README's headline speaks of docs/results.md only
+        write_headline(headline(claims(results)))
+        print("wrote the README's headline", file=sys.stderr)
     return 0
 
 
