@@ -81,7 +81,10 @@ def verdict(result: RunResult) -> list[str]:
             "(it takes saturation and joint-stop forces for d)"
         )
     if result.status == "completed" and not m["contact_lost"]:
-        causes.insert(0, f"contact held; force RMS error {_fmt(m['force_rms'], ' N', 2)} after the transient")
+        held = (
+            "contact held" if m["tension_time"] == 0 else f"the two-sided spring pulled for {m['tension_time']:.1f} s"
+        )
+        causes.insert(0, f"{held}; force RMS error {_fmt(m['force_rms'], ' N', 2)} after the transient")
     lines = ["verdict: " + causes[0]] + [f"  also: {c}" for c in causes[1:]]
     if m["contact_lost"] and s["d_scale"] > 0:
         lines.append(f"  the method at work, without the mismatched disturbance: {WORKING_COMMAND}")
@@ -92,11 +95,14 @@ def run_summary(result: RunResult, overrides: dict[str, Any] | None = None) -> s
     s, m = result.settings, result.metrics
     mt = s["metrics"]
     speed = result.sim_time / result.wall_time if result.wall_time > 0 else math.inf
-    contact = (
-        f"lost for {m['contact_lost_time']:.3f} s after {mt['contact_grace']:.1f} s"
-        if m["contact_lost"]
-        else f"held (after {mt['contact_grace']:.1f} s)"
-    )
+    if s["wall"]["model"] == "spring" and not s["wall"]["one_sided"]:
+        contact = (
+            f"a two-sided spring (never left); it pulls for {m['tension_time']:.3f} s after {mt['contact_grace']:.1f} s"
+        )
+    elif m["contact_lost"]:
+        contact = f"lost for {m['contact_lost_time']:.3f} s after {mt['contact_grace']:.1f} s"
+    else:
+        contact = f"held (after {mt['contact_grace']:.1f} s)"
     settled = (
         f"settled to +-{mt['settle_band']:g} N at {m['settling_time']:.2f} s"
         if not math.isnan(m["settling_time"])
@@ -116,6 +122,8 @@ def run_summary(result: RunResult, overrides: dict[str, Any] | None = None) -> s
         + " N m",
         f"joint stops: {100 * m['limit_share']:.1f} % of ticks with a joint at the end of its range",
         f"observer RMS |d - d^|: {_fmt(m['observer_rms'], ' rad/s')}",
+        f"force sensor against the wall's spring force k_e * deflection: RMS {_fmt(m['sensor_model_rms'], ' N', 3)} "
+        f"(the plate's inertia while pressed: RMS {_fmt(m['plate_inertia_rms'], ' N', 3)})",
     ]
     lines += [note for note in (force_window_note(s),) if note]
     lines += [f"warning: {w}" for w in result.warnings]
