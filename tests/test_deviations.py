@@ -92,3 +92,20 @@ def test_d16_contact_preset_changes_only_the_documented_gains():
     changed = {k for k in table1 if k.startswith("arhfpc.") and table1[k] != contact[k]}
     assert changed == {"arhfpc.kp0", "arhfpc.k1", "arhfpc.k2"}
     assert contact["arhfpc.kp0"] == 100.0
+
+
+def test_d25_the_paper_joint_path_passes_near_singular_jacobians():
+    """D25: along (64) the translational TCP Jacobian that P = J^-1 S1 J inverts is badly
+    conditioned on a tenth of the path (tools/projected_paper_sim.py prints the numbers)."""
+    from puma_contact.tasks.tasks import make_task
+
+    s = resolve(config="paper_sim", overrides={"hybrid": "projected"})
+    task, nominal = make_task(s), NominalModel(motor_inertia=False)
+    cond = []
+    for t in np.arange(0.0, s["duration"], 0.01):
+        ref = task.reference(float(t))
+        nominal.update(ref.q, ref.qd)
+        cond.append(np.linalg.cond(nominal.jac))
+    cond = np.array(cond)
+    assert np.median(cond) < 20.0  # mostly well posed ...
+    assert np.mean(cond > 50.0) > 0.05 and cond.max() > 1000.0  # ... but not everywhere
