@@ -104,8 +104,8 @@ def test_repeats_use_seeds_1_to_3_and_differ(repeated):
 def test_i_rse_table_is_mean_and_sample_stdev_of_results_csv(repeated):
     folder, rows = repeated
     i_rse_table = markdown_tables((folder / "table.md").read_text())[0]
-    assert [r["controller"] for r in i_rse_table] == ["pd", "smc"]
-    for line in i_rse_table:
+    assert [r["controller"] for r in i_rse_table] == ["pd", "smc", "ideal tracker"]
+    for line in i_rse_table[:2]:
         for scenario in ("1", "2"):
             values = [
                 float(r["i_rse"]) for r in rows if r["controller"] == line["controller"] and r["scenario"] == scenario
@@ -118,8 +118,10 @@ def test_i_rse_table_is_mean_and_sample_stdev_of_results_csv(repeated):
 def test_diagnostics_table_is_recomputed_from_results_csv(repeated):
     folder, rows = repeated
     diagnostics = markdown_tables((folder / "table.md").read_text())[1]
-    assert len(diagnostics) == 4
+    assert len(diagnostics) == 6  # 2 controllers and the ideal tracker, 2 scenarios
     for line in diagnostics:
+        if line["controller"] == "ideal tracker":
+            continue
         group = [r for r in rows if r["controller"] == line["controller"] and r["scenario"] == line["scenario"]]
         assert len(group) == 3
         for header, key in DIAGNOSTIC_COLUMNS.items():

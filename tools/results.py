@@ -106,7 +106,7 @@ def claim_observer(folder: Path) -> str:
     rec = read_recording(folder / "s1_arhfpc.mcap")
     a = rec.arrays()
     s = rec.settings
-    gain = np.array(s["arhfpc"]["observer_gain"], dtype=float)
+    gain = np.array(s["arhfpc.observer_gain"], dtype=float)
     ideal = ideal_observer(a["d"], a["d_hat"][0], gain, s["control_period"])
     late = a["t"] >= 1.0
     rms = lambda x: float(np.sqrt(np.mean(x[late] ** 2)))  # noqa: E731
@@ -192,13 +192,14 @@ def claim_force(row: dict, row0: dict, two_sided: bool) -> str:
     return f"{'holds' if ok else 'refuted'}: {text} (at d_scale 0: {num(row0, 'force_rms'):.3g} N)"
 
 
-def why(cell: str, ideal: dict, d_max: float) -> str:
-    """Where a refutation comes from: the task (exact tracking itself misses the force), the
-    limits (the task is infeasible at d_scale 1: d_max < 1), or the method (neither)."""
+def why(cell: str, ideal: dict, d_max: float, task_decides: bool) -> str:
+    """Where a refutation comes from: the task (for the claims on I_RSE and the force: exact
+    tracking itself misses the force by more than 2 N), the limits (the task is infeasible at
+    d_scale 1: d_max < 1), or, with neither, the method."""
     if not cell.startswith("refuted") or "why:" in cell:
         return cell
     causes = []
-    if float(ideal["force_rms"]) > 2.0:
+    if task_decides and float(ideal["force_rms"]) > 2.0:
         causes.append(f"the task (exact tracking: force RMS error {float(ideal['force_rms']):.3g} N)")
     if d_max < 1.0:
         causes.append(f"the limits (d_max {d_max:.3g})")
@@ -404,7 +405,8 @@ def claims(results: dict) -> list[list[str]]:
                     pick(rows_of(r["folders"]["d0"]), controller="arhfpc", scenario=1),
                     name == "paper_sim",
                 )
-            row.append(why(cell, r["ideal"], r["feasibility"]["d_max"]))
+            task_decides = title.startswith(("ARHFPC has the smallest", "The force follows"))
+            row.append(why(cell, r["ideal"], r["feasibility"]["d_max"], task_decides))
         row.append(rule)
         table.append(row)
     return table
