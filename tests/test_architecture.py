@@ -16,6 +16,7 @@ import puma_contact
 PACKAGE = Path(puma_contact.__file__).resolve().parent
 # Bottom to top; a part may import its own layer's modules only within itself.
 LAYERS = {
+    "choices": 0,
     "robot": 1,
     "interfaces": 2,
     "settings": 2,

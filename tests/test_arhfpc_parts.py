@@ -23,19 +23,13 @@ from kinematics import Kinematics
 
 import puma_contact.control as controllers_pkg
 import puma_contact.robot.model as nominal_module
+from puma_contact.choices import Observer as ObserverKind
 from puma_contact.control import make_controller
 from puma_contact.control.arhfpc import position_law as arhfpc_position_law
 from puma_contact.control.compiled import force_advance, force_command
 from puma_contact.control.parts.filters import filter_decay, filter_rate, low_pass_filter
 from puma_contact.control.parts.force import DKI_RULES, DKP_RULES, fuzzy_gains, memberships
-from puma_contact.control.parts.observers import (
-    MDO,
-    STANDARD,
-    disturbance_observer,
-    mdo_rate,
-    observer_signal,
-    standard_rate,
-)
+from puma_contact.control.parts.observers import disturbance_observer, mdo_rate, observer_signal, standard_rate
 from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_features
 from puma_contact.control.parts.saturation import auxiliary_saturation_system, saturate
 from puma_contact.control.state import INTEGRAL, KI, KP
@@ -481,7 +475,7 @@ class Observer:
         return self.estimate
 
     def advance(self, x2, gamma, psi_tau):
-        if self.kind == MDO:
+        if self.kind == ObserverKind.mdo:
             rate = mdo_rate(self.gain, gamma, psi_tau, self.estimate)
         else:
             rate = standard_rate(self.gain, x2, self.estimate)
@@ -496,8 +490,8 @@ def observer_run():
     a drive so that x2 is not trivial. The plant is stepped exactly for u held per step.
     """
     h, n = OBS_STEP, round(OBS_T / OBS_STEP)
-    mdo = Observer(MDO, OBS_L, h)
-    std = Observer(STANDARD, OBS_L, h)
+    mdo = Observer(ObserverKind.mdo, OBS_L, h)
+    std = Observer(ObserverKind.standard, OBS_L, h)
     x1, x2 = np.full(6, 0.2), np.zeros(6)
     x1_prev = None
     gamma = np.zeros(6)
@@ -552,8 +546,8 @@ def test_standard_observer_follows_l_over_s_plus_l(observer_run):
 
 def test_observer_signal_is_l_x1_rate_for_the_mdo_and_l_q_for_the_standard_one():
     gain, q, rate = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3]), np.array([-1.0, 0.5, 2.0])
-    np.testing.assert_array_equal(observer_signal(MDO, gain, q, rate), gain * rate)
-    np.testing.assert_array_equal(observer_signal(STANDARD, gain, q, rate), gain * q)
+    np.testing.assert_array_equal(observer_signal(ObserverKind.mdo, gain, q, rate), gain * rate)
+    np.testing.assert_array_equal(observer_signal(ObserverKind.standard, gain, q, rate), gain * q)
 
 
 # --------------------------------------------------------------------------- 6. fuzzy gains (42)-(43)

@@ -38,7 +38,6 @@ from puma_contact.settings import (
     CHOICES,
     MAX_DT,
     NON_NEGATIVE,
-    OBSERVERS,
     POSITIVE,
     SettingsError,
     flatten,
@@ -336,7 +335,7 @@ NUMBERS = st.one_of(
     st.integers(-10, 10),
     st.sampled_from([0.0, -0.0, 1e-4, 3e-4, 5e-4, 1e-3, 2e-3, 0.5, 1.0, 3.0, 1e308, 5e-324]),
 )
-CHOICE_VALUES = [v for values in CHOICES.values() for v in values] + list(OBSERVERS) + ["paper", "contact"]
+CHOICE_VALUES = [v for values in CHOICES.values() for v in values] + ["paper", "contact"]
 SCALARS = st.one_of(NUMBERS, st.booleans(), st.text(max_size=8), st.sampled_from(CHOICE_VALUES))
 VALUES = st.one_of(
     SCALARS,
@@ -363,7 +362,7 @@ def _near_default(key: str) -> st.SearchStrategy:
         return st.sampled_from([default, default + 1, max(default - 1, 0), -default])
     if isinstance(default, list):
         return st.sampled_from([0.5, 1.0, 2.0, -1.0]).map(lambda f: [v * f for v in default])
-    if key in CHOICES or key in ("arhfpc.observer", "preset"):
+    if key in CHOICES or key == "preset":
         return st.sampled_from(CHOICE_VALUES)
     return st.just(default)
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.control.parts.force import CLAMP, CONDITIONAL, NO_ANTI_WINDUP, integrate_error
+from puma_contact.choices import AntiWindup
+from puma_contact.control.parts.force import integrate_error
 from puma_contact.control.parts.saturation import scale_to_limits
 from puma_contact.control.state import rbf_input_scale
 from puma_contact.experiment.loop import Experiment
@@ -59,11 +60,11 @@ def test_rbf_input_scale_maps_the_stated_range_to_the_outer_centre():
 
 
 def test_integrate_error_by_hand():
-    assert integrate_error(1.0, -2.0, 0.5, NO_ANTI_WINDUP, 1.5, True) == 0.0
-    assert integrate_error(1.0, 2.0, 0.5, CLAMP, 1.5, False) == 1.5
-    assert integrate_error(-1.0, -2.0, 0.5, CLAMP, 1.5, False) == -1.5
-    assert integrate_error(1.0, 2.0, 0.5, CONDITIONAL, 1.5, True) == 1.0
-    assert integrate_error(1.0, 2.0, 0.5, CONDITIONAL, 1.5, False) == 2.0
+    assert integrate_error(1.0, -2.0, 0.5, AntiWindup.none, 1.5, True) == 0.0
+    assert integrate_error(1.0, 2.0, 0.5, AntiWindup.clamp, 1.5, False) == 1.5
+    assert integrate_error(-1.0, -2.0, 0.5, AntiWindup.clamp, 1.5, False) == -1.5
+    assert integrate_error(1.0, 2.0, 0.5, AntiWindup.conditional, 1.5, True) == 1.0
+    assert integrate_error(1.0, 2.0, 0.5, AntiWindup.conditional, 1.5, False) == 2.0
 
 
 @pytest.mark.parametrize("controller", ["pd", "smc"])

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
+from puma_contact.choices import ControllerKind, names
+
 ENTRY_POINT_GROUP = "puma_contact.controllers"
-BUILT_IN = ("arhfpc", "pd", "smc", "backstepping")
+BUILT_IN = names(ControllerKind)
 
 _registered: dict[str, type] = {}
 

@@ -19,20 +19,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from puma_contact.choices import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
 from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]
 
 CHOICES: dict[str, tuple] = {
     "scenario": (1, 2, 3),
-    "controller": ("arhfpc", "pd", "smc", "backstepping"),
+    "controller": names(ControllerKind),  # the built-in ones; plugins are looked up when named
     "task": ("plate_sweep", "paper_joint"),
-    "hybrid": ("projected", "literal"),
+    "hybrid": names(Hybrid),
     "wall.model": ("plate", "spring"),
     "wall.side": ("above", "below"),
-    "saturation": ("per_joint", "scaled"),
-    "force_pi.anti_windup": ("none", "clamp", "conditional"),
+    "saturation": names(Saturation),
+    "force_pi.anti_windup": names(AntiWindup),
     "arhfpc.rbf_inputs": ("raw", "normalised"),
+    "arhfpc.observer": names(Observer),
 }
 # Where a resolved value came from, in the order the layers apply.
 SOURCES = ("default", "scenario", "preset", "config", "--set")
@@ -84,7 +86,6 @@ NON_NEGATIVE = (
     "arhfpc.dkp_step",
     "arhfpc.dki_step",
 )
-OBSERVERS = ("mdo", "standard")
 REFERENCE_PRESET = "paper"
 MAX_DT = 0.001  # s: EXPERIMENT.md section 4
 MIN_DT = 1e-6  # s: a smaller physics step would take hours per simulated second
@@ -227,10 +228,6 @@ def validate(settings: Settings) -> Settings:
             raise SettingsError(f"setting {key}={flat[key]!r}: allowed values are {options}")
     for key, value in flat.items():
         _check_number(key, value)
-    if flat["arhfpc.observer"] not in OBSERVERS:
-        raise SettingsError(
-            f"setting arhfpc.observer={flat['arhfpc.observer']!r}: allowed values are {', '.join(OBSERVERS)}"
-        )
     low, high = flat["arhfpc.rbf_range"]
     if not low < high:
         raise SettingsError(f"setting arhfpc.rbf_range={[low, high]!r}: needs low < high")

@@ -2,44 +2,11 @@
 
 from __future__ import annotations
 
-from puma_contact.control import arhfpc, smc
 from puma_contact.control.base import CompiledController, HybridController
-from puma_contact.control.state import ARHFPC_KIND, BACKSTEPPING_KIND, PD_KIND, SMC_KIND
+from puma_contact.control.kinds import KINDS
 from puma_contact.settings import Settings, control_settings
 
-
-class ARHFPC(CompiledController):
-    """The paper's adaptive robust hybrid force/position controller (control/arhfpc.py)."""
-
-    name, kind = "arhfpc", ARHFPC_KIND
-    internal_groups = arhfpc.INTERNALS
-
-
-class PDController(CompiledController):
-    """The PD baseline (61) (control/pd.py)."""
-
-    name, kind = "pd", PD_KIND
-
-
-class SMCController(CompiledController):
-    """The sliding-mode baseline (62) (control/smc.py)."""
-
-    name, kind = "smc", SMC_KIND
-    internal_groups = HybridController.internal_groups + smc.INTERNALS
-
-
-class BacksteppingController(CompiledController):
-    """The backstepping baseline (63) (control/backstepping.py)."""
-
-    name, kind = "backstepping", BACKSTEPPING_KIND
-
-
-CONTROLLERS: dict[str, type[HybridController]] = {
-    "arhfpc": ARHFPC,
-    "pd": PDController,
-    "smc": SMCController,
-    "backstepping": BacksteppingController,
-}
+CONTROLLERS: dict[str, type[HybridController]] = {k.name: k.cls for k in KINDS}
 
 
 def make_controller(settings: Settings) -> HybridController:

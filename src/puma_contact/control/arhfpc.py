@@ -10,17 +10,29 @@ control/compiled.py.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
-from puma_contact.control.parts.filters import filter_rate, low_pass_filter
+from puma_contact.choices import Observer
+from puma_contact.control.parts.filters import filter_decay, filter_rate, low_pass_filter
 from puma_contact.control.parts.linalg import matvec, solve3
-from puma_contact.control.parts.observers import MDO, disturbance_observer, mdo_rate, observer_signal, standard_rate
-from puma_contact.control.parts.rbf import adaptive_law, rbf_features
+from puma_contact.control.parts.observers import disturbance_observer, mdo_rate, observer_signal, standard_rate
+from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_features
 from puma_contact.control.parts.saturation import auxiliary_saturation_system
-from puma_contact.control.state import FILTER_STARTED, MEASURED, OBSERVER_STARTED, ControllerParams, ControllerState
+from puma_contact.control.state import (
+    FILTER_STARTED,
+    MEASURED,
+    OBSERVER_STARTED,
+    ControllerParams,
+    ControllerState,
+    W,
+    rbf_input_scale,
+)
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd
+from puma_contact.settings import ControlSettings
 
 INTERNALS = (
     ("x1_err", 3),
@@ -36,6 +48,39 @@ INTERNALS = (
     ("network", 3),
     ("basis_max", 1),
 )
+
+
+def params(config: ControlSettings) -> dict[str, Any]:
+    """ARHFPC's own fields of `ControllerParams` (Table 1): the fuzzy force loop (42)-(44)
+    with its own Kp0, Ki0, and the position law's gains, filter, ADS, observer and network."""
+    p = config.arhfpc
+
+    def arr(x: object) -> np.ndarray:
+        return np.array(x, dtype=float)
+
+    return dict(
+        fuzzy=True,
+        kp0=float(p["kp0"]),
+        ki0=float(p["ki0"]),
+        error_scale=float(p["fuzzy_error_scale"]),
+        rate_scale=float(p["fuzzy_rate_scale"]),
+        dkp_step=float(p["dkp_step"]),
+        dki_step=float(p["dki_step"]),
+        k0=arr(p["k0"]),
+        k1=arr(p["k1"]),
+        k2=arr(p["k2"]),
+        ka=arr(p["ka"]),
+        t0=float(p["t0"]),
+        decay=filter_decay(p["t0"], config.control_period),
+        omega=float(p["omega"]),
+        observer=int(Observer[p["observer"]]),
+        observer_gain=arr(p["observer_gain"]),
+        centres=diagonal_centres(p["rbf_nodes"], *p["rbf_range"]),
+        rbf_scale=rbf_input_scale(p),
+        rbf_width=float(p["rbf_width"]),
+        adaptation_gain=float(p["adaptation_gain"]),
+        leakage=float(p["leakage"]),
+    )
 
 
 @njit(cache=True)
@@ -69,11 +114,6 @@ def position_law(
     return out
 
 
-# Rows of ControllerState.work in the ARHFPC tick.
-SIGNAL, V_DOT, CORIOLIS_V, INERTIA_V_DOT, TAU_S = range(5)
-DELTA_TAU, GAMMA, PSI_TAU, RATE = range(4)
-
-
 @njit(cache=True, inline="always")
 def arhfpc_position_law(
     fns: MjFunctions,
@@ -88,7 +128,7 @@ def arhfpc_position_law(
     """tau_c = tau_s + Ka theta (24), (27) of this tick into st.tau_cmd, from x1~ and x1~'
     already in `st`."""
     w = st.work
-    signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate, w[SIGNAL])
+    signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate, w[W.signal])
     if st.flags[OBSERVER_STARTED] == 0.0:
         for i in range(3):
             st.delta[i] = -signal[i]
@@ -99,7 +139,7 @@ def arhfpc_position_law(
         st.v_state[:] = st.alpha
         st.flags[FILTER_STARTED] = 1.0
     st.v[:] = st.v_state
-    v_dot = filter_rate(st.v, st.alpha, par.t0, w[V_DOT])
+    v_dot = filter_rate(st.v, st.alpha, par.t0, w[W.v_dot])
     for i in range(3):
         st.x2_err[i] = qd[i] - st.v[i]  # (19)
     for i in range(3):  # (23), scaled if normalised (D20)
@@ -110,14 +150,14 @@ def arhfpc_position_law(
     rbf_features(st.z, par.centres, par.rbf_width, st.features)
     matvec(st.weights, st.features, st.network)
     tau_s = position_law(
-        nominal_coriolis(fns, nom, st.v, w[CORIOLIS_V]),
+        nominal_coriolis(fns, nom, st.v, w[W.coriolis_v]),
         nom.G,
-        matvec(nom.M, v_dot, w[INERTIA_V_DOT]),
+        matvec(nom.M, v_dot, w[W.inertia_v_dot]),
         st.x1_err,
         st.x2_err,
         par.k2,
         st.network,
-        w[TAU_S],
+        w[W.tau_s],
     )
     st.qd[:] = qd
     st.qdd_d[:] = qdd_d
@@ -137,7 +177,7 @@ def arhfpc_advance(
     w = st.work
     # The hybrid torque is outside tau_c, so the saturation excess of (26) is measured
     # against the whole commanded torque: dtau = sat(tau) - tau.
-    delta_tau = w[DELTA_TAU]
+    delta_tau = w[W.delta_tau]
     for i in range(3):
         delta_tau[i] = applied[i] - (st.tau_cmd[i] + st.force_torque[i])
     st.theta[:] = auxiliary_saturation_system(st.theta, st.x2_err, delta_tau, par.k0, par.omega, par.period)
@@ -147,10 +187,10 @@ def arhfpc_advance(
             st.weights[i, j] += par.period * st.weight_rate[i, j]
     # Observer model term (D8): Gamma = -M0^-1 (C0 q' + G0) - x_d'', Psi tau with the
     # applied torque plus the measured wall reaction's joint torque J^T (0, 0, -into lambda).
-    rate = w[RATE]
-    if par.observer == MDO:
-        gamma = nominal_coriolis_qd(fns, nom, w[GAMMA])
-        psi_tau = w[PSI_TAU]
+    rate = w[W.rate]
+    if par.observer == Observer.mdo:
+        gamma = nominal_coriolis_qd(fns, nom, w[W.gamma])
+        psi_tau = w[W.psi_tau]
         for i in range(3):
             gamma[i] += nom.G[i]
             psi_tau[i] = applied[i] - par.into * st.force[MEASURED] * nom.jac[2, i]

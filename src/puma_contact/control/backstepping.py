@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
+
+from puma_contact.settings import ControlSettings
 
 
 @njit(cache=True)
@@ -42,3 +46,9 @@ def backstepping_law(
             + kb2[i] * qd_d[i]
         )
     return out
+
+
+def params(config: ControlSettings) -> dict[str, Any]:
+    """Backstepping's own fields of `ControllerParams`: kb1, kb2 of (63)."""
+    b = config.backstepping
+    return {"kb1": np.array(b["kb1"], dtype=float), "kb2": np.array(b["kb2"], dtype=float)}

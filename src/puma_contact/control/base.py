@@ -15,12 +15,16 @@ Two kinds of controller share this interface:
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
+from puma_contact.choices import AntiWindup, Hybrid
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
-from puma_contact.control.parts.force import ANTI_WINDUP, integrate_error, pi_force
-from puma_contact.control.parts.hybrid import HYBRID_MODES, force_torque, position_error
-from puma_contact.control.state import controller_params, new_state, reset_state
+from puma_contact.control.parts.force import integrate_error, pi_force
+from puma_contact.control.parts.hybrid import force_torque, position_error
+from puma_contact.control.state import SHARED_INTERNALS, controller_params, new_state, reset_state
 from puma_contact.interfaces import Measurement
 from puma_contact.robot.model import N_JOINTS, NominalModel
 from puma_contact.settings import ControlSettings, Settings, control_settings
@@ -43,12 +47,7 @@ class HybridController:
 
     name = "base"
     # (label, size) of the values `internals()` returns, in order.
-    internal_groups: tuple[tuple[str, int], ...] = (
-        ("x1_err", 3),
-        ("x1_err_rate", 3),
-        ("force_cmd", 1),
-        ("force_integral", 1),
-    )
+    internal_groups: tuple[tuple[str, int], ...] = SHARED_INTERNALS
 
     @property
     def internals_size(self) -> int:
@@ -60,12 +59,12 @@ class HybridController:
         config = control_settings(settings)
         self.nominal = nominal_model(config)
         self.period = config.control_period
-        self.literal = HYBRID_MODES[config.hybrid]
+        self.literal = Hybrid[config.hybrid] is Hybrid.literal
         self.cartesian = config.cartesian
         self.into = config.into
         f = config.force_pi
         self.kp0, self.ki0 = f["kp0"], f["ki0"]
-        self.anti_windup, self.integral_limit = ANTI_WINDUP[f["anti_windup"]], f["integral_limit"]
+        self.anti_windup, self.integral_limit = int(AntiWindup[f["anti_windup"]]), f["integral_limit"]
         self.reset()
 
     def reset(self) -> None:
@@ -120,14 +119,16 @@ class HybridController:
 
 
 class CompiledController(HybridController):
-    """A built-in controller whose tick runs in compiled code (control/compiled.py)."""
+    """A built-in controller whose tick runs in compiled code (control/compiled.py). Each
+    kind is a subclass made from its row of control/kinds.py, which sets these two."""
 
-    kind = -1
+    kind = -1  # a choices.ControllerKind
+    own_params: Callable[[ControlSettings], dict[str, Any]]  # the kind's params builder
 
     def __init__(self, config: ControlSettings) -> None:
         self.nominal = nominal_model(config)
         self.period = config.control_period
-        self.params = controller_params(config, self.kind)
+        self.params = controller_params(config, self.kind, type(self).own_params(config))
         self.state = new_state(len(self.params.centres))
         self.reset()
 

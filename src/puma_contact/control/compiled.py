@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from puma_contact.choices import ControllerKind
+from puma_contact.control import arhfpc, smc
 from puma_contact.control.arhfpc import arhfpc_advance, arhfpc_position_law
 from puma_contact.control.backstepping import backstepping_law
 from puma_contact.control.parts.force import fuzzy_gains, integrate_error, pi_force
@@ -19,7 +21,6 @@ from puma_contact.control.parts.hybrid import force_torque, position_error
 from puma_contact.control.pd import pd_law
 from puma_contact.control.smc import sliding_surface, smc_law
 from puma_contact.control.state import (
-    ARHFPC_KIND,
     ERROR,
     FIRST,
     FORCE_CMD,
@@ -28,14 +29,20 @@ from puma_contact.control.state import (
     KI,
     KP,
     MEASURED,
-    PD_KIND,
     PREV_ERROR,
-    SMC_KIND,
+    SHARED_INTERNALS,
     ControllerParams,
     ControllerState,
+    W,
+    internal_offsets,
 )
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
+
+# Where each internal group starts in a kind's internals row, from its declared groups.
+ARHFPC_AT = internal_offsets(arhfpc.INTERNALS)
+SHARED_AT = internal_offsets(SHARED_INTERNALS)
+SMC_AT = internal_offsets(smc.INTERNALS)
 
 
 @njit(cache=True, inline="always")
@@ -91,19 +98,19 @@ def controller_compute(
     st.force[MEASURED] = force
     st.force[FORCE_CMD] = force_command(par, st, force, force_d)
     force_torque(nom.jac, st.force[FORCE_CMD], par.into, st.force_torque)
-    if par.kind == ARHFPC_KIND:
+    if par.kind == ControllerKind.arhfpc:
         arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
-    elif par.kind == PD_KIND:
+    elif par.kind == ControllerKind.pd:
         pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd, st.tau_cmd)
-    elif par.kind == SMC_KIND:
+    elif par.kind == ControllerKind.smc:
         sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
-        x2_minus_s = st.work[0]
+        x2_minus_s = st.work[W.x2_minus_s]
         for i in range(3):
             x2_minus_s[i] = qd[i] - st.s[i]
-        coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[1])
+        coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[W.coriolis])
         smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
     else:
-        coriolis = nominal_coriolis_qd(fns, nom, st.work[0])
+        coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
         backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
     for i in range(3):
         out[i] = st.tau_cmd[i] + st.force_torque[i]  # (46)
@@ -119,7 +126,7 @@ def controller_advance(
     applied: np.ndarray,
 ) -> None:
     """Step the states over one control period, told the saturated torque."""
-    if par.kind == ARHFPC_KIND:
+    if par.kind == ControllerKind.arhfpc:
         arhfpc_advance(fns, nom, par, st, applied)
     st.flags[FIRST] = 0.0
     saturated = False
@@ -129,30 +136,39 @@ def controller_advance(
 
 
 @njit(cache=True, inline="always")
+def put(out: np.ndarray, start: int, values: np.ndarray) -> None:
+    """out[start : start + values.size] = values."""
+    for i in range(values.size):
+        out[start + i] = values[i]
+
+
+@njit(cache=True, inline="always")
 def controller_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
-    """Write this tick's internals into `out`, in the order of the kind's internal groups."""
-    if par.kind == ARHFPC_KIND:
-        out[0:3] = st.x1_err
-        out[3:6] = st.x2_err
-        out[6:9] = st.v
-        out[9:12] = st.d_hat
-        out[12:15] = st.theta
+    """Write this tick's internals into `out`, each group where the kind's INTERNALS put it."""
+    if par.kind == ControllerKind.arhfpc:
+        a = ARHFPC_AT
+        put(out, a.x1_err, st.x1_err)
+        put(out, a.x2_err, st.x2_err)
+        put(out, a.v, st.v)
+        put(out, a.d_hat, st.d_hat)
+        put(out, a.theta, st.theta)
         for i in range(3):
             total = 0.0
             for w in st.weights[i]:
                 total += w * w
-            out[15 + i] = np.sqrt(total)
-        out[18] = st.force[KP]
-        out[19] = st.force[KI]
-        out[20] = st.force[FORCE_CMD]
+            out[a.w_norm + i] = np.sqrt(total)
+        out[a.kp] = st.force[KP]
+        out[a.ki] = st.force[KI]
+        out[a.force_cmd] = st.force[FORCE_CMD]
         for i in range(3):
-            out[21 + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
-        out[24:27] = st.network
-        out[27] = st.features.max()
+            out[a.tau_a + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
+        put(out, a.network, st.network)
+        out[a.basis_max] = st.features.max()
     else:
-        out[0:3] = st.x1_err
-        out[3:6] = st.x1_err_rate
-        out[6] = st.force[FORCE_CMD]
-        out[7] = st.force[INTEGRAL]
-        if par.kind == SMC_KIND:
-            out[8:11] = st.s
+        b = SHARED_AT
+        put(out, b.x1_err, st.x1_err)
+        put(out, b.x1_err_rate, st.x1_err_rate)
+        out[b.force_cmd] = st.force[FORCE_CMD]
+        out[b.force_integral] = st.force[INTEGRAL]
+        if par.kind == ControllerKind.smc:
+            put(out, SMC_AT.s, st.s)

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
+
+from puma_contact.settings import ControlSettings
 
 
 @njit(cache=True)
@@ -16,3 +20,8 @@ def pd_law(
     for i in range(x1_err.size):
         out[i] = -kp * x1_err[i] - kd * x1_err_rate[i]
     return out
+
+
+def params(config: ControlSettings) -> dict[str, Any]:
+    """PD's own fields of `ControllerParams`: kp, kd of (61)."""
+    return {"pd_kp": float(config.pd["kp"]), "pd_kd": float(config.pd["kd"])}

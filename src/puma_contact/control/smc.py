@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
-INTERNALS = (("s", 3),)  # beyond the shared ones
+from puma_contact.control.state import SHARED_INTERNALS
+from puma_contact.settings import ControlSettings
+
+INTERNALS = SHARED_INTERNALS + (("s", 3),)  # the sliding surface beyond the shared ones
 
 
 @njit(cache=True)
@@ -44,3 +49,8 @@ def smc_law(
         inertial = inertia[i, 0] * a0 + inertia[i, 1] * a1 + inertia[i, 2] * a2
         out[i] = inertial + coriolis_x2_minus_s[i] + gravity[i] - ks2[i] * np.sign(s[i])
     return out
+
+
+def params(config: ControlSettings) -> dict[str, Any]:
+    """SMC's own fields of `ControllerParams`: ks1, ks2 of (62)."""
+    return {"ks1": np.array(config.smc["ks1"], dtype=float), "ks2": np.array(config.smc["ks2"], dtype=float)}

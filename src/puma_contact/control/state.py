@@ -6,27 +6,62 @@ built-in controller uses the same two tuples, with zeros where a kind has no suc
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections import namedtuple
+from typing import Any, NamedTuple, get_type_hints
 
 import numpy as np
 
-from puma_contact.control.parts.filters import filter_decay
-from puma_contact.control.parts.force import ANTI_WINDUP
-from puma_contact.control.parts.hybrid import HYBRID_MODES
-from puma_contact.control.parts.observers import OBSERVERS
-from puma_contact.control.parts.rbf import diagonal_centres
+from puma_contact.choices import AntiWindup, Hybrid
 from puma_contact.robot.model import N_JOINTS
 from puma_contact.settings import ControlSettings
 
-# Controller kinds of the compiled path.
-ARHFPC_KIND, PD_KIND, SMC_KIND, BACKSTEPPING_KIND = 0, 1, 2, 3
+# Rows of ControllerState.work: the tick's intermediate 3-vectors, one row each (no meaning
+# between ticks). The ARHFPC position law, then its advance, then the baselines' laws.
+WORK = (
+    "signal",
+    "v_dot",
+    "coriolis_v",
+    "inertia_v_dot",
+    "tau_s",
+    "delta_tau",
+    "gamma",
+    "psi_tau",
+    "rate",
+    "x2_minus_s",
+    "coriolis",
+)
 
-WORK_ROWS = 6  # rows of ControllerState.work
+
+def named_ints(names: tuple[str, ...], values: list[int] | range) -> Any:
+    """A named tuple of ints, `.name` -> value: numba reads its fields as constants."""
+    named: Any = namedtuple("Named", names)  # type: ignore[misc]  # its fields are known at run time
+    return named(*values)
+
+
+W = named_ints(WORK, range(len(WORK)))  # W.signal -> the row of `signal`
 
 # Slots of ControllerState.flags (1.0 = true).
 FIRST, FILTER_STARTED, OBSERVER_STARTED, HAS_PREV_ERROR = range(4)
 # Slots of ControllerState.force.
 INTEGRAL, ERROR, FORCE_CMD, KP, KI, PREV_ERROR, MEASURED = range(7)
+
+# (label, size) of the internals every hybrid controller records, in order; a kind's own
+# follow them, or (ARHFPC) replace them.
+SHARED_INTERNALS: tuple[tuple[str, int], ...] = (
+    ("x1_err", 3),
+    ("x1_err_rate", 3),
+    ("force_cmd", 1),
+    ("force_integral", 1),
+)
+
+
+def internal_offsets(groups: tuple[tuple[str, int], ...]) -> Any:
+    """Where each internal group starts in the internals row: `.x1_err` -> 0, and so on."""
+    starts, start = [], 0
+    for _, size in groups:
+        starts.append(start)
+        start += size
+    return named_ints(tuple(name for name, _ in groups), starts)
 
 
 class ControllerParams(NamedTuple):
@@ -38,7 +73,7 @@ class ControllerParams(NamedTuple):
     cartesian: bool  # the task is defined in Cartesian space (plate_sweep)
     into: float  # the constrained direction into the wall: +1 up (wall above), -1 down (table)
     fuzzy: bool  # fuzzy-scheduled force gains (42)-(43) in (44), else fixed PI (41)
-    anti_windup: int  # force.NO_ANTI_WINDUP, CLAMP or CONDITIONAL (D21)
+    anti_windup: int  # a choices.AntiWindup (D21)
     integral_limit: float  # N s, for CLAMP
     kp0: float
     ki0: float
@@ -59,7 +94,7 @@ class ControllerParams(NamedTuple):
     t0: float
     decay: float  # exp(-T / T0) of the command filter (18)
     omega: float
-    observer: int  # observers.MDO or observers.STANDARD
+    observer: int  # a choices.Observer
     observer_gain: np.ndarray
     centres: np.ndarray  # (l,) RBF centres on the diagonal
     rbf_scale: np.ndarray  # (12,) multiplies Z = [q, q', v, v'] before the basis (1 when raw, D20)
@@ -93,7 +128,7 @@ class ControllerState(NamedTuple):
     network: np.ndarray  # W^T S(Z) of this tick
     z: np.ndarray  # (12,) the network's input Z of this tick
     weight_rate: np.ndarray  # (3, l) W' of (25)
-    work: np.ndarray  # (WORK_ROWS, 3) the tick's intermediate vectors (no meaning between ticks)
+    work: np.ndarray  # (len(WORK), 3) the tick's intermediate vectors (no meaning between ticks)
 
 
 def new_state(nodes: int) -> ControllerState:
@@ -105,7 +140,7 @@ def new_state(nodes: int) -> ControllerState:
     fields["features"] = np.zeros(nodes)
     fields["z"] = np.zeros(4 * N_JOINTS)
     fields["weight_rate"] = np.zeros((N_JOINTS, nodes))
-    fields["work"] = np.zeros((WORK_ROWS, N_JOINTS))
+    fields["work"] = np.zeros((len(WORK), N_JOINTS))
     return ControllerState(**fields)
 
 
@@ -126,51 +161,24 @@ def rbf_input_scale(p: dict) -> np.ndarray:
     return np.repeat(top / np.array(p["rbf_input_range"], dtype=float), N_JOINTS)
 
 
-def controller_params(config: ControlSettings, kind: int) -> ControllerParams:
-    """The compiled controller's parameters from its section of the settings (validated there)."""
-    period = config.control_period
-    fuzzy = kind == ARHFPC_KIND
-    force = config.arhfpc if fuzzy else config.force_pi
-    p = config.arhfpc
-    nodes = p["rbf_nodes"] if fuzzy else 0
-    three = np.zeros(N_JOINTS)
-
-    def arr(x: object) -> np.ndarray:
-        return np.array(x, dtype=float)
-
-    return ControllerParams(
+def controller_params(config: ControlSettings, kind: int, own: dict[str, Any]) -> ControllerParams:
+    """The compiled controller's parameters from its section of the settings (validated
+    there): the shared part (period, hybrid mode, the fixed-gain PI force loop (41)), then
+    the kind's `own` fields (from its params builder, control/kinds.py); zeros elsewhere."""
+    f = config.force_pi
+    shared = dict(
         kind=kind,
-        period=period,
-        literal=HYBRID_MODES[config.hybrid],
+        period=config.control_period,
+        literal=Hybrid[config.hybrid] is Hybrid.literal,
         cartesian=config.cartesian,
         into=config.into,
-        fuzzy=fuzzy,
-        anti_windup=ANTI_WINDUP[config.force_pi["anti_windup"]],
-        integral_limit=float(config.force_pi["integral_limit"]),
-        kp0=float(force["kp0"]),
-        ki0=float(force["ki0"]),
-        error_scale=float(p["fuzzy_error_scale"]),
-        rate_scale=float(p["fuzzy_rate_scale"]),
-        dkp_step=float(p["dkp_step"]),
-        dki_step=float(p["dki_step"]),
-        pd_kp=float(config.pd["kp"]),
-        pd_kd=float(config.pd["kd"]),
-        ks1=arr(config.smc["ks1"]),
-        ks2=arr(config.smc["ks2"]),
-        kb1=arr(config.backstepping["kb1"]),
-        kb2=arr(config.backstepping["kb2"]),
-        k0=arr(p["k0"]) if fuzzy else three,
-        k1=arr(p["k1"]),
-        k2=arr(p["k2"]),
-        ka=arr(p["ka"]),
-        t0=float(p["t0"]),
-        decay=filter_decay(p["t0"], period),
-        omega=float(p["omega"]),
-        observer=OBSERVERS[p["observer"]],
-        observer_gain=arr(p["observer_gain"]),
-        centres=diagonal_centres(nodes, *p["rbf_range"]),
-        rbf_scale=rbf_input_scale(p),
-        rbf_width=float(p["rbf_width"]),
-        adaptation_gain=float(p["adaptation_gain"]),
-        leakage=float(p["leakage"]),
+        anti_windup=int(AntiWindup[f["anti_windup"]]),
+        integral_limit=float(f["integral_limit"]),
+        kp0=float(f["kp0"]),
+        ki0=float(f["ki0"]),
     )
+    zeros = {name: _ZEROS.get(type_, np.zeros(0)) for name, type_ in get_type_hints(ControllerParams).items()}
+    return ControllerParams(**(zeros | shared | own))
+
+
+_ZEROS: dict[Any, Any] = {bool: False, int: 0, float: 0.0}  # by the field's type; an array gets np.zeros(0)

@@ -39,11 +39,12 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from puma_contact.choices import Saturation
 from puma_contact.control import make_controller
 from puma_contact.control.base import CompiledController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.control.parts.linalg import all_finite
-from puma_contact.control.parts.saturation import SATURATION_MODES, saturate, scale_to_limits
+from puma_contact.control.parts.saturation import saturate, scale_to_limits
 from puma_contact.control.state import ControllerParams, ControllerState
 from puma_contact.experiment.faults import (
     NO_FAULT,
@@ -333,7 +334,7 @@ class Experiment:
         self._fault_settings = fault_settings(settings)
         self._faults = fault_checks(self._fault_settings, self.plant)
         self._columns = Columns.of(self.layout, self.controller.internals_size)
-        self._scaled = SATURATION_MODES[settings["saturation"]]
+        self._scaled = Saturation[settings["saturation"]] is Saturation.scaled
         self._tick_state: dict = {}
 
     def simulate(

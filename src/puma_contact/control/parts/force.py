@@ -10,15 +10,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from puma_contact.choices import AntiWindup
+
 
 @njit(cache=True)
 def pi_force(error: float, integral: float, kp: float, ki: float) -> float:
     """F_z = -(Kp e + Ki int e dt), paper (41)/(44) with the sign of D4."""
     return -(kp * error + ki * integral)
-
-
-NO_ANTI_WINDUP, CLAMP, CONDITIONAL = 0, 1, 2
-ANTI_WINDUP = {"none": NO_ANTI_WINDUP, "clamp": CLAMP, "conditional": CONDITIONAL}
 
 
 @njit(cache=True)
@@ -28,10 +26,10 @@ def integrate_error(integral: float, error: float, period: float, anti_windup: i
     none: as printed; clamp: kept within +-limit; conditional: not integrated on a tick
     where `hold` (no contact, or a saturated joint), so a lost contact cannot wind it up.
     """
-    if anti_windup == CONDITIONAL and hold:
+    if anti_windup == AntiWindup.conditional and hold:
         return integral
     integral = integral + error * period
-    if anti_windup == CLAMP:
+    if anti_windup == AntiWindup.clamp:
         integral = min(max(integral, -limit), limit)
     return integral
 

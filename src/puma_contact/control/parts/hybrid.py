@@ -12,8 +12,6 @@ from numba import njit
 
 from puma_contact.control.parts.linalg import solve3
 
-HYBRID_MODES = {"projected": False, "literal": True}  # name -> literal flag
-
 
 @njit(cache=True)
 def position_error(

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-MDO, STANDARD = 0, 1  # observer kinds: (31) as printed, or the standard nonlinear observer
-OBSERVERS = {"mdo": MDO, "standard": STANDARD}
+from puma_contact.choices import Observer
 
 
 @njit(cache=True)
@@ -42,7 +41,7 @@ def observer_signal(
     """N of d^ = delta + N: L x1~' for the MDO (31), L x1 for the standard observer."""
     if out is None:
         out = np.empty(q.size)
-    x = x1_err_rate if kind == MDO else q
+    x = x1_err_rate if kind == Observer.mdo else q
     for i in range(q.size):
         out[i] = gain[i] * x[i]
     return out

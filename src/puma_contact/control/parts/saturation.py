@@ -104,6 +104,3 @@ def scale_to_limits(tau: np.ndarray, limit: np.ndarray, out: np.ndarray | None =
     for i in range(tau.size):
         out[i] = tau[i] * ratio
     return out
-
-
-SATURATION_MODES = {"per_joint": False, "scaled": True}  # name -> scaled flag
