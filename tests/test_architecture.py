@@ -21,7 +21,6 @@ LAYERS = {
     "interfaces": 2,
     "settings": 2,
     "_compile_cache": 2,
-    "_moved": 2,
     "plugins": 1,
     "plant": 3,
     "tasks": 3,

@@ -37,7 +37,7 @@ TESTS: dict[str, list[str]] = {
         "settings_pinned or toml or resolve_raises or parse_override or overflowing or scenario_true",
     ],
     "disturbances": ["tests/test_disturbances.py", "tests/test_plant_known.py"],
-    "tasks": ["tests/test_tasks.py", "tests/test_reference_trajectory.py", "tests/test_tasks_known.py"],
+    "tasks": ["tests/test_tasks.py", "tests/test_tasks_known.py"],
     "filters": ["tests/test_arhfpc_parts.py"],
     "rbf": ["tests/test_arhfpc_parts.py"],
     "observers": ["tests/test_arhfpc_parts.py", "tests/test_deviations.py"],

@@ -5,7 +5,6 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
-from puma_contact import _moved
 from puma_contact._compile_cache import drop_stale_cache
 
 __version__ = "0.1.0"
@@ -33,4 +32,3 @@ def __getattr__(name: str):
 
 
 drop_stale_cache()
-_moved.install()

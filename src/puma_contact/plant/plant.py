@@ -186,7 +186,6 @@ class Plant:
         self.joint_limits = config.joint_limits
         if not self.joint_limits:
             m.jnt_limited[:N_JOINTS] = 0
-        self._q_range = m.jnt_range[:N_JOINTS].copy()
         self.x_e = wall.x_e
         self.k_e = wall.k_e
         self.torque_limit = np.array(config.torque_limit, dtype=float)
@@ -247,24 +246,6 @@ class Plant:
 
     def tcp_position(self) -> np.ndarray:
         return self.data.site_xpos[self._tcp].copy()
-
-    def joints_at_limit(self) -> int:
-        """How many of joints 1-3 are at or beyond an end of their range (the stop pushes back)."""
-        if not self.joint_limits:
-            return 0
-        q = self.data.qpos[:N_JOINTS]
-        return int(np.sum((q <= self._q_range[:, 0]) | (q >= self._q_range[:, 1])))
-
-    def joint_limit_excess(self) -> np.ndarray:
-        """How far each of joints 1-3 is beyond its range (0 inside, and without stops), rad."""
-        if not self.joint_limits:
-            return np.zeros(N_JOINTS)
-        q = self.data.qpos[:N_JOINTS]
-        return np.maximum(self._q_range[:, 0] - q, 0.0) + np.maximum(q - self._q_range[:, 1], 0.0)
-
-    def plate_at_upper_stop(self, margin: float) -> bool:
-        """Whether the plate is within `margin` of the far end of its travel."""
-        return not self.spring and self.plate_deflection() >= PLATE_TRAVEL - margin
 
     def plate_deflection(self) -> float:
         """How far the wall is pushed in, m: the plate's travel, or the spring's penetration."""
