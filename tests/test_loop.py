@@ -424,3 +424,35 @@ def test_contact_loss_fault_fires_after_exactly_the_allowed_time():
     for k in range(50):
         assert check_faults(checks, t0 + k * 1e-3, 0.0)[0] == NO_FAULT
     assert check_faults(checks, t0 + 0.05, 0.0)[0] == CONTACT_LOST
+
+
+def test_the_one_row_writer_puts_each_group_where_the_layout_says():
+    """write_row (both paths' writer) at the columns built from the layout: every base
+    group reads back as the value given for it, and the internals' columns are untouched."""
+    from puma_contact.recording.signals import BASE_GROUPS, Layout, columns, write_row
+
+    layout = Layout(BASE_GROUPS + (("x1_err", 3), ("force_cmd", 1)))
+    sizes = layout.sizes()
+    given = {name: np.arange(size, dtype=float) + 10.0 * k + 1.0 for k, (name, size) in enumerate(BASE_GROUPS)}
+    row = np.full(layout.width, np.nan)
+    truth = np.concatenate([given["d"], given["tau_d"], given["friction"]])
+    scalar = {name: float(v[0]) for name, v in given.items() if sizes[name] == 1}
+    write_row(
+        row,
+        columns(layout),
+        scalar["t"],
+        *(given[n] for n in ("q", "qd", "q_d", "qd_d", "qdd_d", "tau_cmd", "tau")),
+        scalar["force"],
+        scalar["force_model"],
+        scalar["force_d"],
+        scalar["deflection"],
+        given["tcp"],
+        given["tcp_d"],
+        truth,
+        int(scalar["at_limit"]),
+    )
+    got = layout.split(row[None, :])
+    for name, _ in BASE_GROUPS:
+        np.testing.assert_array_equal(np.atleast_1d(got[name][0]), given[name], err_msg=name)
+    assert np.isnan(row[layout["x1_err"].start :]).all()
+    assert columns(layout).internals == layout["x1_err"].start

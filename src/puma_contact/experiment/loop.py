@@ -68,7 +68,7 @@ from puma_contact.plant.plant import (
     model_force,
     wall_deflection,
 )
-from puma_contact.recording.signals import BASE_GROUPS, Layout
+from puma_contact.recording.signals import BASE_GROUPS, Layout, columns, write_row
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
 from puma_contact.settings import Settings, fault_settings, metrics_settings, plant_settings
@@ -117,34 +117,6 @@ class RunResult:
         if self.rows is None:
             raise ValueError("this run did not keep its rows (keep_rows=False)")
         return self.layout.split(self.rows)
-
-
-class Columns(NamedTuple):
-    """Where each group of the record row starts (signals.BASE_GROUPS, then the internals)."""
-
-    t: int
-    q: int
-    qd: int
-    q_d: int
-    qd_d: int
-    qdd_d: int
-    tau_cmd: int
-    tau: int
-    force: int
-    force_model: int
-    force_d: int
-    deflection: int
-    tcp: int
-    tcp_d: int
-    truth: int  # d, tau_d, friction: adjacent
-    at_limit: int
-    internals: int
-
-    @classmethod
-    def of(cls, layout: Layout, internals_size: int) -> Columns:
-        names = [n for n in cls._fields if n not in ("truth", "internals")]
-        starts = {n: layout[n].start for n in names}
-        return cls(**starts, truth=layout["d"].start, internals=layout.width - internals_size)
 
 
 @njit(cache=True, inline="always")
@@ -215,7 +187,7 @@ def run_ticks(
     limit: np.ndarray,
     scaled: bool,
     substeps: int,
-    cols: Columns,
+    cols: Any,  # the recording.signals.Columns of the run's layout
 ) -> tuple[int, int, int, float]:
     """Run len(ref_t) control ticks (and their physics steps), writing rows from `row0`.
 
@@ -248,22 +220,26 @@ def run_ticks(
                 pl.ctrl[:N_JOINTS] = tau
                 controller_advance(fns, nom, par, st, tau)
                 row = rows[row0 + i]
-                row[cols.t] = t
-                row[cols.q : cols.q + 3] = q
-                row[cols.qd : cols.qd + 3] = qd
-                row[cols.q_d : cols.q_d + 3] = ref_q[i]
-                row[cols.qd_d : cols.qd_d + 3] = ref_qd[i]
-                row[cols.qdd_d : cols.qdd_d + 3] = ref_qdd[i]
-                row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
-                row[cols.tau : cols.tau + 3] = tau
-                row[cols.force] = force
-                row[cols.force_model] = model_force(pl)
-                row[cols.force_d] = ref_force[i]
-                row[cols.deflection] = wall_deflection(pl)
-                row[cols.tcp : cols.tcp + 3] = pl.site_xpos[pl.tcp_site]
-                row[cols.tcp_d : cols.tcp_d + 3] = ref_tcp[i]
-                row[cols.truth : cols.truth + 9] = pl.truth
-                row[cols.at_limit] = joints_at_limit(fc)
+                write_row(
+                    row,
+                    cols,
+                    t,
+                    q,
+                    qd,
+                    ref_q[i],
+                    ref_qd[i],
+                    ref_qdd[i],
+                    tau_cmd,
+                    tau,
+                    force,
+                    model_force(pl),
+                    ref_force[i],
+                    wall_deflection(pl),
+                    pl.site_xpos[pl.tcp_site],
+                    ref_tcp[i],
+                    pl.truth,
+                    joints_at_limit(fc),
+                )
                 controller_internals(par, st, row[cols.internals :])
                 if not all_finite(row):
                     return i, NON_FINITE, 0, 0.0
@@ -333,7 +309,7 @@ class Experiment:
         self.ticks = round(settings["duration"] / settings["control_period"])
         self._fault_settings = fault_settings(settings)
         self._faults = fault_checks(self._fault_settings, self.plant)
-        self._columns = Columns.of(self.layout, self.controller.internals_size)
+        self._columns = columns(self.layout)
         self._scaled = Saturation[settings["saturation"]] is Saturation.scaled
         self._tick_state: dict = {}
 
@@ -506,22 +482,26 @@ class Experiment:
         plant.actuate(tau)
         ctrl.advance(tau)
         row = tick["block"][tick["row0"] + i]
-        row[cols.t] = meas.t
-        row[cols.q : cols.q + 3] = meas.q
-        row[cols.qd : cols.qd + 3] = meas.qd
-        row[cols.q_d : cols.q_d + 3] = ref.q
-        row[cols.qd_d : cols.qd_d + 3] = ref.qd
-        row[cols.qdd_d : cols.qdd_d + 3] = ref.qdd
-        row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
-        row[cols.tau : cols.tau + 3] = tau
-        row[cols.force] = meas.force
-        row[cols.force_model] = plant.model_force()
-        row[cols.force_d] = ref.force
-        row[cols.deflection] = plant.plate_deflection()
-        row[cols.tcp : cols.tcp + 3] = plant.tcp_position()
-        row[cols.tcp_d : cols.tcp_d + 3] = ref.tcp
-        row[cols.truth : cols.truth + 9] = plant.truth
-        row[cols.at_limit] = joints_at_limit(self._faults)
+        write_row(
+            row,
+            cols,
+            meas.t,
+            meas.q,
+            meas.qd,
+            ref.q,
+            ref.qd,
+            ref.qdd,
+            tau_cmd,
+            tau,
+            meas.force,
+            plant.model_force(),
+            ref.force,
+            plant.plate_deflection(),
+            plant.tcp_position(),
+            ref.tcp,
+            plant.truth,
+            joints_at_limit(self._faults),
+        )
         row[cols.internals :] = ctrl.internals()
         if not np.isfinite(row).all():
             tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self._fault_settings)
