@@ -18,6 +18,7 @@ from puma_contact.control.arhfpc import arhfpc_advance, arhfpc_position_law
 from puma_contact.control.backstepping import backstepping_law
 from puma_contact.control.parts.force import fuzzy_gains, integrate_error, pi_force
 from puma_contact.control.parts.hybrid import force_torque, position_error
+from puma_contact.control.parts.linalg import put
 from puma_contact.control.pd import pd_law
 from puma_contact.control.smc import sliding_surface, smc_law
 from puma_contact.control.state import (
@@ -133,13 +134,6 @@ def controller_advance(
     for i in range(applied.size):
         saturated = saturated or applied[i] != st.tau_cmd[i] + st.force_torque[i]
     force_advance(par, st, saturated)
-
-
-@njit(cache=True, inline="always")
-def put(out: np.ndarray, start: int, values: np.ndarray) -> None:
-    """out[start : start + values.size] = values."""
-    for i in range(values.size):
-        out[start + i] = values[i]
 
 
 @njit(cache=True, inline="always")

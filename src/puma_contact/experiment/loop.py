@@ -43,7 +43,7 @@ from puma_contact.choices import Saturation
 from puma_contact.control import make_controller
 from puma_contact.control.base import CompiledController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
-from puma_contact.control.parts.linalg import all_finite
+from puma_contact.control.parts.linalg import all_finite, put
 from puma_contact.control.parts.saturation import saturate, scale_to_limits
 from puma_contact.control.state import ControllerParams, ControllerState
 from puma_contact.experiment.faults import (
@@ -68,7 +68,7 @@ from puma_contact.plant.plant import (
     model_force,
     wall_deflection,
 )
-from puma_contact.recording.signals import BASE_GROUPS, Layout, columns, write_row
+from puma_contact.recording.signals import BASE_GROUPS, Layout, columns
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
 from puma_contact.settings import Settings, fault_settings, metrics_settings, plant_settings
@@ -117,6 +117,49 @@ class RunResult:
         if self.rows is None:
             raise ValueError("this run did not keep its rows (keep_rows=False)")
         return self.layout.split(self.rows)
+
+
+@njit(cache=True, inline="always")
+def write_row(
+    row: np.ndarray,
+    c: Any,
+    t: float,
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_d: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+    tau_cmd: np.ndarray,
+    tau: np.ndarray,
+    force: float,
+    force_model: float,
+    force_d: float,
+    deflection: float,
+    tcp: np.ndarray,
+    tcp_d: np.ndarray,
+    truth: np.ndarray,
+    at_limit: int,
+) -> None:
+    """One tick's BASE_GROUPS into `row` at the columns `c` (signals.columns; the internals
+    are the controller's to write): the one writer of both paths of the loop."""
+    row[c.t] = t
+    put(row, c.q, q)
+    put(row, c.qd, qd)
+    put(row, c.q_d, q_d)
+    put(row, c.qd_d, qd_d)
+    put(row, c.qdd_d, qdd_d)
+    put(row, c.tau_cmd, tau_cmd)
+    put(row, c.tau, tau)
+    row[c.force] = force
+    row[c.force_model] = force_model
+    row[c.force_d] = force_d
+    row[c.deflection] = deflection
+    put(row, c.tcp, tcp)
+    put(row, c.tcp_d, tcp_d)
+    put(row, c.d, truth[0:3])  # the plant's truth: d, tau_d, friction
+    put(row, c.tau_d, truth[3:6])
+    put(row, c.friction, truth[6:9])
+    row[c.at_limit] = at_limit
 
 
 @njit(cache=True, inline="always")

@@ -10,7 +10,6 @@ from collections import namedtuple
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 # (group, size), in column order. Units: s, rad, rad/s, N m, N, m.
 BASE_GROUPS: tuple[tuple[str, int], ...] = (
@@ -82,53 +81,3 @@ def columns(layout: Layout) -> Any:
     base = Layout(BASE_GROUPS)
     assert layout.groups[: len(base.groups)] == base.groups
     return Columns._make([*(layout[name].start for name, _ in base.groups), base.width])
-
-
-@njit(cache=True, inline="always")
-def put(row: np.ndarray, start: int, values: np.ndarray) -> None:
-    """row[start : start + values.size] = values."""
-    for i in range(values.size):
-        row[start + i] = values[i]
-
-
-@njit(cache=True, inline="always")
-def write_row(
-    row: np.ndarray,
-    c: Any,
-    t: float,
-    q: np.ndarray,
-    qd: np.ndarray,
-    q_d: np.ndarray,
-    qd_d: np.ndarray,
-    qdd_d: np.ndarray,
-    tau_cmd: np.ndarray,
-    tau: np.ndarray,
-    force: float,
-    force_model: float,
-    force_d: float,
-    deflection: float,
-    tcp: np.ndarray,
-    tcp_d: np.ndarray,
-    truth: np.ndarray,
-    at_limit: int,
-) -> None:
-    """One tick's BASE_GROUPS into `row` at the columns `c` (the internals are the
-    controller's to write); the one writer of both paths of the loop."""
-    row[c.t] = t
-    put(row, c.q, q)
-    put(row, c.qd, qd)
-    put(row, c.q_d, q_d)
-    put(row, c.qd_d, qd_d)
-    put(row, c.qdd_d, qdd_d)
-    put(row, c.tau_cmd, tau_cmd)
-    put(row, c.tau, tau)
-    row[c.force] = force
-    row[c.force_model] = force_model
-    row[c.force_d] = force_d
-    row[c.deflection] = deflection
-    put(row, c.tcp, tcp)
-    put(row, c.tcp_d, tcp_d)
-    put(row, c.d, truth[0:3])  # the plant's truth: d, tau_d, friction
-    put(row, c.tau_d, truth[3:6])
-    put(row, c.friction, truth[6:9])
-    row[c.at_limit] = at_limit

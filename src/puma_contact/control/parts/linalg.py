@@ -78,3 +78,10 @@ def all_finite(x: np.ndarray) -> bool:
         if not np.isfinite(value):
             return False
     return True
+
+
+@njit(cache=True, inline="always")
+def put(out: np.ndarray, start: int, values: np.ndarray) -> None:
+    """out[start : start + values.size] = values, without a view."""
+    for i in range(values.size):
+        out[start + i] = values[i]
