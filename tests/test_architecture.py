@@ -16,11 +16,11 @@ import puma_contact
 PACKAGE = Path(puma_contact.__file__).resolve().parent
 # Bottom to top; a part may import its own layer's modules only within itself.
 LAYERS = {
+    "choices": 0,
     "robot": 1,
     "interfaces": 2,
     "settings": 2,
     "_compile_cache": 2,
-    "_moved": 2,
     "plugins": 1,
     "plant": 3,
     "tasks": 3,

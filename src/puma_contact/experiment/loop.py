@@ -39,11 +39,12 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from puma_contact.choices import Saturation
 from puma_contact.control import make_controller
 from puma_contact.control.base import CompiledController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
-from puma_contact.control.parts.linalg import all_finite
-from puma_contact.control.parts.saturation import SATURATION_MODES, saturate, scale_to_limits
+from puma_contact.control.parts.linalg import all_finite, put
+from puma_contact.control.parts.saturation import saturate, scale_to_limits
 from puma_contact.control.state import ControllerParams, ControllerState
 from puma_contact.experiment.faults import (
     NO_FAULT,
@@ -69,7 +70,7 @@ from puma_contact.plant.plant import (
     motor_velocity,
     wall_deflection,
 )
-from puma_contact.recording.signals import BASE_GROUPS, Layout
+from puma_contact.recording.signals import BASE_GROUPS, Layout, columns
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
 from puma_contact.settings import Settings, fault_settings, metrics_settings, plant_settings
@@ -120,32 +121,47 @@ class RunResult:
         return self.layout.split(self.rows)
 
 
-class Columns(NamedTuple):
-    """Where each group of the record row starts (signals.BASE_GROUPS, then the internals)."""
-
-    t: int
-    q: int
-    qd: int
-    q_d: int
-    qd_d: int
-    qdd_d: int
-    tau_cmd: int
-    tau: int
-    force: int
-    force_model: int
-    force_d: int
-    deflection: int
-    tcp: int
-    tcp_d: int
-    truth: int  # d, tau_d, friction: adjacent
-    at_limit: int
-    internals: int
-
-    @classmethod
-    def of(cls, layout: Layout, internals_size: int) -> Columns:
-        names = [n for n in cls._fields if n not in ("truth", "internals")]
-        starts = {n: layout[n].start for n in names}
-        return cls(**starts, truth=layout["d"].start, internals=layout.width - internals_size)
+@njit(cache=True, inline="always")
+def write_row(
+    row: np.ndarray,
+    c: Any,
+    t: float,
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_d: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+    tau_cmd: np.ndarray,
+    tau: np.ndarray,
+    force: float,
+    force_model: float,
+    force_d: float,
+    deflection: float,
+    tcp: np.ndarray,
+    tcp_d: np.ndarray,
+    truth: np.ndarray,
+    at_limit: int,
+) -> None:
+    """One tick's BASE_GROUPS into `row` at the columns `c` (signals.columns; the internals
+    are the controller's to write): the one writer of both paths of the loop."""
+    row[c.t] = t
+    put(row, c.q, q)
+    put(row, c.qd, qd)
+    put(row, c.q_d, q_d)
+    put(row, c.qd_d, qd_d)
+    put(row, c.qdd_d, qdd_d)
+    put(row, c.tau_cmd, tau_cmd)
+    put(row, c.tau, tau)
+    row[c.force] = force
+    row[c.force_model] = force_model
+    row[c.force_d] = force_d
+    row[c.deflection] = deflection
+    put(row, c.tcp, tcp)
+    put(row, c.tcp_d, tcp_d)
+    put(row, c.d, truth[0:3])  # the plant's truth: d, tau_d, friction
+    put(row, c.tau_d, truth[3:6])
+    put(row, c.friction, truth[6:9])
+    row[c.at_limit] = at_limit
 
 
 @njit(cache=True, inline="always")
@@ -216,7 +232,7 @@ def run_ticks(
     limit: np.ndarray,
     scaled: bool,
     substeps: int,
-    cols: Columns,
+    cols: Any,  # the recording.signals.Columns of the run's layout
 ) -> tuple[int, int, int, float]:
     """Run len(ref_t) control ticks (and their physics steps), writing rows from `row0`.
 
@@ -249,22 +265,26 @@ def run_ticks(
                 pl.ctrl[:N_JOINTS] = tau
                 controller_advance(fns, nom, par, st, tau)
                 row = rows[row0 + i]
-                row[cols.t] = t
-                row[cols.q : cols.q + 3] = q
-                row[cols.qd : cols.qd + 3] = qd
-                row[cols.q_d : cols.q_d + 3] = ref_q[i]
-                row[cols.qd_d : cols.qd_d + 3] = ref_qd[i]
-                row[cols.qdd_d : cols.qdd_d + 3] = ref_qdd[i]
-                row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
-                row[cols.tau : cols.tau + 3] = tau
-                row[cols.force] = force
-                row[cols.force_model] = model_force(pl)
-                row[cols.force_d] = ref_force[i]
-                row[cols.deflection] = wall_deflection(pl)
-                row[cols.tcp : cols.tcp + 3] = pl.site_xpos[pl.tcp_site]
-                row[cols.tcp_d : cols.tcp_d + 3] = ref_tcp[i]
-                row[cols.truth : cols.truth + 9] = pl.truth
-                row[cols.at_limit] = joints_at_limit(fc)
+                write_row(
+                    row,
+                    cols,
+                    t,
+                    q,
+                    qd,
+                    ref_q[i],
+                    ref_qd[i],
+                    ref_qdd[i],
+                    tau_cmd,
+                    tau,
+                    force,
+                    model_force(pl),
+                    ref_force[i],
+                    wall_deflection(pl),
+                    pl.site_xpos[pl.tcp_site],
+                    ref_tcp[i],
+                    pl.truth,
+                    joints_at_limit(fc),
+                )
                 controller_internals(par, st, row[cols.internals :])
                 if not all_finite(row):
                     return i, NON_FINITE, 0, 0.0
@@ -335,8 +355,8 @@ class Experiment:
         self.ticks = round(settings["duration"] / settings["control_period"])
         self._fault_settings = fault_settings(settings)
         self._faults = fault_checks(self._fault_settings, self.plant)
-        self._columns = Columns.of(self.layout, self.controller.internals_size)
-        self._scaled = SATURATION_MODES[settings["saturation"]]
+        self._columns = columns(self.layout)
+        self._scaled = Saturation[settings["saturation"]] is Saturation.scaled
         self._tick_state: dict = {}
 
     def simulate(
@@ -508,22 +528,26 @@ class Experiment:
         plant.actuate(tau)
         ctrl.advance(tau)
         row = tick["block"][tick["row0"] + i]
-        row[cols.t] = meas.t
-        row[cols.q : cols.q + 3] = meas.q
-        row[cols.qd : cols.qd + 3] = meas.qd
-        row[cols.q_d : cols.q_d + 3] = ref.q
-        row[cols.qd_d : cols.qd_d + 3] = ref.qd
-        row[cols.qdd_d : cols.qdd_d + 3] = ref.qdd
-        row[cols.tau_cmd : cols.tau_cmd + 3] = tau_cmd
-        row[cols.tau : cols.tau + 3] = tau
-        row[cols.force] = meas.force
-        row[cols.force_model] = plant.model_force()
-        row[cols.force_d] = ref.force
-        row[cols.deflection] = plant.plate_deflection()
-        row[cols.tcp : cols.tcp + 3] = plant.tcp_position()
-        row[cols.tcp_d : cols.tcp_d + 3] = ref.tcp
-        row[cols.truth : cols.truth + 9] = plant.truth
-        row[cols.at_limit] = joints_at_limit(self._faults)
+        write_row(
+            row,
+            cols,
+            meas.t,
+            meas.q,
+            meas.qd,
+            ref.q,
+            ref.qd,
+            ref.qdd,
+            tau_cmd,
+            tau,
+            meas.force,
+            plant.model_force(),
+            ref.force,
+            plant.plate_deflection(),
+            plant.tcp_position(),
+            ref.tcp,
+            plant.truth,
+            joints_at_limit(self._faults),
+        )
         row[cols.internals :] = ctrl.internals()
         if not np.isfinite(row).all():
             tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self._fault_settings)

@@ -6,6 +6,9 @@ in-memory result, so every number is computed from what is recorded.
 
 from __future__ import annotations
 
+from collections import namedtuple
+from typing import Any
+
 import numpy as np
 
 # (group, size), in column order. Units: s, rad, rad/s, N m, N, m.
@@ -28,6 +31,12 @@ BASE_GROUPS: tuple[tuple[str, int], ...] = (
     ("tau_d", 3),
     ("friction", 3),  # plant ground truth, never seen by controllers
     ("at_limit", 1),  # joints at a range stop (plant truth)
+)
+
+# Where each group of a row starts, then where the controller's internals start: a named
+# tuple of ints (made by `columns`), so that compiled code can take it.
+Columns: Any = namedtuple(  # type: ignore[misc]  # its fields are computed
+    "Columns", [name for name, _ in BASE_GROUPS] + ["internals"]
 )
 
 # MCAP topics and the groups each carries ("/controller/<name>" gets the controller's internals).
@@ -65,3 +74,10 @@ class Layout:
             col = rows[:, self.slices[name]]
             out[name] = col[:, 0] if size == 1 else col
         return out
+
+
+def columns(layout: Layout) -> Any:
+    """The `Columns` of a layout whose base groups are BASE_GROUPS (the internals follow)."""
+    base = Layout(BASE_GROUPS)
+    assert layout.groups[: len(base.groups)] == base.groups
+    return Columns._make([*(layout[name].start for name, _ in base.groups), base.width])
