@@ -82,12 +82,16 @@ def reference_tau(s: dict, q, qd, qdd, t: float, scale: float) -> np.ndarray:
     return rigid + tau_d + friction_paper(rate) - ref.tcp_jacobian(q).T @ f_wall
 
 
+# A table pressed with 80 N: the wall's push lifts the arm, so joint 2's torque runs into
+# -limit before +limit (its binding torque is negative).
+PRESSED_HARD = {"wall.side": "below", "lambda_d": 80.0}
 CASES = {
     "plate above, seeded": dict(disturbance_seed=3, tau_d_scale=0.7),
     "plate below": {"wall.side": "below"},
     "paper_sim (spring two-sided, no motor inertia)": dict(config="paper_sim"),
     "paper_joint, one-sided spring": {"task": "paper_joint", "wall.model": "spring", "wall.one_sided": True},
     "paper_joint, plate, scenario 2": {"task": "paper_joint", "scenario": 2},
+    "plate below, pressed hard": PRESSED_HARD,
 }
 
 
@@ -133,6 +137,25 @@ def test_d_max_is_the_edge_of_the_feasible_scales(paper_terms):
     assert d_max < first <= d_max + 1e-3 + 1e-4, (d_max, first)
     # Every scale below d_max is feasible, on a 1e-3 grid.
     assert all(paper_terms.feasible(float(x)) for x in np.arange(0.0, d_max, 1e-3))
+
+
+def test_margin_is_limit_minus_abs_tau_also_where_the_binding_torque_is_negative():
+    """limit - |tau*| from the DH reference, at the tick that binds just past d_max, where
+    joint 2 needs more than its limit in the negative direction only."""
+    s = resolve(overrides=dict(PRESSED_HARD, duration=2.0))
+    terms = torque_terms(s)
+    past = search_d_max(terms) + 2e-3
+    tau, margin = terms.tau(past), terms.margin(past)
+    k, joint = np.unravel_index(margin.argmin(), margin.shape)
+    assert joint == 1 and tau[k, joint] < -terms.limit[joint] < 0.0
+    assert (tau <= terms.limit).all()  # no positive torque is over its limit here
+    task = make_task(s)
+    for i in sorted({0, int(k), len(terms.t) // 2, len(terms.t) - 1}):
+        t = float(terms.t[i])
+        r = task.reference(t)
+        want = terms.limit - np.abs(reference_tau(s, r.q, r.qd, r.qdd, t, past))
+        np.testing.assert_allclose(margin[i], want, rtol=0, atol=TOLERANCE)
+    assert margin[k, joint] < 0.0 and not terms.feasible(past)
 
 
 def test_d_max_at_the_ends_of_the_search():
