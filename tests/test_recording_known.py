@@ -1,18 +1,23 @@
 """Recording and readback with known answers: every /tf frame against forward kinematics of the
-recorded (q, deflection), and a file cut inside its summary reads as incomplete."""
+recorded (q, deflection); a file cut inside its summary, garbled after its status or finished
+without a status reads as incomplete; rows are the first ticks present on every topic."""
 
 from __future__ import annotations
 
 import json
+from collections import Counter
 
 import mujoco
 import numpy as np
 import pytest
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
+from mcap_files import records, rewrite
 
 from puma_contact.experiment.runner import run_recorded
 from puma_contact.recording.readback import read_recording
+from puma_contact.recording.recorder import STATUS_TOPIC
 from puma_contact.settings import resolve
 
 FRAMES = ["link1", "link2", "link3", "link4", "link5", "link6", "plate", "tcp"]
@@ -98,3 +103,56 @@ def test_a_file_cut_inside_its_summary_reads_incomplete(recording, tmp_path):
         assert rec.complete is False, cut_at
         assert rec.status == full.status and json.dumps(rec.status)  # the status message is before the cut
         np.testing.assert_array_equal(rec.rows, full.rows)
+
+
+def test_a_garbled_record_after_the_status_reads_incomplete(recording, tmp_path):
+    """A whole record that cannot be parsed after /run/status (a summary channel whose topic
+    is not UTF-8): incomplete, with the status and every row before it."""
+    path, _ = recording
+    full = read_recording(path)
+    data = bytearray(path.read_bytes())
+    after_data = list(records(bytes(data)))
+    after_data = after_data[[op for op, _, _ in after_data].index(Opcode.DATA_END) :]
+    body = next(start for op, start, _ in after_data if op == Opcode.CHANNEL)
+    data[body + 8] = 0xFF  # the topic's first byte, after channel id (2), schema id (2), length (4)
+    garbled = tmp_path / "garbled.mcap"
+    garbled.write_bytes(bytes(data))
+    rec = read_recording(garbled)
+    assert rec.complete is False
+    assert rec.status == full.status is not None
+    np.testing.assert_array_equal(rec.rows, full.rows)
+
+
+def test_a_finished_file_without_a_status_reads_incomplete(recording, tmp_path):
+    """Footer and summary written, but no /run/status message: the run never said it ended."""
+    path, _ = recording
+    bare = tmp_path / "no_status.mcap"
+    rewrite(path, bare, message=lambda topic, data: None if topic == STATUS_TOPIC else data)
+    with bare.open("rb") as f:
+        assert make_reader(f).get_summary() is not None  # finished: the footer points at a summary
+    rec = read_recording(bare)
+    assert rec.status is None
+    assert rec.complete is False
+    np.testing.assert_array_equal(rec.rows, read_recording(path).rows)
+
+
+def test_rows_are_the_first_ticks_present_on_every_topic(recording, tmp_path):
+    """Unequal counts per topic (as another tool, or a cut between topics, leaves them): as
+    many rows as the smallest count, and they are the first ticks of every topic."""
+    path, _ = recording
+    full = read_recording(path)
+    kept = {"/tcp": 250, "/force": 270}
+    seen: Counter[str] = Counter()
+
+    def first_only(topic: str, data: bytes) -> bytes | None:
+        seen[topic] += 1
+        return data if seen[topic] <= kept.get(topic, len(full.rows)) else None
+
+    uneven = tmp_path / "uneven.mcap"
+    rewrite(path, uneven, message=first_only)
+    rec = read_recording(uneven)
+    counts = {topic: len(messages) for topic, messages in rec.messages.items()}
+    assert counts["/tcp"] == 250 and counts["/force"] == 270 and counts["/joint_states"] == len(full.rows) == 300
+    assert rec.complete
+    assert len(rec.rows) == 250
+    np.testing.assert_array_equal(rec.rows, full.rows[:250])

@@ -18,10 +18,10 @@ import warnings
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import Writer
+from mcap_files import rewrite
 
 from puma_contact.recording.readback import RecordingError, read_recording
+from puma_contact.recording.recorder import STATUS_TOPIC
 from puma_contact.settings import resolve
 
 EXIT_USAGE, EXIT_FAULT = 2, 3
@@ -278,6 +278,23 @@ def test_resume_reruns_a_damaged_recording_and_a_torn_row(tmp_path, grid_copy):
     assert len({r["settings_hash"] for r in rows}) == 2
 
 
+def test_resume_reruns_a_finished_recording_without_a_status(tmp_path, grid_copy):
+    """A recording with its footer but no /run/status (the run never said how it ended) is
+    not trusted: --resume runs that cell again, and leaves the other one alone."""
+    folder = tmp_path / "g"
+    bare = folder / "s1_pd.mcap"
+    rewrite(bare, tmp_path / "bare.mcap", message=lambda topic, data: None if topic == STATUS_TOPIC else data)
+    os.replace(tmp_path / "bare.mcap", bare)
+    assert read_recording(bare).status is None
+    other = (folder / "s1_smc.mcap").read_bytes()
+    proc = cli(*GRID, "--duration", "0.2", "--resume", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rerun = read_recording(bare)
+    assert rerun.complete and rerun.status["status"] == "completed" and len(rerun.rows) == 200
+    assert (folder / "s1_smc.mcap").read_bytes() == other
+    assert sorted(r["controller"] for r in rows_of(folder / "results.csv")) == ["pd", "smc"]
+
+
 def test_results_file_without_settings_hash_is_one_line(tmp_path, grid_copy):
     (tmp_path / "g" / "results.csv").write_text("controller,status\npd,completed\n")
     rejected(cli(*GRID, "--duration", "0.2", "--resume", cwd=tmp_path), "results.csv", "settings_hash")
@@ -451,32 +468,6 @@ def test_bad_paths_and_sizes_are_one_line(tmp_path, tmpfs, recording):
 
 
 # ==================================================================== 7. damaged recordings
-
-
-def rewrite(src: Path, dst: Path, metadata=None, attachment=None, message=None) -> None:
-    """Copy a recording record by record, passing metadata, attachments and messages through
-    the given functions (each returns the new value)."""
-    with src.open("rb") as f:
-        reader = make_reader(f)
-        metas = [(m.name, dict(m.metadata)) for m in reader.iter_metadata()]
-        atts = [(a.name, a.data) for a in reader.iter_attachments()]
-        msgs = list(reader.iter_messages(log_time_order=False))
-    with dst.open("wb") as f:
-        w = Writer(f)
-        w.start()
-        schemas, channels = {}, {}
-        for schema, channel, msg in msgs:
-            if schema.id not in schemas:
-                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-            if channel.id not in channels:
-                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, schemas[schema.id])
-            data = message(channel.topic, msg.data) if message else msg.data
-            w.add_message(channels[channel.id], msg.log_time, data, msg.publish_time)
-        for name, values in metas:
-            w.add_metadata(name, metadata(name, values) if metadata else values)
-        for name, data in atts:
-            w.add_attachment(0, 0, name, "application/xml", attachment(name, data) if attachment else data)
-        w.finish()
 
 
 def _set(group: str, key: str, value: str):
