@@ -129,6 +129,70 @@ def test_controller_is_told_the_applied_torque():
     np.testing.assert_array_equal(np.array(told), result.arrays()["tau"])
 
 
+# --------------------------------------------------------------------------- the recorded columns
+
+
+def friction_paper(v: np.ndarray, f: dict) -> np.ndarray:
+    """F_f of paper (2), written out again."""
+    return (
+        f["phi1"] * (np.tanh(f["gamma1"] * v) - np.tanh(f["gamma2"] * v))
+        + f["phi2"] * np.tanh(f["gamma3"] * v)
+        + f["phi3"] * v
+    )
+
+
+@pytest.mark.parametrize("path", ["compiled", "python"])
+def test_each_recorded_column_is_its_definition(path):
+    """Row k+1 against the plant's state after tick k's physics step, read from MuJoCo
+    directly: the force is the probe-plate contacts' normal force (mj_contactForce), the TCP
+    the tcp site at the recorded q (mj_kinematics of a fresh MjData), the deflection the
+    plate's lower face above x_e, force_model k_e times it, tau_d and F_f the paper's (66)
+    and (2). At d_scale 0 (no slip), so the measured joints are MuJoCo's own."""
+    extra = {"d_scale": 0.0, "duration": 0.2, "recording.block_ticks": 1}  # one tick per chunk
+    exp = python_experiment(**extra) if path == "python" else Experiment(pd_settings(**extra))
+    s, m, d = exp.settings, exp.plant.model, exp.plant.data
+    probe, plate = m.site_bodyid[m.site("tcp").id], m.body("plate").id
+    after = []  # the state after each tick, seen by progress() between one-tick chunks
+
+    def progress(_ticks: int) -> None:
+        normal, wrench = 0.0, np.zeros(6)
+        for i in range(d.ncon):
+            if {m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]} == {probe, plate}:
+                mujoco.mj_contactForce(m, d, i, wrench)
+                normal += wrench[0]
+        after.append((d.time, d.qpos.copy(), d.qvel[:3].copy(), normal))
+
+    result = exp.simulate(progress=progress)
+    assert result.status == "completed" and len(after) == result.ticks == 200
+    a = {k: v[1:] for k, v in result.arrays().items()}  # rows 1.. follow the states after ticks 0..
+    t, qpos, qvel, normal = (np.array(x) for x in zip(*after[:-1], strict=True))
+    np.testing.assert_array_equal(a["t"], t)
+    np.testing.assert_array_equal(a["q"], qpos[:, :3])
+    np.testing.assert_array_equal(a["qd"], qvel)
+    np.testing.assert_allclose(a["force"], np.maximum(normal, 0.0), rtol=1e-12, atol=1e-9)
+    assert (normal > 0.1).all()  # pressed all along: the force column is not trivially 0
+    fresh = mujoco.MjData(m)
+    tcp, face = np.empty((len(t), 3)), np.empty(len(t))
+    for k, full in enumerate(qpos):
+        fresh.qpos[:] = full
+        mujoco.mj_kinematics(m, fresh)
+        tcp[k], face[k] = fresh.site("tcp").xpos, fresh.xpos[plate, 2]
+    np.testing.assert_allclose(a["tcp"], tcp, rtol=0, atol=1e-12)
+    assert np.abs(a["tcp"] - a["tcp_d"]).max() > 1e-5  # not the desired TCP either
+    wall = s["wall"]
+    assert wall["side"] == "above"  # the face is pushed up from x_e
+    np.testing.assert_allclose(a["deflection"], face - wall["x_e"], rtol=0, atol=1e-12)
+    assert a["deflection"].max() > 1e-3
+    np.testing.assert_allclose(a["force_model"], wall["k_e"] * (face - wall["x_e"]), rtol=1e-12, atol=1e-9)
+    assert np.abs(a["force_model"] - a["force"]).max() > 1e-3  # a different column from the sensor's
+    amplitude = s["tau_d_amplitude"] * s["tau_d_scale"]
+    tau_d = amplitude * np.column_stack([np.cos(4.5 * t), np.sin(3.5 * t), np.sin(4.5 * t)])
+    assert s["disturbance_seed"] == 0 and amplitude > 0  # unshifted, and not zero
+    np.testing.assert_allclose(a["tau_d"], tau_d, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a["friction"], friction_paper(qvel, s["friction"]), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(a["d"], 0.0)  # d_scale 0: no slip
+
+
 # --------------------------------------------------------------------------- the callback
 
 
