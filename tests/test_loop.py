@@ -9,6 +9,7 @@ import pytest
 
 from puma_contact.control import CONTROLLERS
 from puma_contact.control.base import HybridController
+from puma_contact.control.parts.saturation import auxiliary_saturation_system
 from puma_contact.control.pd import pd_law
 from puma_contact.experiment import runner
 from puma_contact.experiment.loop import Experiment
@@ -191,6 +192,24 @@ def test_each_recorded_column_is_its_definition(path):
     np.testing.assert_allclose(a["tau_d"], tau_d, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a["friction"], friction_paper(qvel, s["friction"]), rtol=0, atol=1e-12)
     np.testing.assert_array_equal(a["d"], 0.0)  # d_scale 0: no slip
+
+
+def test_the_ads_is_told_the_saturation_excess_of_each_tick():
+    """ARHFPC on the compiled path, saturated on most ticks: theta after every tick is the
+    ADS (26) stepped from the previous tick's theta with Delta tau = tau - tau_cmd, both as
+    recorded, and this tick's x2~ (replayed tick by tick with the ADS function itself)."""
+    exp = Experiment(pd_settings(controller="arhfpc", duration=0.3))
+    result = exp.simulate()
+    assert result.status == "completed"
+    a, par = result.arrays(), exp.controller.params
+    excess = a["tau"] - a["tau_cmd"]
+    assert (np.abs(excess) > 1.0).any(axis=1).mean() > 0.5  # saturation is active
+    theta = np.zeros(3)
+    for k in range(result.ticks):
+        theta = auxiliary_saturation_system(theta, a["x2_err"][k], excess[k], par.k0, par.omega, par.period)
+        np.testing.assert_allclose(a["theta"][k], theta, rtol=1e-12, atol=1e-12, err_msg=f"tick {k}")
+    # Driven by the excess: |theta| is held on the sphere |theta| = omega (0 if never told).
+    assert np.linalg.norm(a["theta"], axis=1).max() == pytest.approx(par.omega, rel=1e-9)
 
 
 # --------------------------------------------------------------------------- the callback
