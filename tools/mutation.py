@@ -3,7 +3,8 @@
 
     python tools/mutation.py                       # the default modules below
     python tools/mutation.py metrics settings      # some of them
-    python tools/mutation.py filters=tests/test_arhfpc_parts.py::test_filter   # any module, own tests
+    python tools/mutation.py tasks=tests/test_tasks.py   # any module, own tests
+    python tools/mutation.py --control             # control/: hand-listed mutants, JIT on
 
 Each module runs in a scratch copy of the worktree (.mutation/<module>/, git-ignored) whose
 pyproject.toml gets `only_mutate` = that module and the module's fast, in-process tests (a test
@@ -38,12 +39,6 @@ TESTS: dict[str, list[str]] = {
     ],
     "disturbances": ["tests/test_disturbances.py", "tests/test_plant_known.py"],
     "tasks": ["tests/test_tasks.py", "tests/test_reference_trajectory.py", "tests/test_tasks_known.py"],
-    "filters": ["tests/test_arhfpc_parts.py"],
-    "rbf": ["tests/test_arhfpc_parts.py"],
-    "observers": ["tests/test_arhfpc_parts.py", "tests/test_deviations.py"],
-    "force": ["tests/test_arhfpc_parts.py", "tests/test_deviations.py"],
-    "hybrid": ["tests/test_arhfpc_parts.py", "tests/test_deviations.py"],
-    "saturation": ["tests/test_arhfpc_parts.py", "tests/test_loop.py"],
 }
 DEFAULT = ("metrics", "settings", "disturbances", "tasks")
 COPY = ("src", "tests", "experiments", "assets", "pyproject.toml", "README.md")
@@ -55,13 +50,206 @@ MODULE_FILES = {
     "settings": "settings",
     "disturbances": "plant/disturbances",
     "tasks": "tasks/tasks",
-    "filters": "control/parts/filters",
-    "rbf": "control/parts/rbf",
-    "observers": "control/parts/observers",
-    "force": "control/parts/force",
-    "hybrid": "control/parts/hybrid",
-    "saturation": "control/parts/saturation",
 }
+
+
+# control/ (parts and controllers): its compiled code calls MuJoCo through numba's `_ccall`
+# intrinsic, which NUMBA_DISABLE_JIT cannot run (and tests/conftest.py compiles the loop), so
+# mutmut cannot test it. Instead these hand-listed mutants, (area, file under
+# src/puma_contact/control/, old text, new text, tests), are applied one at a time to the scratch
+# copy .mutation/control/ and tested with the JIT on: the package drops its stale numba cache
+# (_compile_cache.py), so each mutant is compiled afresh.
+ARHFPC_TICKS = ["tests/test_arhfpc_parts.py", "-k", "arhfpc_ticks_by_hand"]
+PARTS = "tests/test_arhfpc_parts.py"
+HAND: list[tuple[str, str, str, str, list[str]]] = [
+    (
+        "parts",
+        "parts/filters.py",
+        "alpha[i] + (v[i] - alpha[i]) * decay",
+        "v[i] + (alpha[i] - v[i]) * decay",
+        [PARTS, "-k", "filter"],
+    ),
+    (
+        "parts",
+        "parts/filters.py",
+        "(alpha[i] - v[i]) / time_constant",
+        "(v[i] - alpha[i]) / time_constant",
+        [PARTS, "-k", "filter"],
+    ),
+    ("parts", "parts/rbf.py", "zz - 2.0 * c * total + n * c * c", "zz - c * total + n * c * c", [PARTS, "-k", "rbf"]),
+    ("parts", "parts/rbf.py", "/ (width * width)", "/ width", [PARTS, "-k", "rbf"]),
+    (
+        "parts",
+        "parts/observers.py",
+        "-gain[i] * (gamma[i] + psi_tau[i]) - gain[i] * d_hat[i]",
+        "-gain[i] * (gamma[i] - psi_tau[i]) - gain[i] * d_hat[i]",
+        [PARTS, "-k", "observer or mdo"],
+    ),
+    (
+        "parts",
+        "parts/observers.py",
+        "-gain[i] * (x2[i] + d_hat[i])",
+        "-gain[i] * (x2[i] - d_hat[i])",
+        [PARTS, "-k", "observer or mdo"],
+    ),
+    (
+        "parts",
+        "parts/force.py",
+        "return -(kp * error + ki * integral)",
+        "return -(kp * error - ki * integral)",
+        [PARTS, "tests/test_deviations.py", "-k", "fuzzy_pi or d4"],
+    ),
+    (
+        "parts",
+        "parts/force.py",
+        "integral = integral + error * period",
+        "integral = integral + error",
+        [PARTS, "-k", "fuzzy_pi"],
+    ),
+    ("parts", "parts/hybrid.py", "out[2] = 0.0  # S1", "out[1] = 0.0  # S1", [PARTS, "-k", "pd_law"]),
+    ("parts", "parts/saturation.py", "te = period * excess", "te = excess", [PARTS, "-k", "ads"]),
+    (
+        "parts",
+        "parts/saturation.py",
+        "ratio = min(ratio, limit[i] / abs(tau[i]))",
+        "ratio = max(ratio, limit[i] / abs(tau[i]))",
+        ["tests/test_variants.py", "-k", "scaled"],
+    ),
+    (
+        "controllers",
+        "pd.py",
+        "-kp * x1_err[i] - kd * x1_err_rate[i]",
+        "-kp * x1_err[i] + kd * x1_err_rate[i]",
+        [PARTS, "-k", "pd_law"],
+    ),
+    (
+        "controllers",
+        "smc.py",
+        "x1_err_rate[i] + ks1[i] * x1_err[i]",
+        "x1_err_rate[i] - ks1[i] * x1_err[i]",
+        [PARTS, "-k", "smc_law"],
+    ),
+    ("controllers", "smc.py", "- ks2[i] * np.sign(s[i])", "+ ks2[i] * np.sign(s[i])", [PARTS, "-k", "smc_law"]),
+    (
+        "controllers",
+        "backstepping.py",
+        "m_x2 += inertia[i, j] * (kb1[j] * x2[j])",
+        "m_x2 += inertia[i, j] * x2[j]",
+        [PARTS, "-k", "backstepping"],
+    ),
+    (
+        "controllers",
+        "arhfpc.py",
+        "-k1[i] * x1_err[i] + qd_d[i] - d_hat[i]",
+        "-k1[i] * x1_err[i] + qd_d[i] + d_hat[i]",
+        ARHFPC_TICKS,
+    ),
+    ("controllers", "arhfpc.py", "- k2[i] * x2_err[i] + network[i]", "- k2[i] * x2_err[i] - network[i]", ARHFPC_TICKS),
+    ("controllers", "arhfpc.py", "st.x2_err[i] = qd[i] - st.v[i]", "st.x2_err[i] = qd[i] - st.alpha[i]", ARHFPC_TICKS),
+    (
+        "controllers",
+        "arhfpc.py",
+        "tau_s[i] + par.ka[i] * st.theta[i]",
+        "tau_s[i] - par.ka[i] * st.theta[i]",
+        ARHFPC_TICKS,
+    ),
+    (
+        "controllers",
+        "arhfpc.py",
+        "applied[i] - (st.tau_cmd[i] + st.force_torque[i])",
+        "applied[i] - st.tau_cmd[i]",
+        ARHFPC_TICKS,
+    ),
+    (
+        "controllers",
+        "arhfpc.py",
+        "st.weights[i, j] += par.period * st.weight_rate[i, j]",
+        "st.weights[i, j] += st.weight_rate[i, j]",
+        ARHFPC_TICKS,
+    ),
+    (
+        "controllers",
+        "compiled.py",
+        "out[i] = st.tau_cmd[i] + st.force_torque[i]  # (46)",
+        "out[i] = st.tau_cmd[i]  # (46)",
+        [PARTS, "-k", "pd_law"],
+    ),
+    (
+        "controllers",
+        "compiled.py",
+        "st.x1_err_rate[i] = (q[i] - st.q_prev[i]) / par.period - qd_d[i]",
+        "st.x1_err_rate[i] = qd[i] - qd_d[i]",
+        [PARTS, "-k", "pd_law or arhfpc_ticks"],
+    ),
+    (
+        "controllers",
+        "compiled.py",
+        "hold = saturated or st.force[MEASURED] <= 0.0",
+        "hold = st.force[MEASURED] <= 0.0",
+        ["tests/test_loop.py", "tests/test_variants.py", "-k", "windup or conditional"],
+    ),
+]
+
+
+def _copy(work: Path) -> None:
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    for name in COPY:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, work / name, ignore=shutil.ignore_patterns("__pycache__", "*.mcap", "*.rrd"))
+        else:
+            shutil.copy2(src, work / name)
+
+
+def run_hand(label: str) -> None:
+    """Each HAND mutant in .mutation/control<label>/: applied, its tests run (niced), restored."""
+    work = WORK / ("control" + label)
+    _copy(work)
+    env = dict(os.environ, PYTHONPATH=str(work / "src"))  # ahead of the editable install's path
+    env.pop("NUMBA_DISABLE_JIT", None)
+
+    def pytest(tests: list[str]) -> subprocess.CompletedProcess:
+        # In-process tests only: the conftest's loop compilation serves the CLI subprocesses.
+        command = [
+            "nice",
+            "-n",
+            "10",
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-x",
+            "-p",
+            "no:cacheprovider",
+            "--noconftest",
+            *tests,
+        ]
+        return subprocess.run(command, cwd=work, env=env, capture_output=True, text=True)
+
+    if pytest([PARTS, "tests/test_loop.py", "-k", "arhfpc_ticks or pd_law or ads_is_told"]).returncode != 0:
+        sys.exit(f"mutation: the unmutated tests fail in {work}")
+    score: dict[str, list[int]] = {}
+    lines = []
+    for area, file, old, new, tests in HAND:
+        path = work / "src" / "puma_contact" / "control" / file
+        text = path.read_text()
+        if text.count(old) != 1:
+            sys.exit(f"mutation: {file}: {old!r} is not there exactly once")
+        path.write_text(text.replace(old, new))
+        try:
+            proc = pytest(tests)
+        finally:
+            path.write_text(text)
+        killed = proc.returncode != 0
+        score.setdefault(area, [0, 0])
+        score[area][0] += killed
+        score[area][1] += 1
+        lines.append(f"{'killed' if killed else 'SURVIVED'} {file}: {old!r} -> {new!r}")
+        print(lines[-1], flush=True)
+    (work / "survivors.txt").write_text("\n".join(x for x in lines if x.startswith("SURVIVED")) + "\n")
+    for area, (killed, total) in score.items():
+        print(f"{area:14s} {killed:4d} / {total:4d} killed ({100 * killed / total:.1f} %)")
 
 
 def _module_path(module: str) -> str:
@@ -78,14 +266,7 @@ def _toml_list(items: list[str]) -> str:
 def _scratch(module: str, tests: list[str], label: str) -> Path:
     """A fresh copy of the worktree with a [tool.mutmut] table for this module."""
     work = WORK / (module + label)
-    shutil.rmtree(work, ignore_errors=True)
-    work.mkdir(parents=True)
-    for name in COPY:
-        src = ROOT / name
-        if src.is_dir():
-            shutil.copytree(src, work / name, ignore=shutil.ignore_patterns("__pycache__", "*.mcap", "*.rrd"))
-        else:
-            shutil.copy2(src, work / name)
+    _copy(work)
     pyproject = (work / "pyproject.toml").read_text()
     pyproject = re.sub(r"(?ms)^\[tool\.mutmut\].*?(?=^\[|\Z)", "", pyproject)  # ours replaces the repo's
     pyproject += (
@@ -140,7 +321,11 @@ def main() -> None:
     parser.add_argument("modules", nargs="*", help="module names, or module=test[,test...]")
     parser.add_argument("--jobs", type=int, default=2, help="mutants tested in parallel (default 2)")
     parser.add_argument("--label", default="", help="suffix of the scratch folder (.mutation/<module><label>/)")
+    parser.add_argument("--control", action="store_true", help="the hand-listed mutants of control/ (HAND)")
     args = parser.parse_args()
+    if args.control:
+        run_hand(args.label)
+        return
     total = {"killed": 0, "total": 0}
     for spec in args.modules or DEFAULT:
         module, _, tests = spec.partition("=")
