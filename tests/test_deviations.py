@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.control import ARHFPC
+from puma_contact.control import CONTROLLERS
 from puma_contact.control.parts.force import pi_force
 from puma_contact.control.parts.hybrid import position_error
 from puma_contact.experiment.loop import Experiment
@@ -61,7 +61,7 @@ def test_d8_observer_takes_a_static_push_for_no_disturbance():
     Without the contact-force term in Psi tau the same data would read as a disturbance.
     """
     s = resolve(overrides={"controller": "arhfpc", "d_scale": 0.0})
-    ctrl = ARHFPC(control_settings(s))
+    ctrl = CONTROLLERS["arhfpc"](control_settings(s))
     ctrl.reset()
     q = np.array([0.0, -0.03, 0.03])
     nom = NominalModel()
