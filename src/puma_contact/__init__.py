@@ -6,7 +6,7 @@ command line starts fast.
 """
 
 from puma_contact import _moved
-from puma_contact._compile_cache import drop_stale_cache
+from puma_contact import _compile_cache
 
 __version__ = "0.1.0"
 
@@ -32,5 +32,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'puma_contact' has no attribute {name!r}")
 
 
-drop_stale_cache()
+_compile_cache.install()
 _moved.install()

@@ -1,20 +1,38 @@
-"""Keep numba's on-disk cache of the compiled loop in step with the source.
+"""Where numba keeps the package's compiled code: a folder keyed by the hash of all sources.
 
-numba checks only the timestamp of the file that defines a cached function, not of the
-files its callees come from: after an edit of, say, saturation.py, the cached loop would
-still run the old ADS. So the package keeps a hash of all its sources beside the cache and
-drops the cached machine code when the hash changes. A fresh install has no cache at all.
+numba checks only the file that defines a cached function, not the files its callees come
+from: after an edit of, say, saturation.py, a cached loop would still run the old ADS. So
+every cache location of the package's functions (NUMBA_CACHE_DIR, the install's
+__pycache__, the per-user cache, else a temporary folder) is a subfolder named by the hash
+of all the package's sources: code compiled from other sources is never found. A damaged
+cache entry is discarded and compiled again, and a read-only install with an unwritable
+HOME caches in a temporary folder, each with one line on stderr.
+
+The hooks go into numba's caching module as numba imports it, so `import puma_contact`
+itself stays free of numba.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.abc
+import importlib.machinery
+import os
+import shutil
+import sys
+import tempfile
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 _PACKAGE = Path(__file__).resolve().parent
-_MARKER = _PACKAGE / "__pycache__" / "numba-sources.sha256"
+_CACHING = "numba.core.caching"
+_TAG = "puma_contact-"  # a cache folder of ours: _TAG + the first 16 hex digits of the digest
+_said: set[str] = set()  # the notices printed in this process (each at most once)
 
 
+@functools.cache
 def source_digest() -> str:
     digest = hashlib.sha256()
     for path in sorted(_PACKAGE.rglob("*.py")):
@@ -23,15 +41,131 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
-def drop_stale_cache() -> None:
-    """Delete numba's cached code under the package if any source changed since it was made."""
-    try:
-        digest = source_digest()
-        if _MARKER.exists() and _MARKER.read_text() == digest:
-            return
-        for cached in _PACKAGE.rglob("__pycache__/*.nb[ic]"):
-            cached.unlink(missing_ok=True)
-        _MARKER.parent.mkdir(exist_ok=True)
-        _MARKER.write_text(digest)
-    except OSError:
-        pass  # a read-only install: numba then caches elsewhere, or compiles each run
+def _notice(key: str, text: str) -> None:
+    if key not in _said:
+        _said.add(key)
+        print(f"puma-contact: {text}", file=sys.stderr, flush=True)
+
+
+def cache_roots() -> list[tuple[Path, bool]]:
+    """(folder, is a temporary fallback) in the order numba itself prefers them."""
+    from numba.core import config
+    from numba.misc.appdirs import AppDirs
+
+    roots = [Path(config.CACHE_DIR)] if config.CACHE_DIR else []
+    roots += [_PACKAGE / "__pycache__", Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)]
+    return [(root, False) for root in roots] + [(Path(tempfile.gettempdir()) / f"puma_contact-numba-{os.getuid()}", True)]
+
+
+def _folder(root: Path) -> Path:
+    return root / f"{_TAG}{source_digest()[:16]}"
+
+
+@functools.cache
+def _prune_in_tree() -> None:
+    """The install's own cache, once per process: drop the folders of other sources, and the
+    flat files of numba's default locator (from before the folders)."""
+    keep = _folder(_PACKAGE / "__pycache__")
+    for old in keep.parent.glob(f"{_TAG}*"):
+        if old != keep:
+            shutil.rmtree(old, ignore_errors=True)
+    for cached in _PACKAGE.rglob("__pycache__/*.nb[ic]"):
+        cached.unlink(missing_ok=True)
+
+
+def _patch(caching: ModuleType) -> None:
+    """Put the source-keyed locator first, and make a damaged entry a recompile."""
+    if getattr(caching, "_puma_contact_patched", False):
+        return
+    caching._puma_contact_patched = True
+
+    class SourceKeyedLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):  # type: ignore[name-defined]
+        def __init__(self, py_func: Any, py_file: str, root: Path | None) -> None:
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self.uncached = root is None  # no folder could be written: nothing is cached
+            self.notice = ""  # said at the first compile, so that --version stays quiet
+            sub = Path(py_file).resolve().parent.relative_to(_PACKAGE)
+            self._cache_path = str(_folder(root or Path(tempfile.gettempdir())) / sub)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            try:
+                Path(py_file).resolve().relative_to(_PACKAGE)
+            except ValueError:
+                return None  # not ours: numba's own locators
+            for root, temporary in cache_roots():
+                self = cls(py_func, py_file, root)
+                try:
+                    self.ensure_cache_path()
+                except OSError:
+                    continue
+                if root == _PACKAGE / "__pycache__":
+                    _prune_in_tree()
+                if temporary:
+                    self.notice = f"no writable cache folder for compiled code; using {root}"
+                return self
+            self = cls(py_func, py_file, None)
+            self.notice = "no writable cache folder for compiled code; compiling it in every run"
+            return self
+
+    original_load, original_save = caching.Cache.load_overload, caching.Cache.save_overload
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        locator = self._impl.locator
+        if not isinstance(locator, SourceKeyedLocator):
+            return original_load(self, sig, target_context)
+        if locator.notice:
+            _notice("cache folder", locator.notice)
+        if locator.uncached:
+            return None
+        try:
+            return original_load(self, sig, target_context)
+        except Exception as exc:  # unpickling garbage raises nearly anything
+            base = self._impl.filename_base
+            for stale in Path(self._cache_path).glob(f"{base}.*"):
+                stale.unlink(missing_ok=True)
+            _notice("damaged", f"discarded a damaged compile cache entry ({base}: {type(exc).__name__}); compiling again")
+            return None
+
+    def save_overload(self: Any, sig: Any, data: Any) -> None:
+        locator = self._impl.locator
+        if not (isinstance(locator, SourceKeyedLocator) and locator.uncached):
+            original_save(self, sig, data)
+
+    caching.Cache.load_overload = load_overload
+    caching.Cache.save_overload = save_overload
+    caching.CacheImpl._locator_classes.insert(0, SourceKeyedLocator)
+
+
+class _PatchOnImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Finds numba's caching module with the normal finders and patches it once executed."""
+
+    def find_spec(self, name: str, path: Any, target: Any = None) -> importlib.machinery.ModuleSpec | None:
+        if name != _CACHING:
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        if spec is None or spec.loader is None:
+            return spec
+        self._loader = spec.loader
+        spec.loader = self
+        return spec
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module: ModuleType) -> None:
+        self._loader.exec_module(module)
+        _patch(module)
+
+
+def install() -> None:
+    """Patch numba's caching now if numba is loaded, else as soon as it is."""
+    if _CACHING in sys.modules:
+        _patch(sys.modules[_CACHING])
+    elif not any(isinstance(f, _PatchOnImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _PatchOnImport())

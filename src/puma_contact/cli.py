@@ -30,7 +30,7 @@ from puma_contact.grid.backends import GridInterrupted
 from puma_contact.interfaces import StopRequest
 from puma_contact.plugins import controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
-from puma_contact.recording.targets import RerunTargets, require_display, require_reachable
+from puma_contact.recording.targets import STUCK_OUTPUTS, RerunTargets, require_display, require_reachable
 from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError
 
@@ -664,8 +664,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     code = _main(argv)
-    rerun_log = sys.modules.get("puma_contact.recording.rerun_log")
-    if rerun_log is not None and rerun_log.STUCK_STREAMS:  # every file of ours is closed by now
+    if STUCK_OUTPUTS:  # every file of ours is closed by now
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

@@ -14,6 +14,7 @@ import copy
 import difflib
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,6 +104,10 @@ def _load_toml(path: Path) -> Settings:
         raise SettingsError(f"settings file {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"settings file {path} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SettingsError(f"settings file {path} is not UTF-8 text (byte {exc.start}), so not TOML") from None
+    except RecursionError:
+        raise SettingsError(f"settings file {path} nests arrays or tables too deeply") from None
 
 
 def flatten(tree: Settings, prefix: str = "") -> dict[str, Any]:
@@ -187,6 +192,10 @@ def merge(base: Settings, overrides: dict[str, Any], schema: dict[str, Any]) -> 
     return result
 
 
+# A number on the command line as people write it: TOML's 0x10, 0o7 and 1_0 are typos there.
+_DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?|[+-]?(inf|nan)")
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """'wall.k_e=200' -> ('wall.k_e', 200); the value is read as TOML, else as a string."""
     key, sep, raw = text.partition("=")
@@ -194,9 +203,12 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not key:
         raise SettingsError(f"--set {text!r}: expected key=value")
     try:
-        return key, tomllib.loads(f"v = {raw}")["v"]
+        value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         return key, raw
+    if isinstance(value, int | float) and not isinstance(value, bool) and not _DECIMAL.fullmatch(raw):
+        raise SettingsError(f"--set {text!r}: write the number in plain decimal (like 16, -0.5 or 1e3)")
+    return key, value
 
 
 def _matches(key: str, patterns: tuple[str, ...]) -> bool:
@@ -276,6 +288,8 @@ def config_path(name: str, folder: Path | None = None) -> Path:
     path = Path(name).expanduser()
     if path.is_file():
         return path.resolve()
+    if path.exists():  # a folder, FIFO or device would hang or fail in the reading
+        raise SettingsError(f"config {name!r}: is {_file_kind(path)}, not a TOML file")
     if "/" not in name and "\\" not in name:
         packaged = folder / (name if name.endswith(".toml") else f"{name}.toml")
         if packaged.is_file():
@@ -284,6 +298,16 @@ def config_path(name: str, folder: Path | None = None) -> Path:
     raise SettingsError(
         f"config {name!r}: no such file, and no experiments/{Path(name).stem}.toml (shipped: {shipped})"
     )
+
+
+def _file_kind(path: Path) -> str:
+    if path.is_dir():
+        return "a folder"
+    if path.is_fifo():
+        return "a FIFO"
+    if path.is_char_device() or path.is_block_device():
+        return "a device"
+    return "not a regular file"
 
 
 def configs(folder: Path | None = None) -> list[str]:
@@ -312,6 +336,8 @@ def _load_config(name: str, folder: Path, schema: dict[str, Any]) -> tuple[Path,
             values[key] = _coerce(key, value, schema[key])
     except SettingsError as exc:
         raise SettingsError(f"config {path}: {exc}") from None
+    except RecursionError:  # tables nested too deeply for flatten
+        raise SettingsError(f"config {path}: nests arrays or tables too deeply") from None
     return path, values
 
 

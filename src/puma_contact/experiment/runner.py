@@ -169,7 +169,9 @@ def run_recorded(
                 result.warnings.append(warning)
         recorder.close(*status)
         if live is not None:
-            live.close(*status)
+            warning = live.close(*status)
+            if warning and result is not None:
+                result.warnings.append(warning)
         if recorder.write_error and status[0] != "fault":  # the summary did not fit
             status[:2] = ["fault", recorder.write_error]
         if result is not None:

@@ -175,6 +175,7 @@ class FoxgloveServer:
     """
 
     FINAL_GRACE = 0.5  # s the server stays up after the final status, so clients receive it
+    STOP_TIMEOUT = 5.0  # s to wait for the server to stop; a client that reads nothing blocks it
 
     def __init__(
         self,
@@ -260,14 +261,19 @@ class FoxgloveServer:
         self._last = int(stamps[-1])
         self._scene.log(self._scene_data, log_time=self._last)
 
-    def close(self, status: str, reason: str, sim_time: float, ticks: int) -> None:
-        """Send the final status (as on /run/status in the MCAP file) and stop the server."""
+    def close(self, status: str, reason: str, sim_time: float, ticks: int) -> str | None:
+        """Send the final status (as on /run/status in the MCAP file) and stop the server;
+        a warning if a client kept it from stopping (the process then exits without it)."""
         import time
+
+        from puma_contact.recording.targets import close_within
 
         stamp = max(self._last, round(sim_time * 1e9))
         self._status.log({"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}, log_time=stamp)
         time.sleep(self.FINAL_GRACE)
-        self.server.stop()
+        if close_within(self.server.stop, self.STOP_TIMEOUT, "foxglove"):
+            return None
+        return f"a Foxglove client stopped reading; dropped it after {self.STOP_TIMEOUT:g} s"
 
 
 __all__ = ["FoxgloveServer", "FrameTransforms", "FrameTransformsEncoder", "SceneUpdate", "scene_update", "schema_data"]

@@ -14,7 +14,6 @@ times are whole nanoseconds, as in the MCAP file.
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Any
 
@@ -24,7 +23,7 @@ import rerun.blueprint as rrb
 
 from puma_contact.interfaces import StopRequest
 from puma_contact.recording.signals import Layout
-from puma_contact.recording.targets import RerunTargets
+from puma_contact.recording.targets import RerunTargets, close_within
 from puma_contact.robot.geometry import BodyPoses, Shape, scene_from_files, shapes, wxyz_to_xyzw
 from puma_contact.settings import RecordingSettings
 
@@ -67,16 +66,7 @@ def _disconnect(rec: rr.RecordingStream, timeout: float = 10.0) -> None:
     disconnect() once its file writer has died (a full disk), so the closing runs in a
     daemon thread that the run does not wait for beyond `timeout` (the caller then finds the
     .rrd cut and removes it)."""
-    closing = threading.Thread(target=rec.disconnect, daemon=True)
-    closing.start()
-    closing.join(timeout)
-    if closing.is_alive():
-        STUCK_STREAMS.append(rec)  # rerun's own exit handler would wait on it forever too
-
-
-# Streams whose closing did not return (see _disconnect): the CLI then exits without
-# running the interpreter's exit handlers, once its own files are closed.
-STUCK_STREAMS: list[rr.RecordingStream] = []
+    close_within(rec.disconnect, timeout, "rerun")  # rerun's own exit handler would wait on it forever too
 
 
 def _ns(t: Any) -> Any:

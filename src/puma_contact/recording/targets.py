@@ -6,12 +6,31 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from puma_contact.settings import SettingsError
 
 CONNECT_TIMEOUT = 3.0  # s: a viewer on a reachable host accepts within milliseconds
+
+# Live outputs whose closing did not return (see `close_within`): the CLI then exits
+# without running the interpreter's exit handlers, once its own files are closed.
+STUCK_OUTPUTS: list[str] = []
+
+
+def close_within(close: Callable[[], object], timeout: float, name: str) -> bool:
+    """Run `close` in a daemon thread and wait at most `timeout` s for it; False (and `name`
+    noted in STUCK_OUTPUTS) if it is still running. A viewer that stops reading can block a
+    server's or stream's closing forever, and the run must still end."""
+    closing = threading.Thread(target=close, daemon=True, name=f"puma-contact-close-{name}")
+    closing.start()
+    closing.join(timeout)
+    if closing.is_alive():
+        STUCK_OUTPUTS.append(name)
+        return False
+    return True
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,140 @@
+"""Issue 25: the third reliability round. Real processes, real files, real sockets on
+loopback; each test failed on the code before its fix (see the issue's closing note)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import puma_contact
+from puma_contact.robot.resources import assets_dir, experiments_dir
+
+EXIT_USAGE = 2
+
+# ============================================================ 2-4. numba's cache of compiled code
+
+# Two compiled functions in two files of the package, the first calling the second: the
+# shape of the loop calling saturation.py, at a compile of a second.
+_CALLER = """from numba import njit
+
+from puma_contact.probe_callee import value
+
+
+@njit(cache=True)
+def probe() -> float:
+    return value()
+"""
+_CALLEE = """from numba import njit
+
+
+@njit(cache=True)
+def value() -> float:
+    return {value}
+"""
+_PROBE = "from puma_contact.probe_caller import probe; print(probe())"
+
+
+@pytest.fixture
+def installed(tmp_path) -> Path:
+    """A copy of the package laid out as a wheel installs it (data inside), plus the probe."""
+    site = tmp_path / "site"
+    package = site / "puma_contact"
+    shutil.copytree(Path(puma_contact.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(assets_dir(), package / "assets")
+    shutil.copytree(experiments_dir(), package / "experiments")
+    (package / "probe_caller.py").write_text(_CALLER)
+    (package / "probe_callee.py").write_text(_CALLEE.format(value=1.0))
+    return site
+
+
+def python(site: Path, code: str, **env: str) -> subprocess.CompletedProcess:
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_") and k != "XDG_CACHE_HOME"}
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        env={**clean, "PYTHONPATH": str(site), **env},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=site,
+    )
+
+
+def test_an_edited_callee_never_runs_old_code_from_numba_cache_dir(installed, tmp_path):
+    """Item 4: with NUMBA_CACHE_DIR, editing only the callee's file once ran the old code."""
+    cache = str(tmp_path / "cache")
+    first = python(installed, _PROBE, NUMBA_CACHE_DIR=cache)
+    assert first.stdout.strip() == "1.0", first.stderr
+    (installed / "puma_contact" / "probe_callee.py").write_text(_CALLEE.format(value=2.0))
+    second = python(installed, _PROBE, NUMBA_CACHE_DIR=cache)
+    assert second.stdout.strip() == "2.0", second.stderr
+
+
+@pytest.mark.parametrize("damage", ["truncated", "zeroed", "garbled", "empty"])
+@pytest.mark.parametrize("suffix", [".nbi", ".nbc"])
+def test_a_damaged_cache_entry_is_compiled_again_with_one_line(installed, tmp_path, damage, suffix):
+    """Item 3: a damaged .nbi or .nbc once raised UnpicklingError or EOFError in every run."""
+    cache = tmp_path / "cache"
+    assert python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
+    files = sorted(cache.rglob(f"probe_caller.probe-*{suffix}"))
+    assert files, sorted(cache.rglob("*"))
+    for path in files:
+        data = path.read_bytes()
+        path.write_bytes(
+            {
+                "truncated": data[: len(data) // 2],
+                "zeroed": bytes(len(data)),
+                "garbled": bytes(b ^ 0x5A for b in data),
+                "empty": b"",
+            }[damage]
+        )
+    again = python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache))
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.strip() == "1.0"
+    assert "Traceback" not in again.stderr
+    lines = again.stderr.strip().splitlines()
+    assert len(lines) == 1 and "damaged compile cache" in lines[0], again.stderr
+    healed = python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache))  # the entry was written anew
+    assert (healed.stdout.strip(), healed.stderr) == ("1.0", "")
+
+
+def _mount_read_only(folder: Path) -> None:
+    proc = subprocess.run(["mount", "--bind", str(folder), str(folder)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"no bind mount here ({proc.stderr.strip()})")
+    subprocess.run(["mount", "-o", "remount,bind,ro", str(folder)], check=True)
+
+
+@pytest.fixture
+def read_only(installed, tmp_path):
+    """The installed copy and a HOME, both on read-only mounts (root ignores file modes)."""
+    home = tmp_path / "home"
+    home.mkdir()
+    mounted = []
+    try:
+        for folder in (installed, home):
+            _mount_read_only(folder)
+            mounted.append(folder)
+        yield installed, home
+    finally:
+        for folder in mounted:
+            subprocess.run(["umount", "-l", str(folder)], check=False)
+
+
+def test_a_read_only_install_with_unwritable_home_still_runs(read_only, tmp_path):
+    """Item 2: 'cannot cache function ...: no locator available' at import, for every command."""
+    site, home = read_only
+    env = {"HOME": str(home), "TMPDIR": str(tmp_path)}
+    for command in ("--version", "settings"):
+        proc = python(site, f"import sys; from puma_contact.cli import main; sys.exit(main([{command!r}]))", **env)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stderr == "", proc.stderr
+    proc = python(site, _PROBE, **env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "1.0"
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"using {tmp_path}" in lines[0], proc.stderr
