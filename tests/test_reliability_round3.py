@@ -138,3 +138,90 @@ def test_a_read_only_install_with_unwritable_home_still_runs(read_only, tmp_path
     assert proc.stdout.strip() == "1.0"
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and f"using {tmp_path}" in lines[0], proc.stderr
+
+
+# ============================================================ 1. a Foxglove client that reads nothing
+
+# Subscribes to every channel with a 1 KiB receive buffer, says so, and then (SIGSTOPped by
+# the test) reads nothing more: the server's sends to it block.
+_STALLED_CLIENT = """
+import asyncio, json, socket, sys, time
+import websockets
+
+async def main(port, ready):
+    deadline = time.monotonic() + 120
+    while True:
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1024)
+        try:
+            sock.connect(("127.0.0.1", port))
+            break
+        except OSError:
+            sock.close()
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.05)
+    ws = await websockets.connect(
+        f"ws://127.0.0.1:{port}", sock=sock, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], max_size=None, max_queue=1
+    )
+    while True:
+        frame = await ws.recv()
+        msg = json.loads(frame) if isinstance(frame, str) else {}
+        if msg.get("op") == "advertise":
+            ids = [c["id"] for c in msg["channels"]]
+            subs = [{"id": i, "channelId": i} for i in ids]
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            open(ready, "w").close()
+            await asyncio.sleep(3600)
+
+asyncio.run(main(int(sys.argv[1]), sys.argv[2]))
+"""
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for(predicate, timeout: float, what: str) -> None:
+    import time
+
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def test_a_foxglove_client_that_reads_nothing_cannot_hold_the_process(tmp_path):
+    """Item 1: the run finished, but the server's stop waited on the client forever: no
+    summary, and SIGINT or SIGTERM did nothing."""
+    import signal
+
+    port, ready = _free_port(), tmp_path / "subscribed"
+    run = subprocess.Popen(
+        [sys.executable, "-m", "puma_contact", "run", "--duration", "30", "--set", "d_scale=0"]
+        + ["--foxglove-serve", str(port), "--out", str(tmp_path / "run.mcap")],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    client = subprocess.Popen([sys.executable, "-c", _STALLED_CLIENT, str(port), str(ready)], start_new_session=True)
+    try:
+        _wait_for(lambda: ready.exists() or run.poll() is not None, 120, "the client to subscribe")
+        client.send_signal(signal.SIGSTOP)
+        out, err = run.communicate(timeout=180)
+    finally:
+        for proc in (run, client):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGCONT)
+                proc.kill()
+                proc.wait()
+    assert run.returncode == 0, err
+    assert "verdict:" in out and "recording:" in out, out
+    assert "Traceback" not in err, err
