@@ -225,3 +225,61 @@ def test_a_foxglove_client_that_reads_nothing_cannot_hold_the_process(tmp_path):
     assert run.returncode == 0, err
     assert "verdict:" in out and "recording:" in out, out
     assert "Traceback" not in err, err
+
+
+# ============================================================ 5-6. grid rows that lie
+
+
+def _cli(*args: str, cwd: Path, preexec_fn=None, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=preexec_fn,
+    )
+
+
+def _small_files() -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_FSIZE, (1500 * 512, 1500 * 512))  # `ulimit -f 1500`
+
+
+def test_a_grid_whose_recordings_cannot_be_written_tables_no_metrics_and_exits_3(tmp_path):
+    """Item 5: both rows said 'fault, writing the recording failed', the table showed the
+    fragment's I_RSE and 'contact lost: no', and the exit was 0."""
+    out = tmp_path / "gf"
+    proc = _cli(
+        "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "3", "--set", "d_scale=0",
+        "--jobs", "1", "--out", str(out), cwd=tmp_path, preexec_fn=_small_files,
+    )  # fmt: skip
+    assert proc.returncode == 3, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    table = (out / "table.md").read_text()
+    row = next(line for line in table.splitlines() if line.startswith("| pd | failed: writing the recording failed"))
+    assert row
+    diagnostics = next(line for line in table.splitlines() if line.startswith("| pd | 1 | failed"))
+    assert set(diagnostics.split("|")[4:-1]) == {" n/a "}, diagnostics
+    import csv
+
+    with (out / "results.csv").open() as f:
+        (result,) = list(csv.DictReader(f))
+    assert result["status"] == "failed" and result["i_rse"] == "nan"
+
+
+def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
+    """Item 6: `run --duration 0.5` said 'contact: held' and 'verdict: contact held', and
+    grids tabled contact_lost=False."""
+    run = _cli("run", "--duration", "0.5", "--out", str(tmp_path / "short.mcap"), cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "contact: not assessed" in run.stdout, run.stdout
+    assert "held" not in run.stdout
+    grid = _cli(
+        "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "0.5", "--jobs", "1",
+        "--out", str(tmp_path / "grid"), cwd=tmp_path,
+    )  # fmt: skip
+    assert grid.returncode == 0, grid.stderr
+    diagnostics = next(line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |"))
+    assert diagnostics.split("|")[-3].strip() == "not assessed", diagnostics

@@ -111,6 +111,9 @@ class RunResult:
     wall_time: float
     rows: np.ndarray | None = field(default=None, repr=False)
     warnings: list[str] = field(default_factory=list)
+    # An output could not be written (a full disk): a failed run, not the controller's fault,
+    # and its metrics cover only the part before the failure.
+    output_failed: bool = False
 
     def arrays(self) -> dict[str, np.ndarray]:
         if self.rows is None:

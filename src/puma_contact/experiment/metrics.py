@@ -44,6 +44,7 @@ class MetricsAccumulator:
         self._n_sat_joint = np.zeros(3, dtype=np.int64)
         self._obs2 = 0.0
         self._n_lost = 0
+        self._n_assessed = 0  # ticks after the grace time: without any, contact is not assessed
         self._n_limit = 0
 
     def update(self, rows: np.ndarray) -> None:
@@ -84,7 +85,9 @@ class MetricsAccumulator:
             err = rows[:, L["d"]] - rows[:, L["d_hat"]]
             self._obs2 += float(np.sum(err * err))
         self._n_limit += int(np.sum(rows[:, L["at_limit"]][:, 0] > 0))
-        self._n_lost += int(np.sum((t >= self._grace) & (rows[:, L["force"]][:, 0] <= 0.0)))
+        after_grace = t >= self._grace
+        self._n_assessed += int(np.sum(after_grace))
+        self._n_lost += int(np.sum(after_grace & (rows[:, L["force"]][:, 0] <= 0.0)))
 
     def result(self) -> dict[str, float | bool]:
         n = max(self.n, 1)
@@ -111,7 +114,8 @@ class MetricsAccumulator:
             **{f"saturation_share{i + 1}": int(self._n_sat_joint[i]) / n for i in range(3)},
             "observer_rms": math.sqrt(self._obs2 / (3 * n)) if self._has_observer else math.nan,
             "limit_share": self._n_limit / n,
-            "contact_lost": self._n_lost > 0,
+            # NaN (not assessed) for a run that ended within the grace time
+            "contact_lost": self._n_lost > 0 if self._n_assessed else math.nan,
             "contact_lost_time": self._n_lost * self._period,
         }
         return out

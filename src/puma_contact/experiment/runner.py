@@ -146,7 +146,7 @@ def run_recorded(
                 rrd.unlink(missing_ok=True)
             raise
     sinks = [recorder.write_block] + [s for s in (viewer, live) if s is not None]
-    result = None
+    result, output_failed = None, False
     try:
         result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress)
     finally:
@@ -165,6 +165,7 @@ def run_recorded(
                 warning = f"the Rerun recording {rrd} could not be written ({problem}); removed it"
                 if status[0] == "completed":
                     status[:2] = ["fault", warning]
+                    output_failed = True
             if warning and result is not None:
                 result.warnings.append(warning)
         recorder.close(*status)
@@ -176,4 +177,5 @@ def run_recorded(
             status[:2] = ["fault", recorder.write_error]
         if result is not None:
             result.status, result.reason = status[0], status[1]
+            result.output_failed = output_failed or recorder.write_error is not None
     return result

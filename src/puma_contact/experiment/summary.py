@@ -44,6 +44,10 @@ def provenance(settings: Settings, overrides: dict[str, Any] | None = None) -> s
     return ", ".join(parts)
 
 
+def _not_assessed(s: Settings) -> str:
+    return f"the run ended within the grace time of {s['metrics']['contact_grace']:g} s"
+
+
 def verdict(result: RunResult) -> list[str]:
     """What the run's own diagnostics say went wrong (or that nothing did), most serious first."""
     s, m = result.settings, result.metrics
@@ -61,14 +65,14 @@ def verdict(result: RunResult) -> list[str]:
             f"joint {worst + 1} was saturated on {100 * shares[worst]:.0f} % of the ticks "
             f"(commanded up to {m[f'max_tau{worst + 1}']:.0f} N m against its {limit:g} N m limit)"
         )
-        failed = m["contact_lost"] or result.status == "fault"
+        failed = m["contact_lost"] is True or result.status == "fault"
         if shares[worst] >= SATURATION_DOMINANT and failed:
             text += (
                 "; the controller asks for more torque than the limits allow, so the limits decide the run: "
                 "see whether the task fits within them with `puma-contact feasibility`"
             )
         causes.append(text)
-    if m["contact_lost"]:
+    if m["contact_lost"] is True:
         run_after_grace = max(result.sim_time - s["metrics"]["contact_grace"], 0.0)
         causes.append(
             f"contact was lost for {m['contact_lost_time']:.1f} s of the {run_after_grace:.1f} s after the grace time"
@@ -80,10 +84,12 @@ def verdict(result: RunResult) -> list[str]:
             f"the disturbance observer is off by {m['observer_rms']:.1f} rad/s RMS "
             "(it takes saturation and joint-stop forces for d)"
         )
-    if result.status == "completed" and not m["contact_lost"]:
+    if result.status == "completed" and m["contact_lost"] is False:
         causes.insert(0, f"contact held; force RMS error {_fmt(m['force_rms'], ' N', 2)} after the transient")
+    elif result.status == "completed" and m["contact_lost"] is not True:
+        causes.insert(0, f"contact not assessed: {_not_assessed(s)}")
     lines = ["verdict: " + causes[0]] + [f"  also: {c}" for c in causes[1:]]
-    if m["contact_lost"] and s["d_scale"] > 0:
+    if m["contact_lost"] is True and s["d_scale"] > 0:
         lines.append(f"  the method at work, without the mismatched disturbance: {WORKING_COMMAND}")
     return lines
 
@@ -92,11 +98,12 @@ def run_summary(result: RunResult, overrides: dict[str, Any] | None = None) -> s
     s, m = result.settings, result.metrics
     mt = s["metrics"]
     speed = result.sim_time / result.wall_time if result.wall_time > 0 else math.inf
-    contact = (
-        f"lost for {m['contact_lost_time']:.3f} s after {mt['contact_grace']:.1f} s"
-        if m["contact_lost"]
-        else f"held (after {mt['contact_grace']:.1f} s)"
-    )
+    if m["contact_lost"] is True:
+        contact = f"lost for {m['contact_lost_time']:.3f} s after {mt['contact_grace']:.1f} s"
+    elif m["contact_lost"] is False:
+        contact = f"held (after {mt['contact_grace']:.1f} s)"
+    else:
+        contact = f"not assessed ({_not_assessed(s)})"
     settled = (
         f"settled to +-{mt['settle_band']:g} N at {m['settling_time']:.2f} s"
         if not math.isnan(m["settling_time"])

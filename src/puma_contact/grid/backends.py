@@ -56,6 +56,7 @@ METRIC_KEYS = (
     "contact_lost",
     "contact_lost_time",
 )
+NO_RESULT = ("lost", "failed")  # row statuses without metrics: a dead worker, an unwritable recording
 BACKENDS = ("local", "dask")
 DASK_CONNECT_TIMEOUT = "5s"
 PR_SET_PDEATHSIG = 1
@@ -85,6 +86,8 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     s = settings_mod.resolve(overrides=cell.overrides)
     rerun = RerunTargets(save=str(cell.path.with_suffix(".rrd"))) if cell.rrd else None
     result = run_recorded(s, cell.path, rerun=rerun, force=cell.force)
+    if result.output_failed:  # not a result: the metrics of a fragment stay out of the tables
+        return lost_row(cell, result.reason, status="failed")
     row = dict(cell.label)
     row.update(status=result.status, reason=result.reason, wall_time=result.wall_time)
     row.update({k: result.metrics[k] for k in METRIC_KEYS})
@@ -92,10 +95,11 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     return row
 
 
-def lost_row(cell: Cell, reason: str) -> dict[str, Any]:
-    """The row of a run whose worker died: no metrics, status 'lost'."""
+def lost_row(cell: Cell, reason: str, status: str = "lost") -> dict[str, Any]:
+    """The row of a run without a result: no metrics, status 'lost' (its worker died) or
+    'failed' (its recording could not be written)."""
     row = dict(cell.label)
-    row.update(status="lost", reason=reason, wall_time=math.nan)
+    row.update(status=status, reason=reason, wall_time=math.nan)
     row.update({k: math.nan for k in METRIC_KEYS})
     row["recording"] = cell.path.name
     return row

@@ -12,6 +12,7 @@ import numpy as np
 
 from puma_contact import settings as settings_mod
 from puma_contact.grid.backends import (
+    NO_RESULT,
     Cell,
     ResultsLog,
     check_stop,
@@ -111,7 +112,11 @@ def _cell_text(rows: list[dict[str, Any]], key: str, failed_as_status: bool = Fa
     failed = [r for r in rows if r["status"] != "completed"]
     if len(rows) == 1:
         r = rows[0]
-        return f"{r['status']}: {r['reason']}" if failed and failed_as_status else fmt(r[key])
+        if failed and failed_as_status:
+            return f"{r['status']}: {r['reason']}"
+        if key == "contact_lost" and r[key] not in (True, False) and r["status"] not in NO_RESULT:
+            return "not assessed"  # the run ended within the grace time
+        return fmt(r[key])
     mean, spread = _aggregate(rows, key)
     text = f"{fmt(mean)} ± {fmt(spread, 2)}"
     return text + (f" ({len(failed)} of {len(rows)} failed)" if failed else "")
@@ -172,7 +177,7 @@ def run_compare(
         # The figures show one run per controller: the first repeat.
         recs: dict[str, Any] = {}
         for r in rows:
-            if r["scenario"] == scenario and r["status"] != "lost":
+            if r["scenario"] == scenario and r["status"] not in NO_RESULT:
                 recs.setdefault(r["controller"], folder / r["recording"])
         if recs:  # every run of the scenario lost: no figure
             work.append((recs, scenario, folder, command, options.figure_format))

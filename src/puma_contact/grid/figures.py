@@ -22,6 +22,7 @@ matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType in PDF, as journals ask
 import matplotlib.pyplot as plt
 import numpy as np
 
+from puma_contact.grid.backends import NO_RESULT
 from puma_contact.recording.readback import read_recording
 
 FORMATS = ("png", "svg", "pdf")
@@ -288,10 +289,10 @@ def sweep_figures(
     vertical line: exact tracking is possible only to its left."""
     written = []
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    lost = sum(r["status"] == "lost" for r in rows)
+    lost = sum(r["status"] in NO_RESULT for r in rows)
     footer = provenance_footer(settings, command) if settings else (command or "")
     if lost:
-        footer += f"\n{lost} of {len(rows)} runs lost (no metrics)"
+        footer += f"\n{lost} of {len(rows)} runs lost or failed (no metrics)"
     for metric in metrics:
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
         faulted = False
