@@ -283,3 +283,25 @@ def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
     assert grid.returncode == 0, grid.stderr
     diagnostics = next(line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |"))
     assert diagnostics.split("|")[-3].strip() == "not assessed", diagnostics
+
+
+# ============================================================ 8. --rerun-serve on a port in use
+
+
+@pytest.mark.parametrize("wait", [False, True])
+def test_rerun_serve_on_a_port_in_use_is_one_line_and_exit_2(tmp_path, wait):
+    """Item 8: it printed the join URL, logged 'Address already in use' and exited 0 (with
+    --rerun-serve-wait it waited forever)."""
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        args = ["run", "--duration", "0.1", "--rerun-serve", str(port), "--out", str(tmp_path / "x.mcap")]
+        proc = _cli(*args, *(["--rerun-serve-wait"] if wait else []), cwd=tmp_path, timeout=120)
+    assert proc.returncode == EXIT_USAGE, (proc.stdout, proc.stderr)
+    assert proc.stderr.strip().splitlines() == [
+        f"puma-contact: error: --rerun-serve {port}: cannot serve on 127.0.0.1:{port} (Address already in use)"
+    ]
+    assert not (tmp_path / "x.mcap").exists()

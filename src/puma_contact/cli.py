@@ -30,7 +30,13 @@ from puma_contact.grid.backends import GridInterrupted
 from puma_contact.interfaces import StopRequest
 from puma_contact.plugins import controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
-from puma_contact.recording.targets import STUCK_OUTPUTS, RerunTargets, require_display, require_reachable
+from puma_contact.recording.targets import (
+    STUCK_OUTPUTS,
+    RerunTargets,
+    require_display,
+    require_free_port,
+    require_reachable,
+)
 from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError
 
@@ -145,6 +151,8 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
         port = 9876
     if port is not None and not 0 < port < 65536:
         raise SettingsError(f"--rerun-serve {port}: a port is 1 to 65535")
+    if port is not None:
+        require_free_port("--rerun-serve", port)
     spawn = getattr(args, "rerun_spawn", False)
     if spawn:
         require_display("--rerun-spawn")

@@ -81,3 +81,14 @@ def require_reachable(option: str, url: str, timeout: float = CONNECT_TIMEOUT) -
     except OSError as exc:
         reason = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
         raise SettingsError(f"{option} {url}: no viewer at {host}:{port} ({reason} within {timeout:g} s)") from None
+
+
+def require_free_port(option: str, port: int) -> None:
+    """Bind 127.0.0.1:port for a moment, as the server will: a port in use is one line before
+    the run (Rerun's server would only log the error and leave the stream unserved)."""
+    with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds it
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError as exc:
+            raise SettingsError(f"{option} {port}: cannot serve on 127.0.0.1:{port} ({exc.strerror})") from None
