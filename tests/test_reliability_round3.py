@@ -305,3 +305,49 @@ def test_rerun_serve_on_a_port_in_use_is_one_line_and_exit_2(tmp_path, wait):
         f"puma-contact: error: --rerun-serve {port}: cannot serve on 127.0.0.1:{port} (Address already in use)"
     ]
     assert not (tmp_path / "x.mcap").exists()
+
+
+# ============================================================ 7. flipped bits in a chunk
+
+
+@pytest.fixture(scope="module")
+def short_recording(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("crc")
+    proc = _cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder / "run.mcap"
+
+
+def _chunk_data_span(data: bytes) -> tuple[int, int]:
+    """(offset, length) of the first chunk's records (compressed) in an MCAP file."""
+    import struct
+
+    at = 8  # the magic
+    while True:
+        opcode, length = struct.unpack_from("<BQ", data, at)
+        body = at + 9
+        if opcode == 0x06:  # CHUNK: start, end, uncompressed size, crc, compression, records
+            (name_length,) = struct.unpack_from("<I", data, body + 28)
+            records = body + 32 + name_length
+            (size,) = struct.unpack_from("<Q", data, records)
+            return records + 8, size
+        at = body + length
+
+
+@pytest.mark.parametrize("where", [0.2, 0.4, 0.6, 0.8])
+def test_a_flipped_bit_in_a_chunk_is_one_line_and_exit_2(short_recording, tmp_path, where):
+    """Item 7: 3 of 4 single-bit flips replayed as 'run completed', exit 0, changed values."""
+    from puma_contact.recording.readback import RecordingError, read_recording
+
+    data = bytearray(short_recording.read_bytes())
+    start, size = _chunk_data_span(bytes(data))
+    data[start + int(where * size)] ^= 0x10
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="damaged"):
+        read_recording(damaged)
+    proc = _cli("replay", str(damaged), "--save", str(tmp_path / "out.rrd"), cwd=tmp_path, timeout=120)
+    assert proc.returncode == EXIT_USAGE, (proc.stdout, proc.stderr)
+    (line,) = proc.stderr.strip().splitlines()
+    assert "damaged" in line and "Traceback" not in proc.stderr
+    assert not (tmp_path / "out.rrd").exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zlib
 import struct
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -89,16 +90,25 @@ class RecordingError(SettingsError):
     """The file is not a puma_contact recording that can be read."""
 
 
+class _DamagedChunk(ValueError):
+    """A chunk read whole whose bytes differ from those written: damage, not a file cut short."""
+
+
 def _chunk_data(chunk: Chunk) -> bytes:
+    """The chunk's records, checked against its CRC (0: the writer computed none)."""
     if chunk.compression == "lz4":
-        return lz4.frame.decompress(chunk.data)
-    if chunk.compression == "zstd":
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "zstd":
         import zstandard
 
-        return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-    if chunk.compression == "":
-        return chunk.data
-    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise _DamagedChunk(f"the chunk of the messages from t={chunk.message_start_time / 1e9:.3f} s fails its CRC check")
+    return data
 
 
 @njit(cache=True)
@@ -185,8 +195,14 @@ def _read_file(
                     return f.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
                 stream = ReadDataStream(BytesIO(body))
                 if opcode == Opcode.CHUNK:
-                    # parsed whole before it is kept: a damaged chunk adds nothing
-                    for topic, segment in _chunk_messages(_chunk_data(Chunk.read(stream)), channels).items():
+                    # parsed whole before it is kept; a whole chunk that does not parse is damaged
+                    try:
+                        chunk = _chunk_messages(_chunk_data(Chunk.read(stream)), channels)
+                    except _DamagedChunk:
+                        raise
+                    except Exception as exc:
+                        raise _DamagedChunk(f"a chunk does not decode: {type(exc).__name__}") from None
+                    for topic, segment in chunk.items():
                         segments.setdefault(topic, []).append(segment)
                 elif opcode == Opcode.CHANNEL:
                     channel = Channel.read(stream)
@@ -202,6 +218,8 @@ def _read_file(
                 elif opcode == Opcode.ATTACHMENT:
                     attachment = Attachment.read(stream)
                     attachments[attachment.name] = attachment.data
+        except _DamagedChunk:
+            raise
         except Exception:
             return False
 
@@ -257,7 +275,10 @@ def read_recording(path: Path) -> Recording:
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
     segments: dict[str, list[Segment]] = {}
-    complete = _read_file(path, metadata, attachments, segments)
+    try:
+        complete = _read_file(path, metadata, attachments, segments)
+    except _DamagedChunk as exc:
+        raise RecordingError(f"{path}: a damaged recording ({exc})") from None
     run = metadata.get("run")
     if run is None or "layout" not in run or "settings" not in metadata:
         raise RecordingError(f"{path}: not a puma_contact recording (no run metadata)")
