@@ -351,3 +351,122 @@ def test_a_flipped_bit_in_a_chunk_is_one_line_and_exit_2(short_recording, tmp_pa
     (line,) = proc.stderr.strip().splitlines()
     assert "damaged" in line and "Traceback" not in proc.stderr
     assert not (tmp_path / "out.rrd").exists()
+
+
+# ============================================================ 10-11. plugins that fail or are slow
+
+_PLUGINS = """
+import os, signal
+import numpy as np
+from puma_contact.control.base import HybridController
+
+
+class Base(HybridController):
+    def position_law(self, meas, ref):
+        return -100.0 * self.x1_err - 10.0 * self.x1_err_rate
+
+
+class RaisesInInit(Base):
+    def __init__(self, settings):
+        raise RuntimeError("boom in init")
+
+
+class RaisesInCompute(Base):
+    def compute(self, meas, ref):
+        raise RuntimeError("boom in compute")
+
+
+class WrongShape(Base):
+    def compute(self, meas, ref):
+        return np.zeros(4)
+
+
+class Scalar(Base):
+    def compute(self, meas, ref):
+        return 1.0
+
+
+class BadInternals(Base):
+    def internals(self):
+        return np.zeros(2)
+
+
+class StopsItself(Base):
+    # SIGINT to its own process at the 10th tick: the run must end at the next tick
+    calls = 0
+
+    def compute(self, meas, ref):
+        StopsItself.calls += 1
+        if StopsItself.calls == 10:
+            os.kill(os.getpid(), signal.SIGINT)
+        return super().compute(meas, ref)
+"""
+_ENTRY_POINTS = {
+    "raises_init": "bad_plugins:RaisesInInit",
+    "no_such_class": "bad_plugins:NoSuchClass",
+    "no_such_module": "no_such_module_here:Controller",
+    "raises_compute": "bad_plugins:RaisesInCompute",
+    "wrong_shape": "bad_plugins:WrongShape",
+    "scalar": "bad_plugins:Scalar",
+    "bad_internals": "bad_plugins:BadInternals",
+    "stops_itself": "bad_plugins:StopsItself",
+}
+
+
+@pytest.fixture(scope="module")
+def plugin_site(tmp_path_factory) -> dict:
+    site = tmp_path_factory.mktemp("plugins")
+    (site / "bad_plugins.py").write_text(_PLUGINS)
+    info = site / "bad_plugins-0.1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: bad-plugins\nVersion: 0.1.0\n")
+    lines = "".join(f"{name} = {target}\n" for name, target in _ENTRY_POINTS.items())
+    (info / "entry_points.txt").write_text(f"[puma_contact.controllers]\n{lines}")
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
+
+
+def _plugin_run(name: str, folder: Path, env: dict) -> subprocess.CompletedProcess:
+    args = ["run", "--controller", name, "--duration", "0.5", "--set", "d_scale=0", "--out", str(folder / "p.mcap")]
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args], cwd=folder, env=env, capture_output=True, text=True, timeout=120
+    )
+
+
+@pytest.mark.parametrize(
+    "name, code, needle",
+    [
+        ("raises_init", 2, "cannot be built (RuntimeError: boom in init)"),
+        ("no_such_class", 2, "cannot be loaded (AttributeError"),
+        ("no_such_module", 2, "cannot be loaded (ModuleNotFoundError"),
+        ("raises_compute", 3, "(RuntimeError: boom in compute)"),
+        ("wrong_shape", 3, "returned shape (4,), expected (3,)"),
+        ("scalar", 3, "returned shape (), expected (3,)"),
+        ("bad_internals", 3, "internals() returned shape (2,)"),
+    ],
+)
+def test_a_failing_plugin_is_one_line_naming_it(plugin_site, tmp_path, name, code, needle):
+    """Item 10: a 25-35 line traceback and exit 1."""
+    proc = _plugin_run(name, tmp_path, plugin_site)
+    assert proc.returncode == code, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stdout + proc.stderr
+    text = proc.stderr if code == 2 else proc.stdout
+    line = next(line for line in text.splitlines() if needle in line)
+    assert name in line, line
+    if code == 2:
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert not (tmp_path / "p.mcap").exists()
+    else:
+        from puma_contact.recording.readback import read_recording
+
+        status = read_recording(tmp_path / "p.mcap").status
+        assert status["status"] == "fault" and "Traceback (most recent call last)" in status["traceback"]
+
+
+def test_a_python_controller_stops_at_the_next_tick(plugin_site, tmp_path):
+    """Item 11: the Python path looked for a stop once per 1000-tick chunk."""
+    from puma_contact.recording.readback import read_recording
+
+    proc = _plugin_run("stops_itself", tmp_path, plugin_site)
+    assert proc.returncode == 130, (proc.stdout, proc.stderr)
+    status = read_recording(tmp_path / "p.mcap").status
+    assert status["status"] == "interrupted" and status["ticks"] <= 11, status

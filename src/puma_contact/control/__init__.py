@@ -5,7 +5,7 @@ from __future__ import annotations
 from puma_contact.control import arhfpc, smc
 from puma_contact.control.base import CompiledController, HybridController
 from puma_contact.control.state import ARHFPC_KIND, BACKSTEPPING_KIND, PD_KIND, SMC_KIND
-from puma_contact.settings import Settings, control_settings
+from puma_contact.settings import Settings, SettingsError, control_settings
 
 
 class ARHFPC(CompiledController):
@@ -42,6 +42,12 @@ CONTROLLERS: dict[str, type[HybridController]] = {
 }
 
 
+def one_line(exc: BaseException) -> str:
+    """'Type: first line of the message', for an error a plugin raised."""
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
 def make_controller(settings: Settings) -> HybridController:
     """The run's controller. A compiled (built-in) one gets its section of the settings; one
     written in Python, such as a plugin (an entry point or a class given to the Python API),
@@ -52,7 +58,15 @@ def make_controller(settings: Settings) -> HybridController:
     else:
         from puma_contact.plugins import find_controller
 
-        cls = find_controller(name)
+        try:
+            cls = find_controller(name)
+        except KeyError:
+            raise
+        except Exception as exc:  # a plugin that does not import: one line, exit 2
+            raise SettingsError(f"controller {name}: cannot be loaded ({one_line(exc)})") from None
     if issubclass(cls, CompiledController):
         return cls(control_settings(settings))
-    return cls(settings)
+    try:
+        return cls(settings)
+    except Exception as exc:  # a plugin whose constructor raises: one line, exit 2
+        raise SettingsError(f"controller {name}: cannot be built ({one_line(exc)})") from None

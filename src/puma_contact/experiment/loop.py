@@ -27,6 +27,7 @@ import contextlib
 import signal
 import sys
 import time
+import traceback
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from dataclasses import dataclass, field
@@ -39,7 +40,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from puma_contact.control import make_controller
+from puma_contact.control import make_controller, one_line
 from puma_contact.control.base import CompiledController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.control.parts.linalg import all_finite
@@ -338,6 +339,7 @@ class Experiment:
         self._columns = Columns.of(self.layout, self.controller.internals_size)
         self._scaled = SATURATION_MODES[settings["saturation"]]
         self._tick_state: dict = {}
+        self.failure_detail = ""  # the traceback of a Python controller that raised
 
     def simulate(
         self,
@@ -404,6 +406,8 @@ class Experiment:
                     state["ticks"] += done
                     if fault:
                         raise RunFault(fault)
+                    if StopRequest.signal_name:  # the chunk may have stopped early for it
+                        raise KeyboardInterrupt
                     # The next chunk's references are ready; the one after it is queued before
                     # this block, so that the sinks' thread computes it first.
                     chunk = upcoming.result() if upcoming is not None else None
@@ -494,6 +498,8 @@ class Experiment:
             if tick["fault"]:
                 return tick["i"], tick["fault"]
             tick["k"] += 1
+            if StopRequest.signal_name and tick["k"] % self.substeps == 0:
+                return tick["i"], ""  # a slow controller stops at the next tick, not chunk
         return n, ""
 
     def _on_control(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -503,10 +509,20 @@ class Experiment:
         plant, ctrl, cols, i = self.plant, self.controller, self._columns, tick["i"]
         meas = plant.measure()
         ref = tick["ref"].at(i)
-        tau_cmd = np.asarray(ctrl.compute(meas, ref), dtype=float)
-        tau = (scale_to_limits if self._scaled else saturate)(tau_cmd, plant.torque_limit)
-        plant.actuate(tau)
-        ctrl.advance(tau)
+        try:
+            tau_cmd = np.asarray(ctrl.compute(meas, ref), dtype=float)
+            if tau_cmd.shape != (3,):
+                raise ValueError(f"compute() returned shape {tau_cmd.shape}, expected (3,)")
+            tau = (scale_to_limits if self._scaled else saturate)(tau_cmd, plant.torque_limit)
+            plant.actuate(tau)
+            ctrl.advance(tau)
+            internals = np.asarray(ctrl.internals(), dtype=float)
+            if internals.shape != (ctrl.internals_size,):
+                raise ValueError(f"internals() returned shape {internals.shape}, expected ({ctrl.internals_size},)")
+        except Exception as exc:  # a plugin's bug ends the run as a fault: one line, exit 3
+            tick["fault"] = f"the controller {self.settings['controller']} failed at t={meas.t:.3f} s ({one_line(exc)})"
+            self.failure_detail = traceback.format_exc()
+            return
         row = tick["block"][tick["row0"] + i]
         row[cols.t] = meas.t
         row[cols.q : cols.q + 3] = meas.q
@@ -524,7 +540,7 @@ class Experiment:
         row[cols.tcp_d : cols.tcp_d + 3] = ref.tcp
         row[cols.truth : cols.truth + 9] = plant.truth
         row[cols.at_limit] = joints_at_limit(self._faults)
-        row[cols.internals :] = ctrl.internals()
+        row[cols.internals :] = internals
         if not np.isfinite(row).all():
             tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self._fault_settings)
             return

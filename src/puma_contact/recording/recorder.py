@@ -51,6 +51,7 @@ STATUS_SCHEMA = {
         "reason": {"type": "string"},
         "sim_time": {"type": "number"},
         "ticks": {"type": "integer"},
+        "traceback": {"type": "string"},  # of a Python controller that raised, if one did
     },
 }
 
@@ -204,7 +205,7 @@ class McapRecorder:
         self.ticks_written += len(rows)
         self._writer.flush()
 
-    def close(self, status: str, reason: str, sim_time: float, ticks: int) -> None:
+    def close(self, status: str, reason: str, sim_time: float, ticks: int, detail: str = "") -> None:
         """Write the final status, finish the file (summary and index) and close it.
 
         After a failed write this is tried too (the disk may have room again); if it fails,
@@ -212,6 +213,8 @@ class McapRecorder:
         failed_before = self.write_error is not None
         try:
             message = {"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}
+            if detail:
+                message["traceback"] = detail
             stamp = max(self._last_time, round(sim_time * 1e9))
             self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
             self._writer.finish()
