@@ -162,7 +162,11 @@ async def main(port, ready):
                 raise
             await asyncio.sleep(0.05)
     ws = await websockets.connect(
-        f"ws://127.0.0.1:{port}", sock=sock, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], max_size=None, max_queue=1
+        f"ws://127.0.0.1:{port}",
+        sock=sock,
+        subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+        max_size=None,
+        max_queue=1,
     )
     while True:
         frame = await ws.recv()
@@ -281,7 +285,9 @@ def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
         "--out", str(tmp_path / "grid"), cwd=tmp_path,
     )  # fmt: skip
     assert grid.returncode == 0, grid.stderr
-    diagnostics = next(line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |"))
+    diagnostics = next(
+        line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |")
+    )
     assert diagnostics.split("|")[-3].strip() == "not assessed", diagnostics
 
 

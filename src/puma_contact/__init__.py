@@ -5,8 +5,7 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
-from puma_contact import _moved
-from puma_contact import _compile_cache
+from puma_contact import _compile_cache, _moved
 
 __version__ = "0.1.0"
 

@@ -52,9 +52,12 @@ def cache_roots() -> list[tuple[Path, bool]]:
     from numba.core import config
     from numba.misc.appdirs import AppDirs
 
-    roots = [Path(config.CACHE_DIR)] if config.CACHE_DIR else []
+    cache_dir = getattr(config, "CACHE_DIR", "")  # NUMBA_CACHE_DIR
+    roots = [Path(cache_dir)] if cache_dir else []
     roots += [_PACKAGE / "__pycache__", Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)]
-    return [(root, False) for root in roots] + [(Path(tempfile.gettempdir()) / f"puma_contact-numba-{os.getuid()}", True)]
+    return [(root, False) for root in roots] + [
+        (Path(tempfile.gettempdir()) / f"puma_contact-numba-{os.getuid()}", True)
+    ]
 
 
 def _folder(root: Path) -> Path:
@@ -75,9 +78,8 @@ def _prune_in_tree() -> None:
 
 def _patch(caching: ModuleType) -> None:
     """Put the source-keyed locator first, and make a damaged entry a recompile."""
-    if getattr(caching, "_puma_contact_patched", False):
-        return
-    caching._puma_contact_patched = True
+    if any(cls.__name__ == "SourceKeyedLocator" for cls in caching.CacheImpl._locator_classes):
+        return  # patched already
 
     class SourceKeyedLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):  # type: ignore[name-defined]
         def __init__(self, py_func: Any, py_file: str, root: Path | None) -> None:
@@ -128,7 +130,9 @@ def _patch(caching: ModuleType) -> None:
             base = self._impl.filename_base
             for stale in Path(self._cache_path).glob(f"{base}.*"):
                 stale.unlink(missing_ok=True)
-            _notice("damaged", f"discarded a damaged compile cache entry ({base}: {type(exc).__name__}); compiling again")
+            _notice(
+                "damaged", f"discarded a damaged compile cache entry ({base}: {type(exc).__name__}); compiling again"
+            )
             return None
 
     def save_overload(self: Any, sig: Any, data: Any) -> None:

@@ -469,7 +469,10 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
     if faults:
         print(f"{faults} of {len(rows)} runs ended in a fault", file=sys.stderr)
     if failed:
-        print(f"{failed} of {len(rows)} runs failed (a recording could not be written), crashed or were lost", file=sys.stderr)
+        print(
+            f"{failed} of {len(rows)} runs failed (a recording could not be written), crashed or were lost",
+            file=sys.stderr,
+        )
     return EXIT_FAULT if failed or (strict and faults) else 0
 
 

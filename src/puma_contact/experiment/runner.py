@@ -168,7 +168,7 @@ def run_recorded(
                     output_failed = True
             if warning and result is not None:
                 result.warnings.append(warning)
-        recorder.close(*status, detail=experiment.failure_detail)
+        recorder.close(status[0], status[1], status[2], status[3], detail=experiment.failure_detail)
         if live is not None:
             warning = live.close(*status)
             if warning and result is not None:

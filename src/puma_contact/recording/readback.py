@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
-import zlib
 import struct
+import zlib
 from dataclasses import dataclass, field
 from functools import cached_property
 from io import BytesIO
@@ -107,7 +107,9 @@ def _chunk_data(chunk: Chunk) -> bytes:
     else:
         raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise _DamagedChunk(f"the chunk of the messages from t={chunk.message_start_time / 1e9:.3f} s fails its CRC check")
+        raise _DamagedChunk(
+            f"the chunk of the messages from t={chunk.message_start_time / 1e9:.3f} s fails its CRC check"
+        )
     return data
 
 
