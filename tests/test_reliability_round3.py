@@ -397,6 +397,11 @@ class BadInternals(Base):
         return np.zeros(2)
 
 
+class RaisesInReset(Base):
+    def reset(self):
+        raise RuntimeError("boom in reset")
+
+
 class StopsItself(Base):
     # SIGINT to its own process at the 10th tick: the run must end at the next tick
     calls = 0
@@ -416,6 +421,7 @@ _ENTRY_POINTS = {
     "scalar": "bad_plugins:Scalar",
     "bad_internals": "bad_plugins:BadInternals",
     "stops_itself": "bad_plugins:StopsItself",
+    "raises_reset": "bad_plugins:RaisesInReset",
 }
 
 
@@ -476,3 +482,29 @@ def test_a_python_controller_stops_at_the_next_tick(plugin_site, tmp_path):
     assert proc.returncode == 130, (proc.stdout, proc.stderr)
     status = read_recording(tmp_path / "p.mcap").status
     assert status["status"] == "interrupted" and status["ticks"] <= 11, status
+
+
+# ============================================================ 9. Dask keeps the first error
+
+
+def test_a_failing_run_on_dask_keeps_its_own_error(plugin_site, tmp_path):
+    """Item 9: the retry met the first attempt's recording, and 'the file exists' replaced
+    RuntimeError('boom ...') as the reason."""
+    pytest.importorskip("dask.distributed")
+    out = tmp_path / "grid"
+    args = ["compare", "--controllers", "raises_reset", "--scenarios", "1", "--duration", "0.2"]
+    args += ["--backend", "dask", "--scheduler", "local:1", "--out", str(out)]
+    proc = subprocess.run(
+        [sys.executable, "-m", "puma_contact", *args],
+        cwd=tmp_path,
+        env=plugin_site,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 3, (proc.stdout, proc.stderr)
+    import csv
+
+    with (out / "results.csv").open() as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["status"] == "lost" and "boom in reset" in row["reason"], row

@@ -238,7 +238,8 @@ def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[i
         except (OSError, TimeoutError) as exc:
             raise SettingsError(f"--scheduler {scheduler}: cannot connect ({str(exc).splitlines()[0]})") from None
     try:
-        futures = {client.submit(worker, cell, pure=False, retries=1): i for i, cell in enumerate(cells)}
+        # No retries: a retry would meet the first attempt's recording and hide its error.
+        futures = {client.submit(worker, cell, pure=False): i for i, cell in enumerate(cells)}
         for future in as_completed(futures):
             i = futures[future]
             try:
