@@ -508,3 +508,64 @@ def test_a_failing_run_on_dask_keeps_its_own_error(plugin_site, tmp_path):
     with (out / "results.csv").open() as f:
         (row,) = list(csv.DictReader(f))
     assert row["status"] == "lost" and "boom in reset" in row["reason"], row
+
+
+# ============================================================ 12. a signal during the first compile
+
+
+@pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_signal_during_the_first_compile_stops_it(tmp_path, sig, code):
+    """Item 12: the stop waited for the whole compile (SIGINT 15 s in exited 35 s later)."""
+    import signal
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))  # a first compile
+    args = ["run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(tmp_path / "x.mcap")]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "puma_contact", *args],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        line = ""
+        end = time.monotonic() + 120
+        while "compiling the control loop" not in line and time.monotonic() < end:
+            line = proc.stderr.readline()
+        assert "compiling the control loop" in line
+        proc.send_signal(getattr(signal, sig))
+        out, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == code, (out, err)
+    assert "compiled in" not in err and "Traceback" not in err, err
+    assert f"status: interrupted ({sig} during the compile)" in out, out
+
+
+# ============================================================ 14. smaller points
+
+
+def test_one_completed_run_of_several_has_no_spread():
+    """Item 14: a cell with one completed run of several showed '17.7 ± 0'."""
+    from puma_contact.grid.compare import DIAGNOSTICS, compare_table
+
+    def row(status: str, value: float) -> dict:
+        metrics = {key: value for key, _ in DIAGNOSTICS}
+        return dict(metrics, controller="pd", scenario=1, status=status, reason="", contact_lost=False)
+
+    table = compare_table([row("completed", 17.7), row("fault", 3.0)], "test")
+    line = next(line for line in table.splitlines() if line.startswith("| pd | 17.7"))
+    assert "±" not in line and "(1 of 2 failed)" in line, line
+
+
+def test_out_in_a_missing_folder_says_it_creates_it(tmp_path):
+    """Item 14: `--out /nonexistent/x.mcap` created the folders silently."""
+    target = tmp_path / "new" / "deeper" / "x.mcap"
+    proc = _cli("run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert f"created the folder {target.parent} for --out" in proc.stdout

@@ -196,7 +196,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if StopRequest.signal_name:
         return _stopped_before_start()
     make_task(s)  # an unreachable wall or path is a SettingsError: before the start line
+    created = not path.parent.exists()
     make_folder("--out", path.parent)  # only now: bad input leaves no folder behind
+    if created:
+        print(f"created the folder {path.parent} for --out", flush=True)
     print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
     if targets.serve_url:
         print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator
@@ -86,6 +87,26 @@ def install_stop_handlers() -> None:
     """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
+
+
+@contextlib.contextmanager
+def _signals_abort() -> Iterator[None]:
+    """SIGINT and SIGTERM abort what runs now (numba's compile, which is Python code) instead
+    of waiting for it: under SLURM or Kubernetes a grace of 30 s ends in SIGKILL."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread has signal handlers
+        return
+
+    def abort(signum: int, _frame: Any) -> None:
+        StopRequest.request(signal.Signals(signum).name)
+        raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, abort) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 @contextlib.contextmanager
@@ -360,7 +381,12 @@ class Experiment:
             # Compile (once per install) or load the compiled loop before the clock starts,
             # so that the run's speed is the loop's own.
             compiling, begin = compile_notice(), time.perf_counter()
-            self._compiled_chunk(block, 0, self._references(0.0, 0))
+            try:
+                with _signals_abort() if compiling else contextlib.nullcontext():
+                    self._compiled_chunk(block, 0, self._references(0.0, 0))
+            except KeyboardInterrupt:
+                reason = f"{StopRequest.signal_name or 'SIGINT'} during the compile"
+                return RunResult(s, L, metrics.result(), "interrupted", reason, 0, 0.0, time.perf_counter() - begin)
             if compiling:
                 print(f"puma-contact: compiled in {time.perf_counter() - begin:.0f} s", file=sys.stderr, flush=True)
         run_chunk = self._compiled_chunk if compiled else self._python_chunk

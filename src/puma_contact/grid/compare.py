@@ -101,7 +101,7 @@ def _aggregate(rows: list[dict[str, Any]], key: str) -> tuple[float, float]:
     values = np.array([float(r[key]) for r in rows if r["status"] == "completed"], dtype=float)
     if len(values) == 0:
         return math.nan, math.nan
-    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0
+    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else math.nan  # one value: no spread
 
 
 def _cell_text(rows: list[dict[str, Any]], key: str, failed_as_status: bool = False) -> str:
@@ -118,7 +118,7 @@ def _cell_text(rows: list[dict[str, Any]], key: str, failed_as_status: bool = Fa
             return "not assessed"  # the run ended within the grace time
         return fmt(r[key])
     mean, spread = _aggregate(rows, key)
-    text = f"{fmt(mean)} ± {fmt(spread, 2)}"
+    text = fmt(mean) if math.isnan(spread) else f"{fmt(mean)} ± {fmt(spread, 2)}"
     return text + (f" ({len(failed)} of {len(rows)} failed)" if failed else "")
 
 
