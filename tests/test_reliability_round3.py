@@ -569,13 +569,3 @@ def test_out_in_a_missing_folder_says_it_creates_it(tmp_path):
     proc = _cli("run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert f"created the folder {target.parent} for --out" in proc.stdout
-
-
-def test_an_rrd_gets_the_same_mode_as_the_mcap(tmp_path):
-    """Item 14: .rrd files were mode 0600, .mcap files 0644."""
-    rrd, mcap = tmp_path / "x.rrd", tmp_path / "x.mcap"
-    proc = _cli(
-        "run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(mcap), "--rerun-save", str(rrd), cwd=tmp_path
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert rrd.stat().st_mode & 0o777 == mcap.stat().st_mode & 0o777

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from puma_contact.experiment.loop import Experiment, RunResult
-from puma_contact.recording.outputs import check_new_file, existing_ancestor, free_bytes, open_exclusive, usual_mode
+from puma_contact.recording.outputs import check_new_file, existing_ancestor, free_bytes, open_exclusive
 from puma_contact.recording.recorder import McapRecorder
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.robot.resources import assets_dir
@@ -160,8 +160,6 @@ def run_recorded(
         if viewer is not None:
             warning = viewer.close(*status[:3])
             problem = _rrd_problem(str(rrd)) if rrd is not None else None
-            if rrd is not None and problem is None:
-                usual_mode(rrd)
             if problem is not None and rrd is not None:  # never leave a cut .rrd behind a run that looks fine
                 rrd.unlink(missing_ok=True)
                 warning = f"the Rerun recording {rrd} could not be written ({problem}); removed it"

@@ -69,14 +69,6 @@ def free_bytes(folder: Path) -> int:
     return shutil.disk_usage(existing_ancestor(folder)).free
 
 
-def usual_mode(path: Path) -> None:
-    """Give a file another library wrote the mode open() would (Rerun writes .rrd as 0600)."""
-    try:
-        path.chmod(0o666 & ~_UMASK)
-    except OSError:
-        pass  # gone, or not ours to change: the run's status says what matters
-
-
 def make_folder(option: str, folder: Path) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
