@@ -103,6 +103,8 @@ def _signals_abort() -> Iterator[None]:
 
     previous = {sig: signal.signal(sig, abort) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
+        if StopRequest.signal_name:  # arrived just before
+            raise KeyboardInterrupt
         yield
     finally:
         for sig, handler in previous.items():
@@ -380,9 +382,11 @@ class Experiment:
         if compiled:
             # Compile (once per install) or load the compiled loop before the clock starts,
             # so that the run's speed is the loop's own.
-            compiling, begin = compile_notice(), time.perf_counter()
+            compiling, begin = not compiled_loop_is_cached(), time.perf_counter()
             try:
                 with _signals_abort() if compiling else contextlib.nullcontext():
+                    if compiling:
+                        compile_notice()  # after the handlers: a signal at the notice aborts too
                     self._compiled_chunk(block, 0, self._references(0.0, 0))
             except KeyboardInterrupt:
                 reason = f"{StopRequest.signal_name or 'SIGINT'} during the compile"
