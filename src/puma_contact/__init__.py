@@ -5,7 +5,7 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
-from puma_contact._compile_cache import drop_stale_cache
+from puma_contact import _compile_cache
 
 __version__ = "0.1.0"
 
@@ -31,4 +31,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'puma_contact' has no attribute {name!r}")
 
 
-drop_stale_cache()
+_compile_cache.install()

@@ -30,7 +30,13 @@ from puma_contact.grid.backends import GridInterrupted
 from puma_contact.interfaces import StopRequest
 from puma_contact.plugins import controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
-from puma_contact.recording.targets import RerunTargets, require_display, require_reachable
+from puma_contact.recording.targets import (
+    STUCK_OUTPUTS,
+    RerunTargets,
+    require_display,
+    require_free_port,
+    require_reachable,
+)
 from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError
 
@@ -145,6 +151,8 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
         port = 9876
     if port is not None and not 0 < port < 65536:
         raise SettingsError(f"--rerun-serve {port}: a port is 1 to 65535")
+    if port is not None:
+        require_free_port("--rerun-serve", port)
     spawn = getattr(args, "rerun_spawn", False)
     if spawn:
         require_display("--rerun-spawn")
@@ -188,7 +196,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if StopRequest.signal_name:
         return _stopped_before_start()
     make_task(s)  # an unreachable wall or path is a SettingsError: before the start line
+    created = not path.parent.exists()
     make_folder("--out", path.parent)  # only now: bad input leaves no folder behind
+    if created:
+        print(f"created the folder {path.parent} for --out", flush=True)
     print(f"starting: {provenance(s, overrides)}; {s['duration']:g} s simulated -> {path}", flush=True)
     if targets.serve_url:
         print(f"serving the Rerun stream; join with: rerun {targets.serve_url}", flush=True)
@@ -461,7 +472,10 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
     if faults:
         print(f"{faults} of {len(rows)} runs ended in a fault", file=sys.stderr)
     if failed:
-        print(f"{failed} of {len(rows)} runs crashed or were lost", file=sys.stderr)
+        print(
+            f"{failed} of {len(rows)} runs failed (a recording could not be written), crashed or were lost",
+            file=sys.stderr,
+        )
     return EXIT_FAULT if failed or (strict and faults) else 0
 
 
@@ -664,8 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     code = _main(argv)
-    rerun_log = sys.modules.get("puma_contact.recording.rerun_log")
-    if rerun_log is not None and rerun_log.STUCK_STREAMS:  # every file of ours is closed by now
+    if STUCK_OUTPUTS:  # every file of ours is closed by now
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

@@ -4,9 +4,15 @@ from __future__ import annotations
 
 from puma_contact.control.base import CompiledController, HybridController
 from puma_contact.control.kinds import KINDS
-from puma_contact.settings import Settings, control_settings
+from puma_contact.settings import Settings, SettingsError, control_settings
 
 CONTROLLERS: dict[str, type[HybridController]] = {k.name: k.cls for k in KINDS}
+
+
+def one_line(exc: BaseException) -> str:
+    """'Type: first line of the message', for an error a plugin raised."""
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
 def make_controller(settings: Settings) -> HybridController:
@@ -19,7 +25,15 @@ def make_controller(settings: Settings) -> HybridController:
     else:
         from puma_contact.plugins import find_controller
 
-        cls = find_controller(name)
+        try:
+            cls = find_controller(name)
+        except KeyError:
+            raise
+        except Exception as exc:  # a plugin that does not import: one line, exit 2
+            raise SettingsError(f"controller {name}: cannot be loaded ({one_line(exc)})") from None
     if issubclass(cls, CompiledController):
         return cls(control_settings(settings))
-    return cls(settings)
+    try:
+        return cls(settings)
+    except Exception as exc:  # a plugin whose constructor raises: one line, exit 2
+        raise SettingsError(f"controller {name}: cannot be built ({one_line(exc)})") from None

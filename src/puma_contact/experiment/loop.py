@@ -26,7 +26,9 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
+import threading
 import time
+import traceback
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from dataclasses import dataclass, field
@@ -40,7 +42,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from puma_contact.choices import Saturation
-from puma_contact.control import make_controller
+from puma_contact.control import make_controller, one_line
 from puma_contact.control.base import CompiledController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.control.parts.linalg import all_finite, put
@@ -91,6 +93,28 @@ def install_stop_handlers() -> None:
 
 
 @contextlib.contextmanager
+def _signals_abort() -> Iterator[None]:
+    """SIGINT and SIGTERM abort what runs now (numba's compile, which is Python code) instead
+    of waiting for it: under SLURM or Kubernetes a grace of 30 s ends in SIGKILL."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread has signal handlers
+        return
+
+    def abort(signum: int, _frame: Any) -> None:
+        StopRequest.request(signal.Signals(signum).name)
+        raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, abort) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if StopRequest.signal_name:  # arrived just before
+            raise KeyboardInterrupt
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
 def control_callback(callback: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Iterator[None]:
     """Install MuJoCo's process-global control callback for the duration of a block."""
     mujoco.set_mjcb_control(callback)
@@ -114,6 +138,9 @@ class RunResult:
     wall_time: float
     rows: np.ndarray | None = field(default=None, repr=False)
     warnings: list[str] = field(default_factory=list)
+    # An output could not be written (a full disk): a failed run, not the controller's fault,
+    # and its metrics cover only the part before the failure.
+    output_failed: bool = False
 
     def arrays(self) -> dict[str, np.ndarray]:
         if self.rows is None:
@@ -358,6 +385,7 @@ class Experiment:
         self._columns = columns(self.layout)
         self._scaled = Saturation[settings["saturation"]] is Saturation.scaled
         self._tick_state: dict = {}
+        self.failure_detail = ""  # the traceback of a Python controller that raised
 
     def simulate(
         self,
@@ -377,8 +405,15 @@ class Experiment:
         if compiled:
             # Compile (once per install) or load the compiled loop before the clock starts,
             # so that the run's speed is the loop's own.
-            compiling, begin = compile_notice(), time.perf_counter()
-            self._compiled_chunk(block, 0, self._references(0.0, 0))
+            compiling, begin = not compiled_loop_is_cached(), time.perf_counter()
+            try:
+                with _signals_abort() if compiling else contextlib.nullcontext():
+                    if compiling:
+                        compile_notice()  # after the handlers: a signal at the notice aborts too
+                    self._compiled_chunk(block, 0, self._references(0.0, 0))
+            except KeyboardInterrupt:
+                reason = f"{StopRequest.signal_name or 'SIGINT'} during the compile"
+                return RunResult(s, L, metrics.result(), "interrupted", reason, 0, 0.0, time.perf_counter() - begin)
             if compiling:
                 print(f"puma-contact: compiled in {time.perf_counter() - begin:.0f} s", file=sys.stderr, flush=True)
         run_chunk = self._compiled_chunk if compiled else self._python_chunk
@@ -424,6 +459,8 @@ class Experiment:
                     state["ticks"] += done
                     if fault:
                         raise RunFault(fault)
+                    if StopRequest.signal_name:  # the chunk may have stopped early for it
+                        raise KeyboardInterrupt
                     # The next chunk's references are ready; the one after it is queued before
                     # this block, so that the sinks' thread computes it first.
                     chunk = upcoming.result() if upcoming is not None else None
@@ -514,6 +551,8 @@ class Experiment:
             if tick["fault"]:
                 return tick["i"], tick["fault"]
             tick["k"] += 1
+            if StopRequest.signal_name and tick["k"] % self.substeps == 0:
+                return tick["i"], ""  # a slow controller stops at the next tick, not chunk
         return n, ""
 
     def _on_control(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -523,10 +562,20 @@ class Experiment:
         plant, ctrl, cols, i = self.plant, self.controller, self._columns, tick["i"]
         meas = plant.measure()
         ref = tick["ref"].at(i)
-        tau_cmd = np.asarray(ctrl.compute(meas, ref), dtype=float)
-        tau = (scale_to_limits if self._scaled else saturate)(tau_cmd, plant.torque_limit)
-        plant.actuate(tau)
-        ctrl.advance(tau)
+        try:
+            tau_cmd = np.asarray(ctrl.compute(meas, ref), dtype=float)
+            if tau_cmd.shape != (3,):
+                raise ValueError(f"compute() returned shape {tau_cmd.shape}, expected (3,)")
+            tau = (scale_to_limits if self._scaled else saturate)(tau_cmd, plant.torque_limit)
+            plant.actuate(tau)
+            ctrl.advance(tau)
+            internals = np.asarray(ctrl.internals(), dtype=float)
+            if internals.shape != (ctrl.internals_size,):
+                raise ValueError(f"internals() returned shape {internals.shape}, expected ({ctrl.internals_size},)")
+        except Exception as exc:  # a plugin's bug ends the run as a fault: one line, exit 3
+            tick["fault"] = f"the controller {self.settings['controller']} failed at t={meas.t:.3f} s ({one_line(exc)})"
+            self.failure_detail = traceback.format_exc()
+            return
         row = tick["block"][tick["row0"] + i]
         write_row(
             row,
@@ -548,7 +597,7 @@ class Experiment:
             plant.truth,
             joints_at_limit(self._faults),
         )
-        row[cols.internals :] = ctrl.internals()
+        row[cols.internals :] = internals
         if not np.isfinite(row).all():
             tick["fault"] = describe(NON_FINITE, 0, 0.0, meas.t, self._fault_settings)
             return

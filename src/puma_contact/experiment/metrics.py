@@ -47,6 +47,7 @@ class MetricsAccumulator:
         self._obs2 = 0.0
         self._n_lost = 0
         self._n_tension = 0
+        self._n_assessed = 0  # ticks after the grace time: without any, contact is not assessed
         self._n_limit = 0
         self._sensor2 = 0.0
         self._inertia2 = 0.0
@@ -102,6 +103,7 @@ class MetricsAccumulator:
             self._obs2 += float(np.sum(err * err))
         self._n_limit += int(np.sum(rows[:, L["at_limit"]][:, 0] > 0))
         after_grace = t >= self._grace
+        self._n_assessed += int(np.sum(after_grace))
         if self._two_sided:  # a spring that pulls on the free side is never left
             self._n_tension += int(np.sum(after_grace & (force < 0.0)))
         else:
@@ -132,7 +134,8 @@ class MetricsAccumulator:
             **{f"saturation_share{i + 1}": int(self._n_sat_joint[i]) / n for i in range(3)},
             "observer_rms": math.sqrt(self._obs2 / (3 * n)) if self._has_observer else math.nan,
             "limit_share": self._n_limit / n,
-            "contact_lost": self._n_lost > 0,
+            # NaN (not assessed) for a run that ended within the grace time
+            "contact_lost": self._n_lost > 0 if self._n_assessed else math.nan,
             "contact_lost_time": self._n_lost * self._period,
             "tension_time": self._n_tension * self._period,
             "sensor_model_rms": math.sqrt(self._sensor2 / nl) if self._n_late else math.nan,

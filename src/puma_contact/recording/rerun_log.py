@@ -14,7 +14,6 @@ times are whole nanoseconds, as in the MCAP file.
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import Any
 
@@ -24,7 +23,7 @@ import rerun.blueprint as rrb
 
 from puma_contact.interfaces import StopRequest
 from puma_contact.recording.signals import Layout
-from puma_contact.recording.targets import RerunTargets
+from puma_contact.recording.targets import RerunTargets, close_within
 from puma_contact.robot.geometry import BodyPoses, Shape, scene_from_files, shapes, wxyz_to_xyzw
 from puma_contact.settings import RecordingSettings
 
@@ -67,16 +66,12 @@ def _disconnect(rec: rr.RecordingStream, timeout: float = 10.0) -> None:
     disconnect() once its file writer has died (a full disk), so the closing runs in a
     daemon thread that the run does not wait for beyond `timeout` (the caller then finds the
     .rrd cut and removes it)."""
-    closing = threading.Thread(target=rec.disconnect, daemon=True)
-    closing.start()
-    closing.join(timeout)
-    if closing.is_alive():
-        STUCK_STREAMS.append(rec)  # rerun's own exit handler would wait on it forever too
+    close_within(rec.disconnect, timeout, "rerun")  # rerun's own exit handler would wait on it forever too
 
 
-# Streams whose closing did not return (see _disconnect): the CLI then exits without
-# running the interpreter's exit handlers, once its own files are closed.
-STUCK_STREAMS: list[rr.RecordingStream] = []
+# What the gRPC server keeps for viewers that join late (Rerun's default is 1 GiB, about
+# 1 MB per simulated second): beyond it, the oldest data goes first.
+SERVE_MEMORY_LIMIT = "256MiB"
 
 
 def _ns(t: Any) -> Any:
@@ -177,7 +172,9 @@ class RerunSink:
         if targets.connect:
             sinks.append(rr.GrpcSink(targets.connect))
         if targets.serve_port is not None:
-            self.server = rr.GrpcServerSink(bind_ip="127.0.0.1", port=targets.serve_port)
+            self.server = rr.GrpcServerSink(
+                bind_ip="127.0.0.1", port=targets.serve_port, server_memory_limit=SERVE_MEMORY_LIMIT
+            )
             sinks.append(self.server)
         # A viewer gets its layout when it connects. A file gets it with the static scene,
         # from the sinks' thread: sending it costs about 3 ms, a third of this constructor.
