@@ -4,7 +4,8 @@ The closed loop amplifies a one-ulp change to 6e-2 within 5 s, so a closed-loop 
 check cannot hold once the float order changes. Equivalence is checked where it can be:
 - per tick: the compiled controller, fed the reference run's own per-tick inputs
   (measurement, reference and the previous applied torque, all read from its rows), gives
-  its commanded torque and every internal to a relative 1e-9;
+  its commanded torque and every internal to within the rounding that the two float orders
+  may legitimately differ by (`tick_tolerance`: per signal, 2e-15 to 7e-9 over CASES);
 - per physics step: the plant, from a state of the reference run with its torque, gives
   the reference plant's next state (and its disturbances) to 1e-10;
 - closed loop: the first 0.2 s of every run agree to 1e-6 rad;
@@ -30,7 +31,8 @@ from puma_contact.settings import plant_settings, resolve
 
 CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
 CASES = [(c, s, t) for c in CONTROLLERS for s in (1, 3) for t in ("plate_sweep", "paper_joint")]
-TICK_TOLERANCE = 1e-9
+TERMS = 8  # the longest sum a control law evaluates for one value: the eight terms of (63)
+TICK_CEILING = 1e-7  # a tolerance above this could hide a 1e-6 change of a gain
 STEP_TOLERANCE = 1e-10
 
 
@@ -71,8 +73,8 @@ def replay_ticks(controller, arrays: dict, layout) -> tuple[np.ndarray, np.ndarr
     return tau_cmd, internals
 
 
-def worst_relative(a: np.ndarray, b: np.ndarray) -> float:
-    """max over every value of |a - b| / max(|b|, 1e-3 of its signal's range, 1e-3).
+def column_errors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per signal (column), the max over its ticks of |a - b| / max(|b|, 1e-3 of its range, 1e-3).
 
     Relative to the value itself, except where the value is small against its signal: a
     torque that sums terms of hundreds of N m cancelling to a few hundredths carries their
@@ -80,7 +82,44 @@ def worst_relative(a: np.ndarray, b: np.ndarray) -> float:
     saturates, integrates the rounding of the torques it is fed (1e-14 per tick).
     """
     scale = np.maximum(np.maximum(np.abs(b), 1e-3 * np.abs(b).max(axis=0)), 1e-3)
-    return float((np.abs(a - b) / scale).max())
+    return (np.abs(a - b) / scale).max(axis=0)
+
+
+def tick_tolerance(fast, arrays: dict, layout, rows: np.ndarray, got: np.ndarray) -> np.ndarray:
+    """How far each signal of the compiled path may legitimately be from the reference: TERMS
+    times the spread that rounding-sized input changes cause in it, measured on this very case.
+
+    Derivation: the two paths evaluate the same laws in different float orders (numba fuses
+    and reorders sums and products; numpy evaluates `M @ x` and the vector terms of a law one
+    by one). Reordering a sum of n terms changes it by at most n - 1 roundings, each at most
+    one ulp of a partial sum, so each value may differ by up to n ulp-sized changes of its
+    terms, and each such change then propagates (through J^-1 near a singular pose, large
+    gains, the integrators of the following ticks) exactly as a one-ulp change of an input
+    does. The probe replays the compiled controller with every recorded input of every tick
+    multiplied by (1 + k eps), k drawn from {-1, 0, 1}, and takes each signal's worst relative
+    change (`column_errors`) against the unperturbed replay: that is the case's amplification
+    of one ulp, per signal. Bound: TERMS (n of the longest sum) times it, and at least TERMS
+    ulps. Per signal, because the amplification differs by orders of magnitude between them
+    (a torque near a singular pose against an integrator's state), and one global bound would
+    hide a small gain's effect on a quiet signal. Measured on all 16 cases with numpy 2.4 and
+    numba 0.68, the worst real difference was 1.18 times the probe's spread (backstepping,
+    scenario 3, paper_joint, the first joint's torque: J is near-singular there and
+    x1~ = J^-1 S1 J (q - q_d) amplifies rounding 1e5-fold; 1.09 for ARHFPC, paper_joint), so
+    the bound keeps a margin of about 7 over what was seen.
+    """
+    rng = np.random.default_rng(0)
+    eps = np.finfo(float).eps
+    nudged = {
+        key: np.asarray(value, dtype=float) * (1.0 + eps * rng.integers(-1, 2, size=np.shape(value)))
+        if key in ("q", "qd", "force", "q_d", "qd_d", "qdd_d", "tcp_d", "tau")
+        else value
+        for key, value in arrays.items()
+    }
+    tau, internals = replay_ticks(fast, nudged, layout)
+    probe, _ = compared(fast, layout, rows, tau, internals)
+    tolerance = TERMS * np.maximum(column_errors(probe, got), np.finfo(float).eps)
+    assert tolerance.max() < TICK_CEILING, tolerance  # the check keeps the power to see a 1e-6 change
+    return tolerance
 
 
 def internals_of(groups, values: np.ndarray, names) -> np.ndarray:
@@ -112,7 +151,7 @@ def test_compiled_controller_matches_the_reference_on_every_tick(controller, sce
     assert len(arrays["t"]) >= 1800  # 5 s, or until a fault ended the reference run (backstepping: ~1.9 s)
     got, expected = compared(fast, layout, rows, tau_cmd, internals)
     assert got.shape[1] >= 3 + 8
-    assert worst_relative(got, expected) < TICK_TOLERANCE
+    assert np.all(column_errors(got, expected) < tick_tolerance(fast, arrays, layout, rows, got))
 
 
 @pytest.mark.parametrize("controller,scenario,task", CASES)
@@ -199,20 +238,21 @@ def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
         fast = make_controller(s)
         tau, internals = replay_ticks(fast, result.arrays(), result.layout)
         got, expected = compared(fast, result.layout, result.rows, tau, internals)
-        assert worst_relative(got, expected) < TICK_TOLERANCE
-        runs.append((fast, result, expected))
+        tolerance = tick_tolerance(fast, result.arrays(), result.layout, result.rows, got)
+        assert np.all(column_errors(got, expected) < tolerance)
+        runs.append((fast, result, expected, tolerance))
     for name in USED_BY[controller]:
         joints = range(3) if isinstance(getattr(runs[0][0].params, name), np.ndarray) else range(1)
         for joint in joints:
-            worst = 0.0
-            for fast, result, expected in runs:
+            margins = []  # each run's difference over its own tolerance: the change shows in one
+            for fast, result, expected, tolerance in runs:
                 original = fast.params
                 fast.params = perturbed(original, name, joint)
                 tau, internals = replay_ticks(fast, result.arrays(), result.layout)
                 got, _ = compared(fast, result.layout, result.rows, tau, internals)
-                worst = max(worst, worst_relative(got, expected))
+                margins.append(float((column_errors(got, expected) / tolerance).max()))
                 fast.params = original
-            assert worst > TICK_TOLERANCE, (name, joint, worst)
+            assert max(margins) > 1.0, (name, joint, margins)
 
 
 # ----------------------------------------------------------------- the plant, step by step
