@@ -5,8 +5,10 @@ every run that ended has its row. Real processes, real signals."""
 from __future__ import annotations
 
 import csv
+import os
 import signal
-import time
+import subprocess
+import sys
 from pathlib import Path
 
 import psutil
@@ -136,22 +138,72 @@ def test_every_run_that_ended_has_its_row_after_a_stop(tmp_path):
         assert rows[path.name]["status"] == rec.status["status"] == "interrupted"
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
-def test_a_signal_in_the_first_fifth_of_a_second_is_no_traceback(tmp_path, sig, code):
-    delays = (0.06, 0.1, 0.15, 0.2)
-    procs = []
-    for i, delay in enumerate(delays):
-        proc = start("run", "--duration", "5", "--out", f"x{i}.mcap", cwd=tmp_path)
-        time.sleep(delay)
+# Python imports sitecustomize during its start, before any of the program's code: this one
+# makes the process signal itself when the import of one module begins, so that the signal
+# lands at that exact point of loading the command line, on a loaded machine too.
+SIGNAL_AT_IMPORT = """
+import os, signal, sys
+class _SignalAt:
+    def find_spec(self, name, path=None, target=None):
+        if name == os.environ["SIGNAL_AT"]:
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), int(os.environ["SIGNAL_NUMBER"]))
+        return None
+sys.meta_path.insert(0, _SignalAt())
+"""
+# The first import of the package's own code, the CLI module, then the heavy libraries.
+LOADING_AT = ("puma_contact._moved", "puma_contact.cli", "numpy", "mujoco", "numba")
+SIGNALS = [(signal.SIGINT, 130), (signal.SIGTERM, 143)]
+
+
+@pytest.mark.parametrize("module", LOADING_AT)
+@pytest.mark.parametrize("sig, code", SIGNALS, ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_program_loads_is_its_exit_code_and_no_traceback(tmp_path, sig, code, module):
+    (tmp_path / "sitecustomize.py").write_text(SIGNAL_AT_IMPORT)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "SIGNAL_AT": module, "SIGNAL_NUMBER": str(int(sig))}
+    done = finish(start("run", "--duration", "5", "--out", "x.mcap", cwd=tmp_path, env=env))
+    assert "Traceback" not in done.stderr, done.stderr
+    assert done.returncode == code, (done.stdout, done.stderr)
+    assert f"stopped by {sig.name} before anything started" in done.stderr
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def caught(pid: int) -> int:
+    """The mask of the signals the process has handlers for (SigCgt in /proc/<pid>/status)."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    return int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+
+
+def mapped(pid: int, name: str) -> bool:
+    """Whether a shared library whose path contains `name` is loaded: an import under way."""
+    return name in Path(f"/proc/{pid}/maps").read_text()
+
+
+# States of loading that a sender outside can see: the package's first statement took SIGTERM
+# (Python itself catches only SIGINT); the imports have mapped MuJoCo's library.
+LOADING = {
+    "handlers": lambda pid: caught(pid) & (1 << (signal.SIGTERM - 1)),
+    "mujoco": lambda pid: mapped(pid, "libmujoco"),
+}
+
+
+@pytest.mark.parametrize("phase", LOADING)
+@pytest.mark.parametrize("sig, code", SIGNALS, ids=["SIGINT", "SIGTERM"])
+def test_a_signal_from_outside_while_the_program_loads_is_its_exit_code(tmp_path, sig, code, phase):
+    proc = start("run", "--duration", "5", "--out", "x.mcap", cwd=tmp_path)
+    try:
+        wait_for(lambda: proc.poll() is not None or LOADING[phase](proc.pid), 60, f"the {phase} phase")
         proc.send_signal(sig)
-        procs.append(proc)
-    handled = 0
-    for delay, proc in zip(delays, procs, strict=False):
+    finally:
         done = finish(proc)
-        assert "Traceback" not in done.stderr, (delay, done.stderr)
-        if done.returncode == -sig:  # still in the interpreter's own start: ended by the signal
-            continue  # itself, which a shell reports as 128 + signal number too; no traceback
-        assert done.returncode == code, (delay, done.stdout, done.stderr)
-        assert f"stopped by {sig.name}" in done.stderr + done.stdout
-        handled += 1
-    assert handled >= 2  # most signals reach our handlers: the test tests them
+    assert "Traceback" not in done.stderr, done.stderr
+    assert done.returncode == code, (done.stdout, done.stderr)
+    assert f"stopped by {sig.name}" in done.stderr + done.stdout
+
+
+def test_a_library_importer_keeps_its_own_handlers_and_gets_the_signal(tmp_path):
+    (tmp_path / "sitecustomize.py").write_text(SIGNAL_AT_IMPORT)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "SIGNAL_AT": "puma_contact._moved", "SIGNAL_NUMBER": "15"}
+    code = "import signal; signal.signal(signal.SIGTERM, lambda *_: print('mine')); import puma_contact; print('on')"
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["mine", "on"], (done.stdout, done.stderr)

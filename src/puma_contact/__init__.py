@@ -5,6 +5,10 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
+from puma_contact import _early
+
+_early.hold()  # first: a signal while the command line loads is noted, not a traceback
+
 from puma_contact import _moved
 from puma_contact._compile_cache import drop_stale_cache
 
@@ -34,3 +38,5 @@ def __getattr__(name: str):
 
 drop_stale_cache()
 _moved.install()
+if not _early.is_command_line():
+    _early.release()

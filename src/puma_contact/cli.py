@@ -9,13 +9,9 @@ from __future__ import annotations
 import signal
 import sys
 
-# A signal during the imports below (about a second) is noted, not a traceback; main() ends
-# the command with its exit code before anything starts.
-_EARLY_SIGNALS: list[str] = []
-_PREVIOUS_HANDLERS = {
-    sig: signal.signal(sig, lambda signum, _frame: _EARLY_SIGNALS.append(signal.Signals(signum).name))
-    for sig in (signal.SIGINT, signal.SIGTERM)
-}
+from puma_contact import _early
+
+_early.hold()  # a signal during the imports below is noted: main() ends the command with its code
 
 import argparse
 import os
@@ -34,8 +30,8 @@ from puma_contact.recording.targets import RerunTargets, require_display, requir
 from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError
 
-for _sig, _handler in _PREVIOUS_HANDLERS.items():  # importers other than main() keep their own
-    signal.signal(_sig, _handler)
+if not _early.is_command_line():  # importers other than the command line keep their own handlers
+    _early.release()
 
 EXIT_USAGE = 2
 EXIT_FAULT = 3
@@ -675,8 +671,9 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     # SIGINT/SIGTERM stop runs at their next tick; a signal during the imports counts too.
     install_stop_handlers()
-    if _EARLY_SIGNALS:
-        StopRequest.request(_EARLY_SIGNALS[0])
+    _early.handed_over()
+    if _early.NOTED:
+        StopRequest.request(_early.NOTED[0])
     parser = build_parser()
     args = parser.parse_args(argv)
     if StopRequest.signal_name:
