@@ -94,7 +94,8 @@ def _scratch(module: str, tests: list[str], label: str) -> Path:
         f"only_mutate = {_toml_list([_module_path(module)])}\n"
         'also_copy = ["experiments", "assets", "README.md"]\n'
         f"pytest_add_cli_args_test_selection = {_toml_list(tests)}\n"
-        'pytest_add_cli_args = ["-q", "-x", "-p", "no:cacheprovider"]\n'
+        # "-n 0": mutmut runs the tests itself, not in pytest-xdist workers
+        'pytest_add_cli_args = ["-q", "-x", "-p", "no:cacheprovider", "-n", "0"]\n'
     )
     (work / "pyproject.toml").write_text(pyproject)
     return work

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# A newcomer's first check on a busy machine: a fresh venv, then the README's two commands
+# verbatim (its test line), with two CPU-bound processes running beside them the whole time.
+# Prints the pytest summary line and the wall time; exits with the test command's status.
+# Usage: bash tools/fresh-check.sh [PYTHON]   (default python3; it must be Python 3.11+)
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+python="${1:-python3}"
+work="$(mktemp -d)"
+burners=()
+cleanup() {
+  for pid in "${burners[@]}"; do kill "$pid" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  rm -rf "$work"
+}
+trap cleanup EXIT
+trap "exit 130" INT
+trap "exit 143" TERM
+for _ in 1 2; do  # two CPU-bound processes, as two other engineers' work
+  "$python" -c "while True: pass" &
+  burners+=("$!")
+done
+git -C "$root" archive HEAD | tar -x -C "$work"  # a fresh copy of the committed tree
+cd "$work"
+"$python" -m venv venv
+# shellcheck disable=SC1091
+. venv/bin/activate
+start=$(date +%s)
+set +e
+python -m pip install ".[test]" > install.log 2>&1 && python -m pytest 2>&1 | tee pytest.log | tail -n 1
+status=${PIPESTATUS[0]}
+[ -s pytest.log ] || { tail -n 20 install.log; status=1; }
+set -e
+echo "fresh-check: exit ${status}, wall $(( $(date +%s) - start )) s (install + tests), load: $(uptime | sed 's/.*load average: //')"
+exit "$status"
