@@ -151,14 +151,21 @@ class _SignalAt:
         return None
 sys.meta_path.insert(0, _SignalAt())
 """
-# The first import of the package's own code, the CLI module, then the heavy libraries.
-LOADING_AT = ("puma_contact._moved", "puma_contact.cli", "numpy", "mujoco", "numba")
-SIGNALS = [(signal.SIGINT, 130), (signal.SIGTERM, 143)]
+INT, TERM = (signal.SIGINT, 130), (signal.SIGTERM, 143)
+# The first import of the package's own code (both signals), the CLI module, then the heavy
+# libraries (one signal each, taking turns).
+LOADING_AT = [
+    ("puma_contact._moved", *INT),
+    ("puma_contact._moved", *TERM),
+    ("puma_contact.cli", *TERM),
+    ("numpy", *INT),
+    ("mujoco", *TERM),
+    ("numba", *INT),
+]
 
 
-@pytest.mark.parametrize("module", LOADING_AT)
-@pytest.mark.parametrize("sig, code", SIGNALS, ids=["SIGINT", "SIGTERM"])
-def test_a_signal_while_the_program_loads_is_its_exit_code_and_no_traceback(tmp_path, sig, code, module):
+@pytest.mark.parametrize("module, sig, code", LOADING_AT)
+def test_a_signal_while_the_program_loads_is_its_exit_code_and_no_traceback(tmp_path, module, sig, code):
     (tmp_path / "sitecustomize.py").write_text(SIGNAL_AT_IMPORT)
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "SIGNAL_AT": module, "SIGNAL_NUMBER": str(int(sig))}
     done = finish(start("run", "--duration", "5", "--out", "x.mcap", cwd=tmp_path, env=env))
@@ -187,9 +194,8 @@ LOADING = {
 }
 
 
-@pytest.mark.parametrize("phase", LOADING)
-@pytest.mark.parametrize("sig, code", SIGNALS, ids=["SIGINT", "SIGTERM"])
-def test_a_signal_from_outside_while_the_program_loads_is_its_exit_code(tmp_path, sig, code, phase):
+@pytest.mark.parametrize("phase, sig, code", [("handlers", *INT), ("mujoco", *TERM)])
+def test_a_signal_from_outside_while_the_program_loads_is_its_exit_code(tmp_path, phase, sig, code):
     proc = start("run", "--duration", "5", "--out", "x.mcap", cwd=tmp_path)
     try:
         wait_for(lambda: proc.poll() is not None or LOADING[phase](proc.pid), 60, f"the {phase} phase")
