@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A newcomer's first check on a busy machine: a fresh venv, then the README's two commands
 # verbatim (its test line), with two CPU-bound processes running beside them the whole time.
-# Prints the pytest summary line and the wall time; exits with the test command's status.
+# Prints what failed, pytest's summary line and the wall time; exits with the test command's status.
 # Usage: bash tools/fresh-check.sh [PYTHON]   (default python3; it must be Python 3.11+)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -27,9 +27,14 @@ cd "$work"
 . venv/bin/activate
 start=$(date +%s)
 set +e
-python -m pip install ".[test]" > install.log 2>&1 && python -m pytest 2>&1 | tee pytest.log | tail -n 1
-status=${PIPESTATUS[0]}
-[ -s pytest.log ] || { tail -n 20 install.log; status=1; }
+python -m pip install ".[test]" > install.log 2>&1 && python -m pytest > pytest.log 2>&1
+status=$?
+if [ -s pytest.log ]; then
+  grep -E "^(FAILED|ERROR) " pytest.log || true  # pytest's short summary of what failed
+  tail -n 1 pytest.log
+else
+  tail -n 20 install.log
+fi
 set -e
 echo "fresh-check: exit ${status}, wall $(( $(date +%s) - start )) s (install + tests), load: $(uptime | sed 's/.*load average: //')"
 exit "$status"
