@@ -20,6 +20,7 @@ LAYERS = {
     "interfaces": 2,
     "settings": 2,
     "_compile_cache": 2,
+    "_early": 2,
     "_moved": 2,
     "plugins": 1,
     "plant": 3,
