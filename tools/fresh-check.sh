@@ -27,7 +27,7 @@ cd "$work"
 . venv/bin/activate
 start=$(date +%s)
 set +e
-python -m pip install ".[test]" > install.log 2>&1 && python -m pytest > pytest.log 2>&1
+python -m pip install ".[test]" > install.log 2>&1 && installed=$(date +%s) && python -m pytest > pytest.log 2>&1
 status=$?
 if [ -s pytest.log ]; then
   grep -E "^(FAILED|ERROR) " pytest.log || true  # pytest's short summary of what failed
@@ -36,5 +36,7 @@ else
   tail -n 20 install.log
 fi
 set -e
-echo "fresh-check: exit ${status}, wall $(( $(date +%s) - start )) s (install + tests), load: $(uptime | sed 's/.*load average: //')"
+end=$(date +%s)
+echo "fresh-check: exit ${status}; wall: install $(( ${installed:-$end} - start )) s, tests $(( end - ${installed:-$end} )) s;" \
+  "load average at the end: $(uptime | sed 's/.*load average: //')"
 exit "$status"
