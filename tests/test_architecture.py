@@ -21,6 +21,7 @@ LAYERS = {
     "interfaces": 2,
     "settings": 2,
     "_compile_cache": 2,
+    "_early": 2,
     "plugins": 1,
     "plant": 3,
     "tasks": 3,

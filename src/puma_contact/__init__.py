@@ -5,6 +5,10 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
+from puma_contact import _early
+
+_early.hold()  # first: a signal while the command line loads is noted, not a traceback
+
 from puma_contact import _compile_cache
 
 __version__ = "0.1.0"
@@ -32,3 +36,5 @@ def __getattr__(name: str):
 
 
 _compile_cache.install()
+if not _early.is_command_line():
+    _early.release()
