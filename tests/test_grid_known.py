@@ -60,7 +60,7 @@ def markdown_tables(text: str) -> list[list[dict[str, str]]]:
 def mean_spread(values: list[float]) -> str:
     """The table's entry for repeats: the mean to 4 and the sample standard deviation to 2 digits."""
     if any(math.isnan(v) for v in values):
-        return "n/a ± n/a"
+        return "n/a"  # no spread is shown beside a value that is not there
     return f"{statistics.mean(values):.4g} ± {statistics.stdev(values):.2g}"
 
 

@@ -256,8 +256,8 @@ def _raising_after(exp: Experiment, n: int, exc: BaseException):
 def test_callback_is_removed_after_an_error_in_the_controller():
     exp = python_experiment(duration=0.5)
     calls = _raising_after(exp, 7, RuntimeError("controller exploded"))
-    with pytest.raises(RuntimeError, match="controller exploded"):
-        exp.simulate()
+    result = exp.simulate()  # a controller's error while running is a fault of the run (exit 3)
+    assert result.status == "fault" and "RuntimeError: controller exploded" in result.reason
     assert calls["n"] == 8  # the run stopped at the raising tick
     assert mujoco.get_mjcb_control() is None
     # A fresh model and data step without any Python callback touching them.
@@ -284,12 +284,12 @@ def test_callback_is_removed_after_an_error_in_a_recorded_run(tmp_path, monkeypa
     monkeypatch.setattr(PythonPD, "position_law", position_law)
     monkeypatch.setitem(CONTROLLERS, "pd", PythonPD)
     path = tmp_path / "err.mcap"
-    with pytest.raises(ValueError, match="bad law"):
-        runner.run_recorded(pd_settings(), path)
+    result = runner.run_recorded(pd_settings(), path)
+    assert result.status == "fault" and "ValueError: bad law" in result.reason
     assert mujoco.get_mjcb_control() is None
     rec = read_recording(path)  # the file was closed properly
     assert rec.complete
-    assert rec.status["status"] == "error"
+    assert rec.status["status"] == "fault" and "bad law" in rec.status["traceback"]
     assert len(rec.rows) == 120  # the ticks before the error were flushed
     assert rec.status["ticks"] == 120  # and the final status counts them
     np.testing.assert_allclose(rec.rows[:, 0], np.arange(120) * 1e-3, atol=1e-12)

@@ -523,17 +523,17 @@ def test_runtime_fault_ends_the_run_cleanly(fault_runs, name):
 
 
 def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
-    # At d_scale 0.3 smc loses contact for 50 ms right after the grace time; pd holds it for 1.5 s.
+    # At d_scale 0.5 backstepping loses contact from the end of the grace time on; pd holds it for 1.5 s.
     proc = cli(
         "compare",
         "--duration",
         "1.5",
         "--set",
-        "d_scale=0.3",
+        "d_scale=0.5",
         "--set",
         "faults.max_contact_loss=0.05",
         "--controllers",
-        "pd,smc",
+        "pd,backstepping",
         "--scenarios",
         "1",
         "--jobs",
@@ -550,13 +550,13 @@ def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
     with (grid / "table.csv").open() as f:
         rows = {r["controller"]: r for r in csv.DictReader(f)}
     assert rows["pd"]["status"] == "completed" and rows["pd"]["reason"] == ""
-    assert rows["smc"]["status"] == "fault"
-    assert re.fullmatch(r"contact lost for more than 0.05 s at t=1\.\d{3} s", rows["smc"]["reason"])
+    assert rows["backstepping"]["status"] == "fault"
+    assert re.fullmatch(r"contact lost for more than 0.05 s at t=1\.\d{3} s", rows["backstepping"]["reason"])
     assert f"fault: {rows['smc']['reason']}" in (grid / "table.md").read_text()
-    for controller, status in (("pd", "completed"), ("smc", "fault")):
+    for controller, status in (("pd", "completed"), ("backstepping", "fault")):
         rec = read_recording(grid / f"s1_{controller}.mcap")
         assert rec.complete and rec.status["status"] == status
-    assert rec.status["reason"] == rows["smc"]["reason"]
+    assert rec.status["reason"] == rows["backstepping"]["reason"]
     assert len(read_recording(grid / "s1_pd.mcap").rows) == 1500
 
 

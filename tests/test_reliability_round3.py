@@ -288,7 +288,10 @@ def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
     diagnostics = next(
         line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |")
     )
-    assert diagnostics.split("|")[-3].strip() == "not assessed", diagnostics
+    from puma_contact.grid.compare import DIAGNOSTICS
+
+    column = 4 + [key for key, _ in DIAGNOSTICS].index("contact_lost")  # after controller, scenario, status
+    assert diagnostics.split("|")[column].strip() == "not assessed", diagnostics
 
 
 # ============================================================ 8. --rerun-serve on a port in use

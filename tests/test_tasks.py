@@ -9,6 +9,7 @@ from kinematics import Kinematics
 
 from puma_contact.plant.plant import Plant
 from puma_contact.robot.model import load_robot_model
+from puma_contact.plant.disturbances import mismatched_disturbance
 from puma_contact.settings import SettingsError, plant_settings, resolve
 from puma_contact.tasks import tasks
 
@@ -165,7 +166,10 @@ def test_plate_sweep_start_is_nearly_undeflected():
     assert plant.plate_deflection() == pytest.approx(0.01 * (1 - np.cos(tilt)), abs=1e-9)
     assert plant.plate_deflection() < 1e-4
     assert plant.wall_force() == 0.0
-    np.testing.assert_array_equal(plant.data.qvel, 0.0)
+    # The motors start at rest; the links move with the slip rate d(0) from the start (D12).
+    np.testing.assert_array_equal(plant.measure().qd, 0.0)
+    np.testing.assert_array_equal(plant.data.qvel[:3], s["d_scale"] * mismatched_disturbance(0.0))
+    assert plant.data.qvel[3] == 0.0  # the plate at rest
 
 
 # --------------------------------------------------------------------------- paper_joint

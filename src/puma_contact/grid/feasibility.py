@@ -257,27 +257,49 @@ def ideal_tracker(settings: Settings) -> dict[str, float | bool]:
     """The metrics of exact joint tracking of the task in this environment, from the task and
     the environment alone: q = q_d at every tick, the force the environment model gives at
     q_d (k_e times the TCP's penetration; clamped at 0 for the plate and a one-sided spring),
-    and tau*(t) as the commanded torque (so its saturation share is how often exact tracking
-    needs more than the limits). The plate's own inertia and the contact's micrometre
-    penetration are left out."""
+    and tau*(t) at the settings' d_scale as the commanded torque (so its saturation share is
+    how often exact tracking needs more than the limits). The plate's own inertia and the
+    contact's micrometre penetration are left out. One inverse dynamics per tick."""
     from puma_contact.experiment.metrics import compute_metrics  # the run metrics' own definitions
     from puma_contact.recording.signals import BASE_GROUPS, Layout
 
-    terms = torque_terms(settings)
-    n = len(terms.t) - 1  # the run's ticks: 0, T, ..., duration - T
-    task = make_task(settings)
+    n = round(settings["duration"] / settings["control_period"])
+    t = np.arange(n) * settings["control_period"]
+    ref = make_task(settings).reference_block(t)
+    shift_d, shift_tau = disturbances.time_offsets(settings["disturbance_seed"])
+    s = settings["d_scale"]
+    d = np.array([disturbances.mismatched_disturbance(float(ti + shift_d)) for ti in t])
+    rate = ref.qd - s * d  # x2 = q_d' - s d: the links then move along q_d
+    accel = ref.qdd - s * mismatched_rate(t + shift_d)
+    amplitude = settings["tau_d_amplitude"] * settings["tau_d_scale"]
+    f = settings["friction"]
+    m = robot_model(settings)
+    data = mujoco.MjData(m)
+    site, jac = m.site("tcp").id, np.zeros((3, m.nv))
+    tau, tcp_z = np.empty((n, N_JOINTS)), np.empty(n)
+    for k in range(n):
+        data.qpos[:], data.qvel[:], data.qacc[:] = ref.q[k], rate[k], accel[k]
+        mujoco.mj_inverse(m, data)
+        mujoco.mj_jacSite(m, data, jac, None, site)
+        tcp_z[k] = data.site_xpos[site, 2]
+        tau[k] = data.qfrc_inverse - jac.T @ wall_force(settings, tcp_z[k : k + 1], ref.force[k : k + 1], False)[0]
+    friction = disturbances.joint_friction(
+        rate.ravel(), f["phi1"], f["gamma1"], f["phi2"], f["gamma2"], f["phi3"], f["gamma3"]
+    )
+    tau_d = np.array([disturbances.matched_disturbance(float(ti + shift_tau), amplitude) for ti in t])
+    tau += tau_d + friction.reshape(rate.shape)
     wall = WallSettings.of(settings["wall"])
-    force = -wall.into * wall_force(settings, terms.tcp_z[:n], np.zeros(n), cartesian=False)[:, 2]
-    tau = terms.tau(settings["d_scale"])[:n]
+    force = -wall.into * wall_force(settings, tcp_z, ref.force, cartesian=False)[:, 2]
     layout = Layout(BASE_GROUPS)
     rows = np.zeros((n, layout.width))
     cols = layout.slices
-    rows[:, cols["t"]] = terms.t[:n, None]
-    rows[:, cols["q"]] = rows[:, cols["q_d"]] = terms.q[:n]
-    rows[:, cols["qd"]] = rows[:, cols["qd_d"]] = terms.qd[:n]
+    rows[:, cols["t"]] = t[:, None]
+    rows[:, cols["q"]] = rows[:, cols["q_d"]] = ref.q
+    rows[:, cols["qd"]] = rate
+    rows[:, cols["qd_d"]] = ref.qd
     rows[:, cols["force"]] = rows[:, cols["force_model"]] = force[:, None]
     rows[:, cols["deflection"]] = force[:, None] / settings["wall"]["k_e"]
-    rows[:, cols["force_d"]] = np.array([task.reference(float(t)).force for t in terms.t[:n]])[:, None]
+    rows[:, cols["force_d"]] = ref.force[:, None]
     rows[:, cols["tau_cmd"]] = rows[:, cols["tau"]] = tau
     return compute_metrics(rows, layout, settings)
 
