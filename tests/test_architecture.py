@@ -30,6 +30,7 @@ LAYERS = {
     "grid": 6,
     "api": 7,
     "cli": 7,
+    "walls": 0,
     "__main__": 8,
 }
 

@@ -1,4 +1,4 @@
-"""Command line: `puma-contact run | compare | sweep | smoke | replay | info | settings | feasibility`.
+"""Command line: `puma-contact run | compare | sweep | smoke | replay | info | settings | feasibility | wall-mjcf`.
 
 Bad input exits with code 2 and one line naming the setting; a run that ends in a fault
 exits with 3, one stopped by SIGINT or SIGTERM with 130 or 143.
@@ -596,6 +596,40 @@ def cmd_feasibility(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_wall_mjcf(args: argparse.Namespace) -> int:
+    from puma_contact import walls
+
+    def numbers(option: str, text: str) -> list[float]:
+        try:
+            return [float(item) for item in text.split(",")]
+        except ValueError:
+            raise SettingsError(f"{option} {text!r}: allowed are comma-separated numbers") from None
+
+    options = {"probe_geom": "--probe"}
+    at = numbers("--at", args.at)
+    try:
+        print(
+            walls.compliant_wall(
+                args.k,
+                damping=args.damping,
+                damping_ratio=args.damping_ratio,
+                mass=args.mass,
+                travel=args.travel,
+                one_sided=not args.two_sided,
+                normal=numbers("--normal", args.normal),
+                at=at[0] if len(at) == 1 else at,
+                size=numbers("--size", args.size),
+                name=args.name,
+                probe_geom=args.probe,
+            ),
+            end="",
+        )
+    except walls.WallError as exc:
+        option = options.get(exc.parameter, "--" + exc.parameter.replace("_", "-"))
+        raise SettingsError(f"{option}{str(exc).removeprefix(exc.parameter)}") from None
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from puma_contact import __version__
 
@@ -673,6 +707,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     feasible.add_argument("--force", action="store_true", help="overwrite feasibility.json in --out")
     feasible.set_defaults(func=cmd_feasibility)
+    wall = sub.add_parser("wall-mjcf", help="print MJCF for a wall of stiffness k in N/m (docs/compliant-contact.md)")
+    wall.add_argument("--k", type=float, required=True, help="stiffness, N/m")
+    wall.add_argument("--damping", type=float, help="plate damping, N s/m (or --damping-ratio)")
+    wall.add_argument("--damping-ratio", type=float, help="plate damping ratio (or --damping)")
+    wall.add_argument("--mass", type=float, default=0.2, help="plate mass, kg")
+    wall.add_argument("--travel", type=float, default=0.5, help="how far the plate can be pushed in, m")
+    wall.add_argument("--two-sided", action="store_true", help="no stop at rest: the plate moves both ways")
+    wall.add_argument("--normal", default="0,0,-1", help="the face's outward normal x,y,z")
+    wall.add_argument("--at", default="0", help="the face's centre x,y,z in m, or a height h for (0, 0, h)")
+    wall.add_argument("--size", default="0.5,0.5,0.005", help="plate half sizes x,y,z in m (z: half thickness)")
+    wall.add_argument("--name", default="wall", help="the plate's body and geom name")
+    wall.add_argument("--probe", metavar="GEOM", help="the probe geom: adds the contact pair and a force sensor")
+    wall.set_defaults(func=cmd_wall_mjcf)
     return parser
 
 
