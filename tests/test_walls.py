@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -233,3 +235,48 @@ def test_the_command_reports_bad_input_in_one_line(args, option):
     assert proc.stdout == ""
     assert proc.stderr.startswith(f"puma-contact: error: {option}")
     assert proc.stderr.count("\n") == 1
+
+
+def test_the_docs_example_runs_and_reads_k_times_the_deflection():
+    """examples/compliant_wall.py, quoted in docs/compliant-contact.md."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "compliant_wall.py"
+    proc = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    numbers = [float(v) for v in re.findall(r"-?\d+\.\d+", proc.stdout)]
+    deflection_mm, spring, sensor, inside_um = numbers
+    assert sensor == pytest.approx(10.0, rel=0.01)  # the push
+    assert spring == pytest.approx(sensor, rel=0.01)
+    assert deflection_mm == pytest.approx(10.0 / 500.0 * 1e3, rel=0.01)
+    assert 0.0 < inside_um < 1000.0  # the stiff contact's own penetration is small
+
+
+def test_a_negative_solref_stiffness_is_an_acceleration_per_metre_not_n_per_m():
+    """Why the plate: with solref="-1000 -50" a 1 kg and a 4 kg ball sink equally deep into a
+    plane, so the force per metre of penetration grows with the mass (docs/compliant-contact.md)."""
+    depths = {}
+    for mass in (1.0, 4.0):
+        xml = f"""<mujoco><option timestep="{H}"/><worldbody><geom type="plane" size="1 1 0.1"/>
+          <body pos="0 0 0.1"><freejoint/><geom type="sphere" size="0.1" mass="{mass}" solref="-1000 -50"/></body>
+          </worldbody></mujoco>"""
+        m = mujoco.MjModel.from_xml_string(xml)
+        d = mujoco.MjData(m)
+        mujoco.mj_step(m, d, nstep=3000)
+        depths[mass] = -d.contact[0].dist
+    assert depths[4.0] == pytest.approx(depths[1.0], rel=1e-3)
+    assert 0.5e-3 < depths[1.0] < 0.8e-3  # 0.637 mm with MuJoCo 4.0.1
+
+
+@pytest.mark.parametrize(("omega_h", "stable"), [(1.9, True), (2.1, False)])
+def test_the_time_step_must_resolve_the_plate(omega_h, stable):
+    """The plate's spring is integrated explicitly: its free oscillation stays bounded for
+    h sqrt(k / mass) < 2 and blows up above."""
+    mass = 0.2
+    k = mass * (omega_h / H) ** 2
+    m = model(compliant_wall(k, damping_ratio=0.0, mass=mass, one_sided=False))
+    d = mujoco.MjData(m)
+    d.qvel[0] = 0.01
+    peak = 0.0
+    for _ in range(1000):
+        mujoco.mj_step(m, d)
+        peak = max(peak, abs(d.qpos[0]))
+    assert (peak < 1e-3) == stable, peak
