@@ -280,3 +280,28 @@ def test_the_time_step_must_resolve_the_plate(omega_h, stable):
         mujoco.mj_step(m, d)
         peak = max(peak, abs(d.qpos[0]))
     assert (peak < 1e-3) == stable, peak
+
+
+def test_the_projects_scene_holds_the_functions_plate():
+    """assets/scene.xml's plate body, contact pair and sensor are compliant_wall's lines for the
+    scene's values (the plant sets x_e, k_e and the damping at run time)."""
+    from puma_contact.plant.plant import PLATE_TRAVEL
+    from puma_contact.robot.resources import assets_dir
+
+    scene = (assets_dir() / "scene.xml").read_text()
+    lines = compliant_wall(
+        100.0,
+        damping_ratio=0.0,
+        mass=0.2,
+        travel=PLATE_TRAVEL,
+        at=1.0,
+        size=(1.5, 1.5, 0.005),
+        name="plate",
+        probe_geom="probe_tip",
+    ).splitlines()
+    start = lines.index("  <worldbody>") + 1
+    body = "\n".join(lines[start : lines.index("  </worldbody>")])
+    pair = next(line for line in lines if "<pair " in line)
+    sensor = next(line for line in lines if "<contact name=" in line)
+    for part in (body, pair, sensor):
+        assert part in scene, part

@@ -125,8 +125,9 @@ def compliant_wall(
     a, b, t = half
     inertia = (mass * (b * b + t * t) / 3.0, mass * (a * a + t * t) / 3.0, mass * (a * a + b * b) / 3.0)
     low = 0.0 if one_sided else -travel
-    collide = 'contype="0" conaffinity="0"' if probe_geom else 'contype="1" conaffinity="1"'
     solref = f"{_num(timeconst)} 1"
+    # With a probe the pair (and its solref) is the plate's only contact.
+    collide = 'contype="0" conaffinity="0"' if probe_geom else f'contype="1" conaffinity="1" solref="{solref}"'
     lines = [
         f'<mujoco model="{name}">',
         "  <!-- puma_contact.walls.compliant_wall: contact force = k * deflection at rest, "
@@ -137,7 +138,7 @@ def compliant_wall(
         f'damping="{_num(c)}" range="{_num(low)} {_num(travel)}" limited="true" solreflimit="{solref}"/>',
         f'      <inertial pos="0 0 {_num(t)}" mass="{_num(mass)}" diaginertia="{_vec(inertia)}"/>',
         f'      <geom name="{name}" type="box" pos="0 0 {_num(t)}" size="{_vec(half)}" {collide} '
-        f'solref="{solref}" rgba="0.2 0.5 0.9 0.4"/>',
+        'rgba="0.2 0.5 0.9 0.4"/>',
         "    </body>",
         "  </worldbody>",
     ]

@@ -41,10 +41,11 @@ from puma_contact.robot.geometry import plate_origin_z
 from puma_contact.robot.mjc import MjFunctions, ccall, mj_functions
 from puma_contact.robot.model import N_JOINTS, load_scene_model
 from puma_contact.settings import PlantSettings, WallSettings
+from puma_contact.walls import plate_damping
 
 # Slots of PlantArrays.scalars.
 TIME, FORCE, SLIP_TIME, WALL_FORCE = range(4)
-PLATE_TRAVEL = 0.5  # m: the plate's slide range (scene.xml), towards the inside of the wall
+PLATE_TRAVEL = 0.5  # m: the plate's slide range (scene.xml, compliant_wall's travel), towards the inside of the wall
 
 
 class PlantArrays(NamedTuple):
@@ -291,7 +292,7 @@ class Plant:
         m.jnt_range[self._plate_joint.id] = sorted((0.0, travel))
         m.jnt_stiffness[self._plate_joint.id] = wall.k_e
         plate_mass = m.body_subtreemass[self._plate_body]
-        damping = wall.damping_ratio * 2.0 * np.sqrt(wall.k_e * plate_mass)
+        damping = plate_damping(wall.k_e, float(plate_mass), None, wall.damping_ratio)
         m.dof_damping[self._plate_joint.dofadr[0]] = damping
 
     # Named accessors.
