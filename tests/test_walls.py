@@ -18,6 +18,7 @@ import pytest
 from puma_contact.walls import WallError, compliant_wall
 
 H = 0.001  # s: the time step of every model here
+DOC = Path(__file__).resolve().parents[1] / "docs" / "compliant-contact.md"
 PROBE = """<body name="probe" pos="{pos}" zaxis="{axis}" gravcomp="1">
   <joint name="probe" type="slide" axis="0 0 1" damping="{probe_damping}"/>
   <geom name="tip" type="sphere" size="0.02" mass="{probe_mass}"/>
@@ -216,6 +217,7 @@ def test_the_command_prints_the_functions_fragment():
     proc = cli("--k", "100", "--damping-ratio", "0", "--normal", "0,0,-1", "--at", "1.0", "--probe", "tip")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == compliant_wall(100.0, damping_ratio=0.0, normal=(0, 0, -1), at=1.0, probe_geom="tip")
+    assert proc.stdout in DOC.read_text()  # docs/compliant-contact.md quotes it
 
 
 @pytest.mark.parametrize(
