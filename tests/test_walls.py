@@ -199,6 +199,7 @@ def test_the_fragment_is_text_with_the_named_parts():
         ({"k": 100.0, "damping": 0.0, "size": (1, 1, 0)}, "size"),
         ({"k": 100.0, "damping": 0.0, "name": 'a"b'}, "name"),
         ({"k": 100.0, "damping": 0.0, "probe_geom": "a b"}, "probe_geom"),
+        ({"k": 100.0, "damping": 0.0, "probe_geom": 5}, "probe_geom"),
         ({"k": 100.0, "damping": 0.0, "timeconst": 0.0}, "timeconst"),
     ],
 )

@@ -51,7 +51,7 @@ def _triple(parameter: str, value: object) -> tuple[float, float, float]:
 
 
 def _name(parameter: str, value: str) -> str:
-    if not value or any(c in value for c in "<>&\"' \t\n"):
+    if not isinstance(value, str) or not value or any(c in value for c in "<>&\"' \t\n"):
         raise WallError(parameter, f"{value!r} is not allowed: a non-empty name without spaces, quotes, <, > or &")
     return value
 
