@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from kinematics import Kinematics
 
+from puma_contact.plant.disturbances import mismatched_disturbance
 from puma_contact.plant.plant import Plant
 from puma_contact.robot.model import load_robot_model
-from puma_contact.plant.disturbances import mismatched_disturbance
 from puma_contact.settings import SettingsError, plant_settings, resolve
 from puma_contact.tasks import tasks
 
