@@ -139,6 +139,8 @@ def claim_continuous(d1: Path, d0: Path, fast: dict[str, Path]) -> str:
     why = ""
     if verdict == "refuted" and shares["5k_d1"][0] == 0.0:
         why = "; why: the sampling (none at 5 kHz)"
+    elif verdict == "refuted" and shares["1k_d0"][0] > 0.0 and shares["5k_d0"][0] > 0.0:
+        why = "; why: the method (steps also without the mismatched disturbance, at 1 and at 5 kHz)"
     return f"{verdict}: ticks with a step over 10 % of the limit: {text}{why}"
 
 
@@ -507,15 +509,22 @@ README_BEGIN, README_END = "<!-- results: begin -->", "<!-- results: end -->"
 
 
 def headline(table: list[list[str]]) -> list[str]:
-    """Five lines for the top of the README: what the tool shows about the paper, from the claims table."""
-    names = list(SETTINGS)
+    """Five lines for the top of the README: what the tool shows about the paper, from the
+    claims table: each claim's verdict per setting, with the cause of a refutation."""
     lines = []
-    for row in table[:1] + table[1:3] + table[4:6]:
-        verdicts = ", ".join(
-            f"{SETTINGS[n][0].split(' (')[0]}: {row[1 + i].split(':')[0]}" for i, n in enumerate(names)
-        )
-        verdicts = verdicts.replace("the ", "")
-        lines.append(f"- **{row[0]}**: {verdicts} ([why](docs/results.md#which-of-the-papers-claims-hold))")
+    for row in table[:3] + table[4:6]:
+        parts = []
+        for i, name in enumerate(SETTINGS):
+            cell = row[1 + i]
+            verdict = cell.split(":")[0]
+            cause = cell.split("why: ")[1].replace("the ", "") if "why: " in cell else ""
+            cause = (
+                cause.split(" (")[0]
+                if " and " not in cause
+                else " and ".join(c.split(" (")[0] for c in cause.split(" and "))
+            )
+            parts.append(f"{name} {verdict}" + (f" ({cause})" if cause else ""))
+        lines.append(f"- **{row[0]}**: {'; '.join(parts)} ([why](docs/results.md#which-of-the-papers-claims-hold))")
     return lines
 
 
