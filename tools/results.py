@@ -14,6 +14,7 @@ import argparse
 import csv
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -517,12 +518,8 @@ def headline(table: list[list[str]]) -> list[str]:
         for i, name in enumerate(SETTINGS):
             cell = row[1 + i]
             verdict = cell.split(":")[0]
-            cause = cell.split("why: ")[1].replace("the ", "") if "why: " in cell else ""
-            cause = (
-                cause.split(" (")[0]
-                if " and " not in cause
-                else " and ".join(c.split(" (")[0] for c in cause.split(" and "))
-            )
+            cause = cell.split("why: ")[1] if "why: " in cell else ""
+            cause = re.sub(r"\s*\([^)]*\)", "", cause).replace("the ", "")  # the causes, without their numbers
             parts.append(f"{name} {verdict}" + (f" ({cause})" if cause else ""))
         lines.append(f"- **{row[0]}**: {'; '.join(parts)} ([why](docs/results.md#which-of-the-papers-claims-hold))")
     return lines
