@@ -552,7 +552,7 @@ def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
     assert rows["pd"]["status"] == "completed" and rows["pd"]["reason"] == ""
     assert rows["backstepping"]["status"] == "fault"
     assert re.fullmatch(r"contact lost for more than 0.05 s at t=1\.\d{3} s", rows["backstepping"]["reason"])
-    assert f"fault: {rows['smc']['reason']}" in (grid / "table.md").read_text()
+    assert f"fault: {rows['backstepping']['reason']}" in (grid / "table.md").read_text()
     for controller, status in (("pd", "completed"), ("backstepping", "fault")):
         rec = read_recording(grid / f"s1_{controller}.mcap")
         assert rec.complete and rec.status["status"] == status

@@ -45,8 +45,9 @@ def installed(tmp_path) -> Path:
     site = tmp_path / "site"
     package = site / "puma_contact"
     shutil.copytree(Path(puma_contact.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(assets_dir(), package / "assets")
-    shutil.copytree(experiments_dir(), package / "experiments")
+    # An installed wheel carries its data folders inside the package already; a checkout has them beside it.
+    shutil.copytree(assets_dir(), package / "assets", dirs_exist_ok=True)
+    shutil.copytree(experiments_dir(), package / "experiments", dirs_exist_ok=True)
     (package / "probe_caller.py").write_text(_CALLER)
     (package / "probe_callee.py").write_text(_CALLEE.format(value=1.0))
     return site
