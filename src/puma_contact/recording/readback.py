@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from io import BytesIO
 from pathlib import Path
-from typing import BinaryIO
 
 import lz4.frame
 import numpy as np
@@ -166,12 +165,6 @@ def _chunk_messages(data: bytes, channels: dict[int, str]) -> dict[str, Segment]
     return segments
 
 
-def _finished(f: BinaryIO) -> bool:
-    """Whether the file ends with MCAP's closing magic (its writer closed it)."""
-    f.seek(-len(MCAP0_MAGIC), 2)
-    return f.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
-
-
 def _read_file(
     path: Path,
     metadata: dict[str, dict[str, str]],
@@ -204,19 +197,15 @@ def _read_file(
                     return f.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
                 stream = ReadDataStream(BytesIO(body))
                 if opcode == Opcode.CHUNK:
-                    # parsed whole before it is kept; a whole chunk that does not parse is damage
-                    # in a finished file, and the cut in one that never closed (a full disk
-                    # leaves a partly written chunk with whatever came after it)
+                    # parsed whole before it is kept: a chunk whose CRC fails is damage; one that
+                    # does not decompress or parse is where the file was cut or overwritten (a
+                    # full disk leaves a partly written chunk and whatever came after it)
                     try:
                         chunk = _chunk_messages(_chunk_data(Chunk.read(stream)), channels)
                     except _DamagedChunk:
-                        if not _finished(f):
-                            return False
                         raise
-                    except Exception as exc:
-                        if not _finished(f):
-                            return False
-                        raise _DamagedChunk(f"a chunk does not decode: {type(exc).__name__}") from None
+                    except Exception:
+                        return False
                     for topic, segment in chunk.items():
                         segments.setdefault(topic, []).append(segment)
                 elif opcode == Opcode.CHANNEL:
