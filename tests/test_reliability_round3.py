@@ -75,6 +75,31 @@ def test_an_edited_callee_never_runs_old_code_from_numba_cache_dir(installed, tm
     assert second.stdout.strip() == "2.0", second.stderr
 
 
+def test_a_plain_module_that_compiled_code_imports_is_in_the_key(installed, tmp_path):
+    """The key covers what numba modules import, not only the numba modules themselves."""
+    cache = str(tmp_path / "cache")
+    package = installed / "puma_contact"
+    (package / "probe_value.py").write_text("VALUE = 1.0\n")
+    (package / "probe_callee.py").write_text(
+        _CALLEE.format(value="VALUE").replace("from numba", "from puma_contact.probe_value import VALUE\nfrom numba")
+    )
+    assert python(installed, _PROBE, NUMBA_CACHE_DIR=cache).stdout.strip() == "1.0"
+    (package / "probe_value.py").write_text("VALUE = 2.0\n")
+    second = python(installed, _PROBE, NUMBA_CACHE_DIR=cache)
+    assert second.stdout.strip() == "2.0", second.stderr
+
+
+def test_an_edit_outside_the_compiled_code_keeps_its_cache(installed, tmp_path):
+    """Editing the command line (which no compiled function reaches) must not cost a compile."""
+    cache = tmp_path / "cache"
+    assert python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
+    before = sorted(p.name for p in cache.iterdir())
+    cli = installed / "puma_contact" / "cli.py"
+    cli.write_text(cli.read_text() + "\n# an edit\n")
+    assert python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
+    assert sorted(p.name for p in cache.iterdir()) == before
+
+
 @pytest.mark.parametrize("damage", ["truncated", "zeroed", "garbled", "empty"])
 @pytest.mark.parametrize("suffix", [".nbi", ".nbc"])
 def test_a_damaged_cache_entry_is_compiled_again_with_one_line(installed, tmp_path, damage, suffix):

@@ -1,4 +1,4 @@
-"""Where numba keeps the package's compiled code: a folder keyed by the hash of all sources.
+"""Where numba keeps the package's compiled code: a folder keyed by the hash of its sources.
 
 numba checks only the file that defines a cached function, not the files its callees come
 from: after an edit of, say, saturation.py, a cached loop would still run the old ADS. So
@@ -14,11 +14,13 @@ itself stays free of numba.
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
 import importlib.abc
 import importlib.machinery
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -32,10 +34,58 @@ _TAG = "puma_contact-"  # a cache folder of ours: _TAG + the first 16 hex digits
 _said: set[str] = set()  # the notices printed in this process (each at most once)
 
 
+def _module_file(name: str) -> Path | None:
+    """The file of package module `name` (dotted, from the package root), if there is one."""
+    base = _PACKAGE.joinpath(*name.split(".")[1:])
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imports(path: Path) -> set[Path]:
+    """The package's files that `path` imports, anywhere in it (a function's own imports too)."""
+    parts = ["puma_contact", *path.relative_to(_PACKAGE).with_suffix("").parts]
+    if parts[-1] == "__init__":
+        parts.pop()
+    here = parts if path.name == "__init__.py" else parts[:-1]
+    found: set[Path] = set()
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            start = ".".join(here[: len(here) - node.level + 1]) if node.level else ""
+            module = ".".join(filter(None, (start, node.module or "")))
+            names = [module] + [f"{module}.{alias.name}" for alias in node.names]
+        for name in names:
+            # a dotted import runs every package on its way: puma_contact.a.b runs a/__init__ too
+            pieces = name.split(".")
+            for i in range(2, len(pieces) + 1):
+                if pieces[0] == "puma_contact" and (file := _module_file(".".join(pieces[:i]))):
+                    found.add(file)
+    return found
+
+
+@functools.cache
+def compiled_sources() -> list[Path]:
+    """The files whose code compiled functions can reach: those that import numba, and what
+    they import from the package, transitively. The command line, the grids and the
+    recording's writers are outside it, so editing them keeps the compiled cache."""
+    files = sorted(_PACKAGE.rglob("*.py"))
+    todo = [f for f in files if re.search(rb"^\s*(import numba|from numba)", f.read_bytes(), re.M)]
+    seen = set(todo)
+    while todo:
+        for file in _imports(todo.pop()) - seen:
+            seen.add(file)
+            todo.append(file)
+    return sorted(seen)
+
+
 @functools.cache
 def source_digest() -> str:
     digest = hashlib.sha256()
-    for path in sorted(_PACKAGE.rglob("*.py")):
+    for path in compiled_sources():
         digest.update(path.relative_to(_PACKAGE).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
