@@ -4,6 +4,14 @@ numba caches it on disk, so the workers and the CLI runs that tests start as sub
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
 import pytest
 
 
@@ -14,3 +22,70 @@ def pytest_configure(config: pytest.Config) -> None:
     from puma_contact.settings import resolve
 
     Experiment(resolve(overrides={"duration": 0.001})).simulate()
+
+
+# ------------------------------------------------------------------ the command line, for tests
+# Tests import these two (`from conftest import cli, cli_process`): `cli` runs the command
+# in this process, which saves the second of imports and cache loading that each subprocess
+# pays; `cli_process` is for what needs a process of its own: an environment variable read
+# at import, a signal, a kill, an exit that skips Python's own shutdown, the program's start.
+
+
+def cli(*args: str, cwd: str | Path | None = None) -> subprocess.CompletedProcess:
+    """`puma-contact ARGS` run in this process: its exit code, and all that was written to
+    file descriptors 1 and 2 meanwhile (its worker processes' output too). An exception that
+    escapes the command is a traceback on stderr and exit 1, as in a process of its own."""
+    from puma_contact import _early
+    from puma_contact import cli as command_line
+    from puma_contact.interfaces import StopRequest
+
+    argv = [str(a) for a in args]
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    here = os.getcwd()
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+        streams = sys.stdout, sys.stderr
+        os.dup2(out.fileno(), 1)
+        os.dup2(err.fileno(), 2)
+        sys.stdout = open(1, "w", buffering=1, closefd=False)
+        sys.stderr = open(2, "w", buffering=1, closefd=False)
+        try:
+            os.chdir(cwd or here)
+            code = command_line.main(argv)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        except BaseException:
+            traceback.print_exc()
+            code = 1
+        finally:
+            sys.stdout.close()
+            sys.stderr.close()
+            sys.stdout, sys.stderr = streams
+            for fd, copy in zip((1, 2), saved, strict=True):
+                os.dup2(copy, fd)
+                os.close(copy)
+            os.chdir(here)
+            for sig, handler in handlers.items():
+                signal.signal(sig, handler)
+            StopRequest.signal_name = None
+            _early.NOTED.clear()
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = (f.read().decode(errors="replace") for f in (out, err))
+    return subprocess.CompletedProcess(["puma-contact", *argv], code, stdout, stderr)
+
+
+def cli_process(
+    *args: str, cwd: str | Path | None = None, env: dict | None = None, timeout: float = 180.0
+) -> subprocess.CompletedProcess:
+    """`python -m puma_contact ARGS` in a process of its own."""
+    return subprocess.run(
+        [sys.executable, "-m", "puma_contact", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

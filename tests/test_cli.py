@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import cli
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
@@ -22,12 +21,6 @@ from puma_contact.tasks.tasks import make_task
 
 PROTOBUF_TOPICS = ("/joint_states", "/desired", "/force", "/tcp", "/plant/truth", "/controller/pd")
 TOPICS = PROTOBUF_TOPICS + ("/run/status", "/tf", "/scene")
-
-
-def cli(*args: str, cwd: Path, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
-    )
 
 
 @pytest.fixture(scope="module")

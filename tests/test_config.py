@@ -7,21 +7,13 @@ readback.read_recording.
 from __future__ import annotations
 
 import subprocess
-import sys
 import tomllib
-from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import pytest
+from conftest import cli
 
 from puma_contact.recording.readback import read_recording
 from puma_contact.settings import SettingsError, resolve, resolve_sources
-
-
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=120
-    )
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
@@ -107,8 +99,7 @@ def bad_config_runs(tmp_path_factory):
             folder = root / f"{command}_{case}"
             folder.mkdir()
             jobs[(command, case)] = (folder, [*args, "--config", str(root / case)])
-    with ThreadPoolExecutor(4) as pool:
-        procs = dict(zip(jobs, pool.map(lambda job: cli(*job[1], cwd=job[0]), jobs.values()), strict=False))
+    procs = {key: cli(*args, cwd=folder) for key, (folder, args) in jobs.items()}
     return root, jobs, procs
 
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import dh_reference as ref
 import numpy as np
 import pytest
+from conftest import cli
 
 from puma_contact.grid.feasibility import (
     D_SCALE_BOUND,
@@ -166,12 +166,6 @@ def test_d_max_at_the_ends_of_the_search():
     strong = analyse(resolve(overrides=dict(short, torque_limit=[1e4, 1e4, 1e4])))
     assert strong["d_max"] == D_SCALE_BOUND and strong["d_max_at_bound"] and not strong["infeasible_at_zero"]
     assert f"d_max >= {D_SCALE_BOUND:g}: feasible up to the search bound" in report(strong)
-
-
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=120
-    )
 
 
 def test_feasibility_command_writes_json_and_figure(tmp_path):

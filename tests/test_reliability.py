@@ -20,12 +20,12 @@ import subprocess
 import sys
 import time
 import xml.etree.ElementTree as ET
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from conftest import cli
 from hypothesis import HealthCheck, given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
@@ -54,12 +54,6 @@ EXIT_USAGE, EXIT_FAULT = 2, 3
 T_FAULT = re.compile(r"at t=(\d+\.\d{3}) s")
 
 
-def cli(*args: str, cwd: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
-    )
-
-
 def start_cli(*args: str, cwd: Path) -> subprocess.Popen:
     """A CLI process in its own session: a signal sent to it reaches it alone, not pytest."""
     return subprocess.Popen(
@@ -81,11 +75,9 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
-def parallel(jobs: dict[str, Any], fn) -> dict[str, Any]:
-    """Run fn(value) for every job at once (subprocesses: threads only wait)."""
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        futures = {key: pool.submit(fn, value) for key, value in jobs.items()}
-        return {key: f.result() for key, f in futures.items()}
+def each(jobs: dict[str, Any], fn) -> dict[str, Any]:
+    """fn(value) for every job, one after the other (the command line runs in this process)."""
+    return {key: fn(value) for key, value in jobs.items()}
 
 
 def wait_for(predicate, timeout: float, what: str) -> None:
@@ -177,7 +169,7 @@ def bad_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("bad")
     cases = [(c[0], c[1]) for c in BAD_SETTINGS] + [(p.values[0], p.values[1]) for p in BAD_SETTINGS_BUGS]
     jobs = {name: (name, args, root / name) for name, args in cases}
-    return {name: (proc, root / name) for name, proc in zip(jobs, parallel(jobs, _bad_run).values(), strict=False)}
+    return {name: (proc, root / name) for name, proc in zip(jobs, each(jobs, _bad_run).values(), strict=False)}
 
 
 def _check_rejected(bad_runs, name: str, needles: list[str]) -> None:
@@ -498,7 +490,7 @@ def fault_runs(tmp_path_factory):
         folder.mkdir()
         return cli("run", *FAULTS[name][0], "--out", "f.mcap", cwd=folder), folder / "f.mcap"
 
-    return parallel({name: name for name in FAULTS}, one)
+    return each({name: name for name in FAULTS}, one)
 
 
 @pytest.mark.parametrize("name", list(FAULTS))
@@ -786,7 +778,7 @@ def test_unwritable_output_folder_exits_2(tmp_path):
 
 
 def test_output_must_be_mcap_and_fit_on_the_disk(tmp_path):
-    procs = parallel(
+    procs = each(
         {
             "suffix": ["--duration", "0.1", "--out", "x.txt"],
             "disk": ["--duration", "1e9", "--out", "x.mcap"],  # needs about 800 TB
@@ -836,7 +828,7 @@ def test_same_settings_give_bit_identical_recordings(tmp_path):
 
 def test_compare_jobs_1_and_2_give_the_same_table(tmp_path):
     args = ["compare", "--duration", "0.3", "--controllers", "pd,smc", "--scenarios", "1,2"]
-    procs = parallel(
+    procs = each(
         {jobs: jobs for jobs in ("1", "2")}, lambda jobs: cli(*args, "--jobs", jobs, "--out", f"j{jobs}", cwd=tmp_path)
     )
     tables = {}

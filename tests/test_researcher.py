@@ -10,17 +10,11 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from conftest import cli, cli_process
 
 from puma_contact import __version__
-
-
-def cli(*args: str, cwd: Path, env: dict | None = None, timeout: float = 90.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
-    )
 
 
 def no_display_env() -> dict:
@@ -135,7 +129,9 @@ def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep)
 
 def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
     t0 = time.monotonic()
-    proc = cli("run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path, env=no_display_env())
+    proc = cli_process(
+        "run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path, env=no_display_env()
+    )
     assert time.monotonic() - t0 < 15
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [
@@ -165,11 +161,11 @@ def small_recording(tmp_path_factory):
 
 def test_replay_without_a_display_and_to_a_dead_viewer_fail_at_once(small_recording):
     folder, env = small_recording, no_display_env()
-    spawn = cli("replay", "r.mcap", "--spawn", cwd=folder, env=env)
+    spawn = cli_process("replay", "r.mcap", "--spawn", cwd=folder, env=env)
     assert spawn.returncode == 2 and spawn.stderr.startswith("puma-contact: error: replay --spawn: no display")
     saved = cli("replay", "r.mcap", "--save", "r.rrd", cwd=folder)
     assert saved.returncode == 0 and saved.stdout.splitlines()[-1] == "wrote r.rrd"
-    opened = cli("replay", "r.rrd", cwd=folder, env=env)
+    opened = cli_process("replay", "r.rrd", cwd=folder, env=env)
     assert opened.returncode == 2 and "opened in a viewer" not in opened.stdout
     assert opened.stderr.startswith("puma-contact: error: replay r.rrd: no display")
     url = f"rerun+http://127.0.0.1:{free_port()}/proxy"

@@ -14,6 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from conftest import cli
 
 from puma_contact.walls import WallError, compliant_wall
 
@@ -210,12 +211,8 @@ def test_bad_arguments_are_named(kwargs, parameter):
     assert str(caught.value).startswith(f"{parameter}: ")
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "puma_contact", "wall-mjcf", *args], capture_output=True, text=True)
-
-
 def test_the_command_prints_the_functions_fragment():
-    proc = cli("--k", "100", "--damping-ratio", "0", "--normal", "0,0,-1", "--at", "1.0", "--probe", "tip")
+    proc = cli("wall-mjcf", "--k", "100", "--damping-ratio", "0", "--normal", "0,0,-1", "--at", "1.0", "--probe", "tip")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == compliant_wall(100.0, damping_ratio=0.0, normal=(0, 0, -1), at=1.0, probe_geom="tip")
     assert proc.stdout in DOC.read_text()  # docs/compliant-contact.md quotes it
@@ -233,7 +230,7 @@ def test_the_command_prints_the_functions_fragment():
     ],
 )
 def test_the_command_reports_bad_input_in_one_line(args, option):
-    proc = cli(*args)
+    proc = cli("wall-mjcf", *args)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.startswith(f"puma-contact: error: {option}")

@@ -450,29 +450,29 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
         print(f"resume: {skipped} of {total} runs already done in {folder}, skipping them", flush=True)
     if StopRequest.signal_name:
         return _stopped_before_start()
-    _lock = _open_grid_folder(folder)  # held until the command returns
-    print(f"starting: {kind} of {total} runs -> {folder}", flush=True)
-    update, close = _progress(total, unit="run")
-    try:
-        rows = run(update)
-    except GridInterrupted as exc:
-        print(
-            f"puma-contact: {kind} stopped by {exc}; finished recordings are in {folder}, no table written",
-            file=sys.stderr,
-        )
-        return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
-    finally:
-        close()
-    faults = sum(r["status"] == "fault" for r in rows)
-    failed = sum(r["status"] not in ("completed", "fault") for r in rows)
-    if faults:
-        print(f"{faults} of {len(rows)} runs ended in a fault", file=sys.stderr)
-    if failed:
-        print(
-            f"{failed} of {len(rows)} runs failed (a recording could not be written), crashed or were lost",
-            file=sys.stderr,
-        )
-    return EXIT_FAULT if failed or (strict and faults) else 0
+    with _open_grid_folder(folder):  # held until the command returns
+        print(f"starting: {kind} of {total} runs -> {folder}", flush=True)
+        update, close = _progress(total, unit="run")
+        try:
+            rows = run(update)
+        except GridInterrupted as exc:
+            print(
+                f"puma-contact: {kind} stopped by {exc}; finished recordings are in {folder}, no table written",
+                file=sys.stderr,
+            )
+            return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
+        finally:
+            close()
+        faults = sum(r["status"] == "fault" for r in rows)
+        failed = sum(r["status"] not in ("completed", "fault") for r in rows)
+        if faults:
+            print(f"{faults} of {len(rows)} runs ended in a fault", file=sys.stderr)
+        if failed:
+            print(
+                f"{failed} of {len(rows)} runs failed (a recording could not be written), crashed or were lost",
+                file=sys.stderr,
+            )
+        return EXIT_FAULT if failed or (strict and faults) else 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -485,7 +485,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     folder = _grid_folder(args, "compare")
     cells = compare_cells(controllers, scenarios, overrides, folder, options)
     _check_grid(cells, folder, "--controllers/--scenarios")
-    command = "puma-contact compare " + " ".join(sys.argv[2:])
+    command = " ".join(["puma-contact", *args.argv])
 
     def run(update):
         rows, table, figures = run_compare(controllers, scenarios, overrides, folder, options, command, update)
@@ -512,7 +512,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     cells = sweep_cells(args.param, values, controllers, overrides, folder, options)
     _check_grid(cells, folder, "--values")
 
-    command = "puma-contact sweep " + " ".join(sys.argv[2:])
+    command = " ".join(["puma-contact", *args.argv])
 
     def run(update):
         rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update, command)
@@ -736,6 +736,7 @@ def _main(argv: list[str] | None) -> int:
         StopRequest.request(_early.NOTED[0])
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for provenance
     if StopRequest.signal_name:
         return _stopped_before_start()
     if args.func in (cmd_replay, cmd_info):  # no run to stop: a signal ends them at once

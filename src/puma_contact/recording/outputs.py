@@ -125,7 +125,8 @@ def link_into_place(tmp: Path, path: Path, replace: bool) -> None:
 
 
 class FolderLock:
-    """An exclusive lock on a grid's output folder, held for the life of the process.
+    """An exclusive lock on a grid's output folder, held until `close` (a `with` block's end)
+    or the end of the process.
 
     flock locks belong to the open file, which worker processes inherit: the folder stays
     locked while any of them lives, also when the main process was killed."""
@@ -146,3 +147,15 @@ class FolderLock:
             raise OutputError(f"--out {folder}: the folder is in use by another grid (pid {holder})") from None
         os.ftruncate(self._fd, 0)
         os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
+
+    def close(self) -> None:
+        """Unlock (once): a command that ran in a process that goes on, such as a notebook's."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+    def __enter__(self) -> FolderLock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
