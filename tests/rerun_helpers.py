@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import rerun_cli
+from conftest import cli_process
 from rerun.chunk import RrdReader
 
 # The real viewer/server binary (the `rerun` in the venv's bin is a Python shim that does not
@@ -28,8 +29,7 @@ def cli_args(*args: str) -> list[str]:
     return [sys.executable, "-m", "puma_contact", *args]
 
 
-def cli(*args: str, cwd: Path, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run(cli_args(*args), cwd=cwd, capture_output=True, text=True, timeout=timeout)
+cli = cli_process  # Rerun's SDK keeps process-wide state (its recordings and threads): a process per command
 
 
 def free_port() -> int:

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import cli
 
 from puma_contact.experiment.metrics import compute_metrics
 from puma_contact.grid.compare import GridOptions, run_compare, run_sweep
@@ -77,11 +78,7 @@ def test_sweep_writes_csv_and_figures(tmp_path):
 
 
 def test_compare_cli_rejects_unknown_controller(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "puma_contact", "compare", "--controllers", "pd,foo", "--out", str(tmp_path / "c")],
-        capture_output=True,
-        text=True,
-    )
+    proc = cli("compare", "--controllers", "pd,foo", "--out", str(tmp_path / "c"))
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "--controllers" in proc.stderr
 

@@ -7,10 +7,10 @@ import csv
 import math
 import statistics
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import cli
 
 # Diagnostics column header -> results.csv key (as this test expects the table).
 DIAGNOSTIC_COLUMNS = {
@@ -28,9 +28,7 @@ DIAGNOSTIC_COLUMNS = {
 
 
 def compare(folder: Path, *args: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run(
-        [sys.executable, "-m", "puma_contact", "compare", "--out", str(folder), *args], capture_output=True, text=True
-    )
+    proc = cli("compare", "--out", str(folder), *args)
     assert proc.returncode == 0, proc.stderr
     return proc
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import cli_process
 
 import puma_contact
 from puma_contact.recording.readback import read_recording
@@ -31,14 +31,8 @@ def plugin_env(tmp_path_factory) -> dict:
     return dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
 
 
-def cli(*args: str, cwd: Path, env: dict) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=120
-    )
-
-
 def test_the_example_runs_through_run_as_a_plugin(tmp_path, plugin_env):
-    proc = cli(
+    proc = cli_process(
         "run",
         "--controller",
         "gravity_pd",
@@ -66,7 +60,7 @@ def test_the_example_runs_through_run_as_a_plugin(tmp_path, plugin_env):
 
 
 def test_the_example_runs_through_compare_as_a_plugin(tmp_path, plugin_env):
-    proc = cli(
+    proc = cli_process(
         "compare",
         "--controllers",
         "gravity_pd,pd",
@@ -87,7 +81,7 @@ def test_the_example_runs_through_compare_as_a_plugin(tmp_path, plugin_env):
 
 
 def test_without_the_plugin_the_name_is_refused(tmp_path):
-    proc = cli(
+    proc = cli_process(
         "run", "--controller", "gravity_pd", "--duration", "0.2", "--out", "n.mcap", cwd=tmp_path, env=dict(os.environ)
     )
     assert proc.returncode == 2

@@ -18,6 +18,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from conftest import cli
 from mcap_files import rewrite
 
 from puma_contact.recording.readback import RecordingError, read_recording
@@ -47,10 +48,6 @@ def finish(proc: subprocess.Popen, timeout: float = 120.0) -> subprocess.Complet
             proc.kill()
             proc.wait()
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
-
-
-def cli(*args: str, cwd: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return finish(start(*args, cwd=cwd), timeout)
 
 
 def all_at_once(commands: list[tuple[str, ...]], cwd: Path) -> list[subprocess.CompletedProcess]:
@@ -529,7 +526,7 @@ def test_readback_of_damaged_layouts_and_payloads_is_a_recording_error(damaged):
 def test_replay_is_bounded_by_the_data_not_the_recorded_duration(recording, tmp_path):
     rewrite(recording, tmp_path / "long.mcap", metadata=_set("settings", "duration", "10000000.0"))
     started = time.monotonic()
-    proc = cli("replay", "long.mcap", "--save", "long.rrd", cwd=tmp_path, timeout=60)
+    proc = cli("replay", "long.mcap", "--save", "long.rrd", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "replayed 300 ticks" in proc.stdout
     assert time.monotonic() - started < 30
