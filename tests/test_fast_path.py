@@ -30,7 +30,14 @@ from puma_contact.plant.plant import FORCE, SLIP_TIME, TIME, Plant, PlantArrays
 from puma_contact.settings import plant_settings, resolve
 
 CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
-CASES = [(c, s, t) for c in CONTROLLERS for s in (1, 3) for t in ("plate_sweep", "paper_joint")]
+# Both tests of a case run in one pytest-xdist worker (--dist loadgroup), so that the case's
+# reference run, the costly part (up to 15 s for ARHFPC), is made once and cached.
+CASES = [
+    pytest.param(c, s, t, marks=pytest.mark.xdist_group(f"reference-{c}-{s}-{t}"))
+    for c in CONTROLLERS
+    for s in (1, 3)
+    for t in ("plate_sweep", "paper_joint")
+]
 TERMS = 8  # the longest sum a control law evaluates for one value: the eight terms of (63)
 TICK_CEILING = 1e-7  # a tolerance above this could hide a 1e-6 change of a gain
 STEP_TOLERANCE = 1e-10

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import cli_process
 
 import puma_contact
 from puma_contact.robot.resources import assets_dir, experiments_dir
@@ -598,3 +599,15 @@ def test_out_in_a_missing_folder_says_it_creates_it(tmp_path):
     proc = _cli("run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert f"created the folder {target.parent} for --out" in proc.stdout
+
+
+# ============================================================ 14. MuJoCo's log file
+
+
+def test_a_mujoco_warning_writes_no_log_file_into_the_users_folder(tmp_path):
+    """MuJoCo appends each warning to MUJOCO_LOG.TXT in the current folder by default; the run
+    reports it as its fault instead."""
+    args = ["run", "--controller", "pd", "--set", "torque_limit=[1e11,1e11,1e11]", "--set", "pd.kp=1e13"]
+    proc = cli_process(*args, "--duration", "0.5", "--out", "w.mcap", cwd=tmp_path)
+    assert proc.returncode == 3 and "MuJoCo warning: bad ctrl" in proc.stdout, proc.stderr[-2000:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.mcap"]

@@ -15,7 +15,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from puma_contact.robot.model import N_JOINTS
+from puma_contact.robot.model import N_JOINTS, no_log_file
 
 SCENE_FILE = "scene.xml"
 PLANE_THICKNESS = 0.002  # m, planes are drawn as thin boxes
@@ -47,6 +47,7 @@ def scene_from_files(files: dict[str, str]) -> mujoco.MjModel:
 
 @functools.lru_cache(maxsize=8)  # a run's recorder and viewer compile the same texts: 1.5 ms each
 def _scene(files: tuple[tuple[str, str], ...]) -> mujoco.MjModel:
+    no_log_file()
     texts = dict(files)
     assets = {name: text.encode() for name, text in texts.items() if name != SCENE_FILE}
     return mujoco.MjModel.from_xml_string(texts[SCENE_FILE], assets)

@@ -25,8 +25,19 @@ from puma_contact.robot.resources import assets_dir
 N_JOINTS = 3
 
 
+@functools.cache
+def no_log_file() -> None:
+    """MuJoCo's warnings go to the console only. Its default also appends them to
+    MUJOCO_LOG.TXT in whatever folder the user runs from; a run reports each warning itself,
+    as the fault that ends it."""
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    config.set()
+
+
 @functools.cache  # compiling the MJCF costs about 3 ms, a copy of the model 0.3 ms
 def _compiled(name: str) -> mujoco.MjModel:
+    no_log_file()
     return mujoco.MjModel.from_xml_path(str(assets_dir() / name))
 
 
