@@ -32,6 +32,7 @@ LAYERS = {
     "api": 7,
     "cli": 7,
     "walls": 0,
+    "env": 7,
     "__main__": 8,
 }
 

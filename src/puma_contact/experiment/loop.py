@@ -43,7 +43,7 @@ from numba.extending import intrinsic
 
 from puma_contact.choices import Saturation
 from puma_contact.control import make_controller, one_line
-from puma_contact.control.base import CompiledController
+from puma_contact.control.base import CompiledController, HybridController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.control.parts.linalg import all_finite, put
 from puma_contact.control.parts.saturation import saturate, scale_to_limits
@@ -76,7 +76,7 @@ from puma_contact.recording.signals import BASE_GROUPS, Layout, columns
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
 from puma_contact.settings import Settings, fault_settings, metrics_settings, plant_settings
-from puma_contact.tasks.tasks import ReferenceBlock, make_task
+from puma_contact.tasks.tasks import Reference, ReferenceBlock, make_task
 
 CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
 CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
@@ -372,11 +372,12 @@ def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
 class Experiment:
     """Plant, task and controller of one run, wired by the settings."""
 
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, settings: Settings, controller: HybridController | None = None) -> None:
+        """`controller`: one built already (puma_contact.env's), instead of the settings' own."""
         self.settings = settings
         self.plant = Plant(plant_settings(settings))
         self.task = make_task(settings)
-        self.controller = make_controller(settings)
+        self.controller = controller if controller is not None else make_controller(settings)
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
         self.substeps = round(settings["control_period"] / settings["dt"])
         self.ticks = round(settings["duration"] / settings["control_period"])
@@ -394,8 +395,7 @@ class Experiment:
         progress: Callable[[int], None] | None = None,
     ) -> RunResult:
         s, plant, L = self.settings, self.plant, self.layout
-        plant.reset(self.task.initial_q())
-        self.controller.reset()
+        self.start()
         block = np.empty((s["recording"]["block_ticks"], L.width))
         metrics = MetricsAccumulator(L, metrics_settings(s))
         kept: list[np.ndarray] = []
@@ -489,6 +489,11 @@ class Experiment:
         return RunResult(
             s, L, metrics.result(), status, reason, state["ticks"], state["ticks"] * s["control_period"], wall, rows
         )
+
+    def start(self) -> None:
+        """The plant at the task's first pose, the controller before its first tick."""
+        self.plant.reset(self.task.initial_q())
+        self.controller.reset()
 
     def _references(self, t0: float, n: int) -> Chunk:
         """The n ticks from clock t0: their times and references, and the clock after them."""
@@ -606,3 +611,46 @@ class Experiment:
             tick["fault"] = describe(code, index, value, meas.t, self._fault_settings)
             return
         tick["i"] += 1
+
+
+class TickByTick:
+    """An experiment's Python path one control tick per call (puma_contact.env steps it).
+
+    Each tick is `Experiment._on_control` inside the plant's physics steps, with the
+    references of the chunks a run computes (`chunk_sizes`, `Experiment._references`), so its
+    rows are the rows of a run of the same settings and controller.
+    """
+
+    def __init__(self, experiment: Experiment) -> None:
+        self.experiment = experiment
+        self.row = np.empty((1, experiment.layout.width))  # the last tick's record row
+        self.ticks = 0
+        experiment.start()
+        self._sizes = chunk_sizes(experiment.ticks, experiment.settings["recording"]["block_ticks"])
+        self._chunk = experiment._references(experiment.plant.time, next(self._sizes, 0))
+        self._i = 0  # the next tick's index in the chunk
+
+    @property
+    def done(self) -> bool:
+        """All the run's ticks (its duration) are done."""
+        return self.ticks == self.experiment.ticks
+
+    def reference(self) -> Reference:
+        """The reference of the next tick (after the last one: at the clock the run ends at)."""
+        if self._i < len(self._chunk.times):
+            return self._chunk.ref.at(self._i)
+        return self.experiment.task.reference_block(np.array([self._chunk.t_end])).at(0)
+
+    def tick(self) -> str:
+        """Run the next tick: "" if it completed (its row is `row[0]`), else the fault that ended it."""
+        exp, chunk, i = self.experiment, self._chunk, self._i
+        one = Chunk(chunk.times[i : i + 1], ReferenceBlock(*(a[i : i + 1] for a in chunk.ref)), chunk.t_end)
+        with control_callback(exp._on_control):
+            done, fault = exp._python_chunk(self.row, 0, one)
+        if fault or not done:
+            return fault or f"stopped by {StopRequest.signal_name}"
+        self.ticks += 1
+        self._i += 1
+        if self._i == len(chunk.times) and (n := next(self._sizes, 0)):
+            self._chunk, self._i = exp._references(chunk.t_end, n), 0
+        return ""

@@ -14,6 +14,12 @@ from puma_contact.recording.signals import Layout
 from puma_contact.settings import MetricsSettings, Settings, metrics_settings
 
 
+def rse_terms(e: np.ndarray, force_error: np.ndarray) -> np.ndarray:
+    """The ticks' terms of I_RSE (68), the mean of sqrt(e1^2 + e2^2 + e3^2 + lambda~^2):
+    joint errors e (n, 3) rad or one tick's (3,), force errors lambda~ (n,) N or one."""
+    return np.sqrt(np.sum(e * e, axis=-1) + force_error * force_error)
+
+
 class MetricsAccumulator:
     """Sums, maxima and crossing times over the rows seen so far."""
 
@@ -61,9 +67,8 @@ class MetricsAccumulator:
         e = rows[:, L["q"]] - rows[:, L["q_d"]]
         ferr = rows[:, L["force"]][:, 0] - rows[:, L["force_d"]][:, 0]
         self.n += len(rows)
-        # (68): mean of sqrt(e1^2 + e2^2 + e3^2 + lambda~^2).
+        self._rse += float(rse_terms(e, ferr).sum())
         e2 = np.sum(e * e, axis=1)
-        self._rse += float(np.sqrt(e2 + ferr * ferr).sum())
         # Its two parts, rad and N, which (68) adds: mean |x1~| and mean |lambda~|.
         self._rse_joint += float(np.sqrt(e2).sum())
         self._rse_force += float(np.abs(ferr).sum())
