@@ -35,6 +35,11 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'puma_contact' has no attribute {name!r}")
 
 
+def __dir__() -> list[str]:
+    """The module's own names and the lazy API's, so that tab completion offers `run`."""
+    return sorted({*globals(), *_API})
+
+
 _compile_cache.install()
 if not _early.is_command_line():
     _early.release()
