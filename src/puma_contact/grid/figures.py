@@ -16,7 +16,8 @@ from typing import Any
 
 import matplotlib
 
-matplotlib.use("Agg")
+if not os.environ.get("MPLBACKEND"):  # one the user chose stays: Jupyter sets its inline one
+    matplotlib.use("Agg")
 matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays text: editable, searchable
 matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType in PDF, as journals ask
 import matplotlib.pyplot as plt
