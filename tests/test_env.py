@@ -34,7 +34,7 @@ def episode(env: ContactEnv, action=None) -> tuple[list[dict], list[dict], list[
     if not terminated:
         records.append(info["record"])
         rewards.append(reward)
-    return observations, records, rewards, {"terminated": terminated, **info}
+    return observations, records, rewards, {"terminated": terminated, "reward": reward, **info}
 
 
 @pytest.mark.parametrize(
@@ -88,6 +88,11 @@ def test_without_a_controller_the_action_is_the_torque():
     np.testing.assert_array_equal(record["tau"], [1.0, 2.0, 30.0])
     with pytest.raises(ValueError, match="action: expected 3 joint torques"):
         env.step(np.zeros(6))
+    np.testing.assert_array_equal(env.action_space.high, [50.0, 50.0, 30.0])  # the torque limits
+    truncated = [env.step(None)[3] for _ in range(9)]
+    assert truncated == [False] * 8 + [True]  # tick 10 of the 10 ms
+    with pytest.raises(RuntimeError, match=r"call reset\(\)"):
+        env.step(None)
 
 
 def test_a_fault_terminates_the_episode():
@@ -96,6 +101,7 @@ def test_a_fault_terminates_the_episode():
     env = ContactEnv(overrides=settings)
     _, records, _, last = episode(env)
     assert last["terminated"], "the episode ran to its duration"
+    assert last["reward"] == 0.0  # the faulting tick is not completed
     assert last["fault"].startswith("contact lost for more than 0.05 s at t=")
     assert 50 < len(records) < 1000
     with pytest.raises(RuntimeError, match=r"call reset\(\)"):
