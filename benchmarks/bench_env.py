@@ -68,7 +68,9 @@ def main() -> None:
     for name, wall in times.items():
         rates = [args.ticks / w for w in wall]
         ratios = [w / c for w, c in zip(wall, times["compiled run"], strict=True)]
-        slowdown = "" if name == "compiled run" else f"{statistics.median(ratios):.0f}x ({min(ratios):.0f}-{max(ratios):.0f})"
+        slowdown = (
+            "" if name == "compiled run" else f"{statistics.median(ratios):.0f}x ({min(ratios):.0f}-{max(ratios):.0f})"
+        )
         print(f"{name:16s} {statistics.median(rates):15.0f} {min(rates):9.0f} {max(rates):9.0f}   {slowdown}")
 
 
