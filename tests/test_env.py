@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 import puma_contact
+from puma_contact.control.base import HybridController
+from puma_contact.control.pd import pd_law
 from puma_contact.env import ENV_ID, OBSERVED, ContactEnv
 from puma_contact.recording.readback import read_recording
 
@@ -143,3 +145,21 @@ def test_render_returns_a_frame_that_follows_the_arm():
     done = subprocess.run([sys.executable, "-c", RENDER], env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert float(done.stdout.split()[-1]) > 0.01  # the falling arm moved some pixels
+
+
+class PythonPD(HybridController):
+    """The PD law (61) written in Python: a controller class, as a plugin would be."""
+
+    name = "env_test_pd"
+
+    def position_law(self, meas, ref):
+        return pd_law(self.x1_err, self.x1_err_rate, 200.0, 150.0)
+
+
+def test_a_controller_class_runs_in_the_env_as_in_run():
+    settings = {"duration": 0.1}
+    result = puma_contact.run(settings, controller=PythonPD)
+    _, records, _, last = episode(ContactEnv(controller=PythonPD, overrides=settings))
+    assert not last["terminated"] and len(records) == result.ticks == 100
+    for name, values in result.arrays().items():
+        np.testing.assert_array_equal(np.array([r[name] for r in records]), values, err_msg=name)
