@@ -163,3 +163,20 @@ def test_a_controller_class_runs_in_the_env_as_in_run():
     assert not last["terminated"] and len(records) == result.ticks == 100
     for name, values in result.arrays().items():
         np.testing.assert_array_equal(np.array([r[name] for r in records]), values, err_msg=name)
+
+
+class Failing(PythonPD):
+    name = "env_test_failing"
+
+    def position_law(self, meas, ref):
+        if meas.t >= 0.005:
+            raise np.linalg.LinAlgError("singular matrix")
+        return super().position_law(meas, ref)
+
+
+def test_a_controller_that_raises_ends_the_episode_as_it_ends_a_run():
+    result = puma_contact.run({"duration": 0.1}, controller=Failing)
+    _, records, _, last = episode(ContactEnv(controller=Failing, duration=0.1))
+    assert last["terminated"] and last["fault"] == result.reason
+    assert last["fault"].startswith("the controller env_test_failing failed at t=0.005 s (LinAlgError: singular")
+    assert len(records) == result.ticks == 5
