@@ -193,10 +193,9 @@ def test_sweep_refuses_two_cells_of_one_run(tmp_path, values):
 
 def test_junit_report_is_never_overwritten_and_checked_before_the_runs(tmp_path):
     (tmp_path / "r.xml").write_text("old report\n")
-    started = time.monotonic()
     proc = cli("smoke", "--duration", "0.2", "--junit", "r.xml", cwd=tmp_path)
     rejected(proc, "r.xml", "exists")
-    assert time.monotonic() - started < 15  # refused before 24 runs, not after
+    assert [p.name for p in tmp_path.iterdir()] == ["r.xml"]  # refused before its runs, not after
     assert (tmp_path / "r.xml").read_text() == "old report\n"
 
 

@@ -128,12 +128,10 @@ def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep)
 
 
 def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
-    t0 = time.monotonic()
     proc = cli_process(
         "run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path, env=no_display_env()
     )
-    assert time.monotonic() - t0 < 15
-    assert proc.returncode == 2
+    assert proc.returncode == 2 and "starting:" not in proc.stdout  # refused before the run
     assert proc.stderr.splitlines() == [
         "puma-contact: error: --rerun-spawn: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are "
         "unset); save an .rrd instead, or serve the stream and join from a machine with a display"
@@ -141,12 +139,10 @@ def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
     assert not (tmp_path / "s.mcap").exists()
 
 
-def test_connect_to_a_dead_address_fails_within_seconds(tmp_path):
+def test_connect_to_a_dead_address_fails_before_the_run(tmp_path):
     url = f"rerun+http://127.0.0.1:{free_port()}/proxy"
-    t0 = time.monotonic()
     proc = cli("run", "--duration", "0.2", "--rerun-connect", url, "--out", "c.mcap", cwd=tmp_path)
-    assert time.monotonic() - t0 < 15
-    assert proc.returncode == 2
+    assert proc.returncode == 2 and "starting:" not in proc.stdout  # refused before the run
     assert len(proc.stderr.splitlines()) == 1 and f"--rerun-connect {url}: no viewer at 127.0.0.1:" in proc.stderr
     assert not (tmp_path / "c.mcap").exists()
 
