@@ -294,7 +294,7 @@ def test_compare_figures_in_svg_carry_provenance_and_paper_numbers(svg_compare):
     assert "scenario 1, preset contact, d_scale 1, tau_d_scale 1, task plate_sweep, 2.2 s" in force
     assert "puma-contact compare --controllers pd,backstepping" in force
     assert "the paper&#39;s Fig. 6" in force or "the paper's Fig. 6" in force
-    assert "force lambda [N]" in force and "time [s]" in force
+    assert "λ" in force and "time [s]" in force  # the label $\lambda$ [N], glyph by glyph
 
 
 def test_one_colour_per_controller_in_compare_and_sweep(svg_compare, faulting_sweep):
@@ -312,7 +312,7 @@ def test_one_colour_per_controller_in_compare_and_sweep(svg_compare, faulting_sw
 def test_faulted_runs_are_marked_on_sweep_figures(faulting_sweep):
     sweep = (faulting_sweep[2] / "i_rse_vs_faults_max_contact_loss.svg").read_text()
     assert "ended in a fault (metrics of the part run)" in sweep
-    assert "I_RSE (68)" in sweep and "(swept: faults.max_contact_loss)" in sweep
+    assert "I_RSE (68)" in sweep and "swept: faults.max_contact_loss" in sweep
 
 
 def test_torque_panels_draw_the_limits_and_force_panels_the_fault(svg_compare):

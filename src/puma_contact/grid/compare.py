@@ -254,11 +254,10 @@ def run_sweep(
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
     check_stop()  # a signal in this phase stops the command too; the table comes last
     base = settings_mod.resolve(overrides=overrides)
-    note = f"{command or 'sweep'} (swept: {param})"
     # The feasibility envelope of the sweep's task (section 12): where exact tracking stops.
     d_max = d_max_for(base) if param == "d_scale" else None
     figures = (
-        sweep_figures(rows, param, SWEEP_METRICS, folder, base, note, options.figure_format, d_max=d_max)
+        sweep_figures(rows, param, SWEEP_METRICS, folder, base, command, options.figure_format, d_max=d_max)
         if numeric
         else []
     )

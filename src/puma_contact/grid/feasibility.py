@@ -352,34 +352,28 @@ def write_json(result: dict[str, Any], path: Path) -> None:
 
 def figure(result: dict[str, Any], path: Path) -> None:
     """tau*(t) of each joint against its limits, at d_scale 1 and at d_max."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from puma_contact.grid.figures import legend_below, new_figure, provenance_footer, save_figure
 
     terms: TorqueTerms = result["_terms"]
     s = result["settings"]
-    fig, axes = plt.subplots(N_JOINTS, 1, figsize=(9, 7.5), sharex=True)
-    for i, ax in enumerate(axes):
+    fig, axes = new_figure(N_JOINTS, 1, (8.0, 7.0), sharex=True)
+    for i, ax in enumerate(axes[:, 0]):
         ax.plot(terms.t, terms.tau(1.0)[:, i], color="tab:red", lw=0.8, label="d_scale 1")
         ax.plot(
             terms.t, terms.tau(result["d_max"])[:, i], color="tab:blue", lw=0.8, label=f"d_max = {result['d_max']:.3f}"
         )
         limit = terms.limit[i]
         for sign in (1, -1):
-            ax.axhline(sign * limit, color="black", ls="--", lw=0.8, label="limit" if sign == 1 else None)
-        ax.set_ylabel(f"joint {i + 1} torque (N m)")
+            ax.axhline(sign * limit, color="black", ls="--", lw=0.8, label="torque limit" if sign == 1 else None)
+        ax.set_ylabel(rf"joint {i + 1}: $\tau^*$ [N m]")
         extent = max(1.3 * limit, 1.05 * np.abs(terms.tau(1.0)[:, i]).max())
         ax.set_ylim(-extent, extent)
-    axes[0].legend(loc="upper right", fontsize=8, ncol=3)
-    axes[-1].set_xlabel("time (s)")
-    config = f", config {s['config']}" if s["config"] else ""
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    legend_below(fig, axes)
     fig.suptitle(
-        f"Torque for exact tracking tau*(t): scenario {s['scenario']}, task {s['task']}, "
-        f"wall {s['wall.model']} {s['wall.side']}{config}",
+        rf"Torque for exact tracking $\tau^*(t)$: scenario {s['scenario']}, task {s['task']}, "
+        f"wall {s['wall.model']} {s['wall.side']}",
         fontsize=10,
     )
-    fig.text(0.5, 0.01, NOTE, ha="center", fontsize=8, style="italic")
-    fig.tight_layout(rect=(0, 0.03, 1, 0.97))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, f"{NOTE}\n{provenance_footer(s)}")

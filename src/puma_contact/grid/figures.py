@@ -4,13 +4,16 @@ Every controller has one colour in every figure. A compare figure has a panel pe
 (and per joint), so that 30 s of chattering signals stay readable: where a panel holds more
 samples than it has room for, it draws the band between the minimum and maximum of each
 time bin and the bin's mean as a line. Torque panels show the limits, a run that ended in a
-fault is marked where it ended, and each figure carries its provenance in a footer.
+fault is marked where it ended, and each figure carries its provenance in a footer. The
+layout is matplotlib's constrained one: legends sit outside the data, and the footer, wrapped
+to the canvas's width, below everything else.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -21,41 +24,50 @@ matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays text: editable, s
 matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType in PDF, as journals ask
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.patches import Patch
 
 from puma_contact.grid.backends import NO_RESULT
 from puma_contact.recording.readback import read_recording
 
 FORMATS = ("png", "svg", "pdf")
+DPI = 110  # the figures are drawn at the resolution they are saved at: text extents depend on it
 BINS = 600  # time bins per panel: above this many samples a panel draws min-max band + mean
 JOINTS = (1, 2, 3)
 COLORS = {"arhfpc": "#1f77b4", "pd": "#ff7f0e", "smc": "#2ca02c", "backstepping": "#d62728"}
 PLUGIN_COLORS = ("#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 FAULT_COLOR = "#b00000"
-# The paper's figure of each compare figure, per scenario (Figures 3-17; 2 and 18 are single).
-PAPER_FIGURES = {
+FOOTER_SIZE = 7  # pt
+MARGIN = 4.0  # px between the canvas's edge and the footer
+BAND = "band: min-max of each time bin, line: its mean"  # the legend entry of _trace's bands
+# The paper's figure of each compare figure, per scenario (Figures 3-17); Figures 2 and 18
+# are the paper's only ones of d^ and of W, named in every scenario.
+PAPER_FIGURES: dict[str, dict[int, int] | int] = {
     "tracking": {1: 3, 2: 8, 3: 13},
     "joint_errors": {1: 4, 2: 9, 3: 14},
     "control_effort": {1: 5, 2: 10, 3: 15},
     "force": {1: 6, 2: 11, 3: 16},
     "force_error": {1: 7, 2: 12, 3: 17},
-    "d_estimate": {1: 2},
-    "rbf_weights": {3: 18},
+    "d_estimate": 2,
+    "rbf_weights": 18,
 }
 SWEEP_LABELS = {
-    "i_rse": "I_RSE (68) [rad, N mixed]",
-    "force_rms": "force RMS error after the transient [N]",
-    "force_max": "largest force error after the transient [N]",
-    "saturation_share": "share of ticks in saturation",
+    "i_rse": r"$I_{RSE}$ (68) [rad and N, mixed]",
+    "force_rms": r"RMS force error $\lambda - \lambda_d$ after the transient [N]",
+    "force_max": r"largest $|\lambda - \lambda_d|$ after the transient [N]",
+    "saturation_share": "ticks in saturation [%]",
     "contact_lost_time": "time without contact [s]",
-    "rms_e1": "RMS position error, joint 1 [rad]",
-    "rms_e2": "RMS position error, joint 2 [rad]",
-    "rms_e3": "RMS position error, joint 3 [rad]",
+    "rms_e1": r"RMS position error $q_1 - q_{d,1}$ [rad]",
+    "rms_e2": r"RMS position error $q_2 - q_{d,2}$ [rad]",
+    "rms_e3": r"RMS position error $q_3 - q_{d,3}$ [rad]",
 }
+# Titles stay plain text (mathtext would split an SVG's title into glyphs); the labels carry the symbols.
+SWEEP_TITLES = {"i_rse": "I_RSE (68)", "force_rms": "Force RMS error", "force_max": "Largest force error"}
+PERCENT = {"saturation_share"}  # shares (0-1) in the results, drawn in %
 PARAM_LABELS = {
-    "d_scale": "scale of the mismatched disturbance d (d_scale)",
-    "tau_d_scale": "scale of the matched disturbance",
-    "wall.k_e": "wall stiffness k_e [N/m]",
-    "lambda_d": "desired force lambda_d [N]",
+    "d_scale": r"scale of the mismatched disturbance $d$ (d_scale)",
+    "tau_d_scale": r"scale of the matched disturbance $\tau_d$ (tau_d_scale)",
+    "wall.k_e": r"wall stiffness $k_e$ [N/m]",
+    "lambda_d": r"desired force $\lambda_d$ [N]",
     "duration": "duration [s]",
 }
 
@@ -67,27 +79,79 @@ def controller_color(name: str) -> str:
     return PLUGIN_COLORS[int(hashlib.sha1(name.encode()).hexdigest(), 16) % len(PLUGIN_COLORS)]
 
 
-def provenance_footer(settings: dict[str, Any], command: str | None = None) -> str:
-    """What produced a figure: scenario, preset, disturbance scales, config, duration, command."""
-    parts = [
-        f"scenario {settings['scenario']}",
-        f"preset {settings['preset']}",
-        f"d_scale {settings['d_scale']:g}",
-        f"tau_d_scale {settings['tau_d_scale']:g}",
-        f"task {settings['task']}",
-        f"{settings['duration']:g} s",
-    ]
+def provenance_footer(settings: dict[str, Any], command: str | None = None, swept: str | None = None) -> str:
+    """What produced a figure: scenario, preset, disturbance scales, config, duration, command.
+    A sweep's `swept` parameter is named as swept, not with the value of its base settings."""
+    parts = {
+        "scenario": f"scenario {settings['scenario']}",
+        "preset": f"preset {settings['preset']}",
+        "d_scale": f"d_scale {settings['d_scale']:g}",
+        "tau_d_scale": f"tau_d_scale {settings['tau_d_scale']:g}",
+        "task": f"task {settings['task']}",
+        "duration": f"{settings['duration']:g} s",
+    }
     if settings.get("config"):
-        parts.insert(2, f"config {settings['config']}")
-    text = ", ".join(parts)
+        parts = {"config": f"config {settings['config']}", **parts}
+    if swept is not None:
+        parts.pop(swept, None)
+        parts["swept"] = f"swept: {swept}"
+    text = ", ".join(parts.values())
     return text + (f"\n{command}" if command else "")
 
 
-def _save(fig: plt.Figure, path: Path, footer: str) -> None:
-    fig.text(0.01, 0.005, footer, fontsize=7, color="#555555", va="bottom", ha="left")
-    fig.tight_layout(rect=(0, 0.035 * (footer.count("\n") + 1), 1, 1))
+def new_figure(nrows: int, ncols: int, size: tuple[float, float], **kwargs: Any) -> tuple[plt.Figure, np.ndarray]:
+    return plt.subplots(nrows, ncols, figsize=size, dpi=DPI, layout="constrained", squeeze=False, **kwargs)
+
+
+def legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
+    """One legend for the figure, below the panels (`_footer` places it): every label of its
+    axes once, in as many columns as the canvas's width holds."""
+    entries: dict[str, Any] = {}
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    if BAND in entries:  # one entry for every controller's band, in no controller's colour
+        entries[BAND] = Patch(color="0.5", alpha=0.35, lw=0)
+        entries[BAND] = entries.pop(BAND)  # last
+    renderer = fig.canvas.get_renderer()
+    for ncol in range(min(len(entries), 4), 0, -1):
+        legend = fig.legend(entries.values(), entries.keys(), loc="lower center", ncol=ncol, fontsize=8)
+        if ncol == 1 or legend.get_window_extent(renderer).width <= fig.bbox.width - 2 * MARGIN:
+            return
+        legend.remove()
+
+
+def _footer(fig: plt.Figure, text: str) -> None:
+    """The provenance at the foot of the canvas, wrapped to its width, and the figure's legend
+    above it; the layout keeps the panels above both."""
+    renderer = fig.canvas.get_renderer()
+    note = fig.text(
+        MARGIN / fig.bbox.width,
+        MARGIN / fig.bbox.height,
+        text,
+        fontsize=FOOTER_SIZE,
+        color="#555555",
+        va="bottom",
+        ha="left",
+        parse_math=False,  # a command line is not mathtext
+    )
+    width = fig.bbox.width - 2 * MARGIN
+    lines = text.split("\n")
+    while note.get_window_extent(renderer).width > width:
+        chars = int(0.9 * max(len(line) for line in lines))
+        lines = [part for line in lines for part in textwrap.wrap(line, chars, break_on_hyphens=False)]
+        note.set_text("\n".join(lines))
+    bottom = note.get_window_extent(renderer).height + 2 * MARGIN  # px
+    for legend in fig.legends:
+        legend.set_bbox_to_anchor((0.5, bottom / fig.bbox.height), transform=fig.transFigure)
+        bottom += legend.get_window_extent(renderer).height + MARGIN
+    fig.get_layout_engine().set(rect=(0, bottom / fig.bbox.height, 1, 1 - bottom / fig.bbox.height))
+
+
+def save_figure(fig: plt.Figure, path: Path, footer: str) -> None:
+    _footer(fig, footer)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp)  # at the figure's own DPI, as it was laid out
     plt.close(fig)
     os.replace(tmp, path)
 
@@ -100,34 +164,31 @@ def _trace(ax: plt.Axes, t: np.ndarray, y: np.ndarray, color: str, label: str | 
     edges = np.linspace(0, len(t), BINS + 1).astype(int)
     starts = edges[:-1]
     tb = t[starts + np.diff(edges) // 2]
-    ax.fill_between(tb, np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts), color=color, alpha=0.25, lw=0)
-    ax.plot(
-        tb,
-        np.add.reduceat(y, starts) / np.diff(edges),
-        style,
-        color=color,
-        lw=0.9,
-        label=f"{label} (mean; band: min-max)" if label and style == "-" else label,
-    )
+    low, high = np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)
+    ax.fill_between(tb, low, high, color=color, alpha=0.25, lw=0, label=BAND)
+    ax.plot(tb, np.add.reduceat(y, starts) / np.diff(edges), style, color=color, lw=0.9, label=label)
 
 
 def _mark_end(ax: plt.Axes, run: dict) -> None:
     if run["fault"] is not None:
         ax.axvline(run["fault"], color=FAULT_COLOR, lw=1.0, ls=":")
+        late = run["fault"] > 0.5 * float(run["settings"]["duration"])  # the label on the side with room
         ax.text(
             run["fault"],
             0.98,
-            f" fault at {run['fault']:.2f} s",
+            f"fault at {run['fault']:.2f} s " if late else f" fault at {run['fault']:.2f} s",
             transform=ax.get_xaxis_transform(),
             color=FAULT_COLOR,
             fontsize=7,
             va="top",
+            ha="right" if late else "left",
         )
 
 
 def _title(kind: str, scenario: int, text: str) -> str:
-    paper = PAPER_FIGURES.get(kind, {}).get(scenario)
-    return f"{text}, scenario {scenario}" + (f" (the paper's Fig. {paper})" if paper else "")
+    paper = PAPER_FIGURES.get(kind)
+    number = paper.get(scenario) if isinstance(paper, dict) else paper
+    return f"{text}, scenario {scenario}" + (f" (the paper's Fig. {number})" if number else "")
 
 
 def _joint_grid(
@@ -143,9 +204,7 @@ def _joint_grid(
 ) -> plt.Figure:
     """Rows: joints 1-3; columns: controllers."""
     names = list(runs)
-    fig, axes = plt.subplots(
-        3, len(names), figsize=(max(3.6 * len(names) + 1.2, 8.0), 7.5), sharex=True, sharey="row", squeeze=False
-    )
+    fig, axes = new_figure(3, len(names), (max(3.4 * len(names) + 1.0, 7.5), 7.5), sharex=True, sharey="row")
     for c, name in enumerate(names):
         a = runs[name]
         y = values(a)
@@ -164,8 +223,8 @@ def _joint_grid(
             if c == 0:
                 ax.set_ylabel(f"joint {JOINTS[j]}: {ylabel}")
         axes[0, c].set_title(name, color=controller_color(name))
-        axes[0, c].legend(loc="lower right", fontsize=7)
         axes[-1, c].set_xlabel("time [s]")
+    legend_below(fig, axes)
     fig.suptitle(_title(kind, scenario, title))
     return fig
 
@@ -175,9 +234,7 @@ def _panels(
 ) -> plt.Figure:
     """A panel per controller, stacked, sharing both axes."""
     names = list(runs)
-    fig, axes = plt.subplots(
-        len(names), 1, figsize=(9, 1.9 * len(names) + 1.2), sharex=True, sharey=True, squeeze=False
-    )
+    fig, axes = new_figure(len(names), 1, (8.0, 1.9 * len(names) + 1.4), sharex=True, sharey=True)
     for ax, name in zip(axes[:, 0], names, strict=False):
         a = runs[name]
         _trace(ax, a["t"], values(a), controller_color(name), label=name)
@@ -185,9 +242,10 @@ def _panels(
             ax.plot(a["t"], reference(a), "k--", lw=0.8, label="desired")
         _mark_end(ax, a)
         ax.set_ylabel(ylabel)
+        ax.set_title(name, color=controller_color(name), fontsize=9, loc="left")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
+    legend_below(fig, axes)
     fig.suptitle(_title(kind, scenario, title))
     return fig
 
@@ -220,22 +278,29 @@ def scenario_figures(
             "tracking",
             scenario,
             "Joint positions",
-            "position q [rad]",
+            "$q$ [rad]",
             lambda a: a["q"],
             reference=lambda a: a["q_d"],
+            reference_label="desired $q_d$",
         ),
         "joint_errors": _joint_grid(
-            runs, "joint_errors", scenario, "Joint position errors", "error q - q_d [rad]", lambda a: a["q"] - a["q_d"]
+            runs, "joint_errors", scenario, "Joint position errors", "$q - q_d$ [rad]", lambda a: a["q"] - a["q_d"]
         ),
         "control_effort": _joint_grid(
-            runs, "control_effort", scenario, "Applied joint torque", "torque [N m]", lambda a: a["tau"], limits=limits
+            runs,
+            "control_effort",
+            scenario,
+            "Applied joint torque",
+            r"$\tau$ [N m]",
+            lambda a: a["tau"],
+            limits=limits,
         ),
         "force": _panels(
             runs,
             "force",
             scenario,
             "Contact force",
-            "force lambda [N]",
+            r"$\lambda$ [N]",
             lambda a: a["force"],
             reference=lambda a: a["force_d"],
         ),
@@ -244,7 +309,7 @@ def scenario_figures(
             "force_error",
             scenario,
             "Contact force error",
-            "lambda - lambda_d [N]",
+            r"$\lambda - \lambda_d$ [N]",
             lambda a: a["force"] - a["force_d"],
         ),
     }
@@ -254,21 +319,26 @@ def scenario_figures(
             observed,
             "d_estimate",
             scenario,
-            "Mismatched disturbance d and its estimate d^",
-            "d^ and d [rad/s]",
+            "Mismatched disturbance and its estimate",
+            r"$\hat{d}$ and $d$ [rad/s]",
             lambda a: a["d_hat"],
             reference=lambda a: a["d"],
-            reference_label="d (plant truth)",
+            reference_label="$d$ (plant truth)",
         )
     weighted = {k: v for k, v in runs.items() if "w_norm" in v}
     if weighted:
         figures["rbf_weights"] = _joint_grid(
-            weighted, "rbf_weights", scenario, "RBF network weight norms", "|W_i| [-]", lambda a: a["w_norm"]
+            weighted,
+            "rbf_weights",
+            scenario,
+            "RBF network weight norms",
+            r"$\|W_i\|$ [-]",
+            lambda a: a["w_norm"],
         )
     written = []
     for kind, fig in figures.items():
         path = folder / f"{kind}_{s}.{fmt}"
-        _save(fig, path, footer)
+        save_figure(fig, path, footer)
         written.append(path)
     return written
 
@@ -290,18 +360,20 @@ def sweep_figures(
     written = []
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     lost = sum(r["status"] in NO_RESULT for r in rows)
-    footer = provenance_footer(settings, command) if settings else (command or "")
+    footer = provenance_footer(settings, command, swept=param) if settings else (command or "")
     if lost:
         footer += f"\n{lost} of {len(rows)} runs lost or failed (no metrics)"
     for metric in metrics:
-        fig, ax = plt.subplots(figsize=(7.5, 4.5))
+        scale = 100.0 if metric in PERCENT else 1.0
+        fig, axes = new_figure(1, 1, (7.5, 4.6))
+        ax = axes[0, 0]
         faulted = False
         for name in controllers:
             color = controller_color(name)
             by_value: dict[float, list[float]] = {}
             for r in rows:
                 if r["controller"] == name and r["status"] == "completed":
-                    by_value.setdefault(float(r["value"]), []).append(float(r[metric]))
+                    by_value.setdefault(float(r["value"]), []).append(scale * float(r[metric]))
             x = sorted(by_value)
             mean = np.array([np.mean(by_value[v]) for v in x])
             ax.plot(x, mean, "o-", color=color, label=name)
@@ -309,7 +381,7 @@ def sweep_figures(
                 std = np.array([np.std(by_value[v]) for v in x])
                 ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
             faults = [
-                (float(r["value"]), float(r[metric]))
+                (float(r["value"]), scale * float(r[metric]))
                 for r in rows
                 if r["controller"] == name and r["status"] == "fault"
             ]
@@ -321,14 +393,19 @@ def sweep_figures(
             ax.plot([], [], "x", color="black", ms=9, mew=2, label="ended in a fault (metrics of the part run)")
         if d_max is not None:
             ax.axvline(
-                d_max, color="0.3", ls="--", lw=1.2, label=f"d_max = {d_max:.3g} (feasible: necessary, not sufficient)"
+                d_max,
+                color="0.3",
+                ls="--",
+                lw=1.2,
+                label=f"d_max = {d_max:.3g} (feasible: necessary, not sufficient)",
             )
         ax.set_xlabel(PARAM_LABELS.get(param, param))
         ax.set_ylabel(SWEEP_LABELS.get(metric, metric))
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        ax.set_title(f"{SWEEP_LABELS.get(metric, metric).split(' [')[0]} against {param}")
+        legend_below(fig, axes)
+        title = SWEEP_TITLES.get(metric, SWEEP_LABELS.get(metric, metric).split(" [")[0])
+        ax.set_title(f"{title[0].upper()}{title[1:]} against {param}")
         path = folder / f"{metric}_vs_{param.replace('.', '_')}.{fmt}"
-        _save(fig, path, footer)
+        save_figure(fig, path, footer)
         written.append(path)
     return written
