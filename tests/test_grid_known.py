@@ -20,9 +20,9 @@ DIAGNOSTIC_COLUMNS = {
     "RMS e1 [rad]": "rms_e1",
     "RMS e2 [rad]": "rms_e2",
     "RMS e3 [rad]": "rms_e3",
-    "saturated ticks": "saturation_share",
-    "ticks at a joint stop": "limit_share",
-    "RMS d-d^ [rad/s]": "observer_rms",
+    "saturated ticks [%]": "saturation_share",
+    "ticks at a joint stop [%]": "limit_share",
+    "RMS d - d^ [rad/s]": "observer_rms",
     "time lost [s]": "contact_lost_time",
 }
 
@@ -125,4 +125,5 @@ def test_diagnostics_table_is_recomputed_from_results_csv(repeated):
         group = [r for r in rows if r["controller"] == line["controller"] and r["scenario"] == line["scenario"]]
         assert len(group) == 3
         for header, key in DIAGNOSTIC_COLUMNS.items():
-            assert line[header] == mean_spread([float(r[key]) for r in group]), (header, line)
+            scale = 100.0 if header.endswith("[%]") else 1.0  # shares are in % in the table
+            assert line[header] == mean_spread([scale * float(r[key]) for r in group]), (header, line)

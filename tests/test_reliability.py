@@ -471,7 +471,8 @@ FAULTS = {
     # A soft plate (20 N would need 2 m of travel) and no slip: the force loop pushes it to its stop.
     "wall-stop": (
         ["--controller", "smc", "--set", "wall.k_e=10", "--set", "d_scale=0", "--duration", "2"],
-        r"^the wall was driven into its upper stop at t=",
+        r"^the probe pushed the wall's plate 0.495 m in, to the end of its 0.5 m travel \(a hard stop, "
+        r"no longer a spring\) at t=",
     ),
     "contact-loss": (
         ["--controller", "pd", "--set", "faults.max_contact_loss=0.05", "--duration", "2"],
@@ -594,7 +595,11 @@ def test_compare_with_a_cell_that_faults_at_the_first_tick(tmp_path):
     assert proc.returncode == 0, (proc.stdout, proc.stderr)  # a fault is a result (issue 14)
     with (tmp_path / "grid" / "table.csv").open() as f:
         (row,) = list(csv.DictReader(f))
-    assert row["status"] == "fault" and row["reason"].startswith("the wall was driven into its upper stop at t=0")
+    assert (
+        row["status"] == "fault"
+        and row["reason"].startswith("the probe pushed the wall's plate 0.495 m in")
+        and "at t=0" in row["reason"]
+    )
 
 
 def test_grid_with_an_unreachable_cell_starts_no_run(tmp_path):

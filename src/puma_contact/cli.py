@@ -310,6 +310,12 @@ def cmd_info(args: argparse.Namespace) -> int:
     s = settings_mod.resolve(overrides=_overrides(args))
     m = load_scene_model()
     print(f"model: {m.nbody - 1} bodies, {m.njnt} joints, {m.nu} actuators, timestep {s['dt']} s")
+    rigid = [n for i in range(1, m.nbody) if m.body_jntnum[i] == 0 and (n := m.body(i).name).startswith("link")]
+    scene = [m.joint(j).name for j in range(m.njnt) if not m.body(m.jnt_bodyid[j]).name.startswith("link")]
+    print(
+        f"robot: a PUMA 560; {m.nu} of its 6 joints are actuated (joint1-joint{m.nu}), "
+        f"its wrist ({', '.join(rigid)}) is rigid; the scene's other joints: {', '.join(scene)} (the wall)"
+    )
     for i in range(1, m.nbody):
         print(f"  body {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i):7s} mass {m.body_mass[i]:.6g} kg")
     for j in range(m.njnt):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from puma_contact.experiment.faults import plate_stop_text
 from puma_contact.settings import Settings
 from reference.plant import Plant
 
@@ -54,7 +55,7 @@ class FaultMonitor:
             j = int(np.argmax(excess))
             raise RunFault(f"joint {j + 1} is {excess[j]:.3f} rad beyond its range at t={t:.3f} s")
         if plant.plate_at_upper_stop(self._stop_margin):
-            raise RunFault(f"the wall was driven into its upper stop at t={t:.3f} s")
+            raise RunFault(plate_stop_text(plant.plate_travel(), self._stop_margin, t))
         if self._max_loss > 0 and t >= self._grace:
             self._lost_ticks = self._lost_ticks + 1 if force <= 0.0 else 0
             if self._lost_ticks > self._max_lost_ticks:

@@ -95,6 +95,9 @@ class Plant:
         """Whether the plate is within `margin` of its upper stop."""
         return self.plate_deflection() >= self._plate_joint.range[1] - margin
 
+    def plate_travel(self) -> float:
+        return float(self._plate_joint.range[1])
+
     def plate_deflection(self) -> float:
         return float(self.data.qpos[self._plate_qpos])
 

@@ -46,6 +46,8 @@ class Kind:
     internals: tuple[tuple[str, int], ...]
     params: Callable[[ControlSettings], dict[str, Any]]
     tunable: tuple[Gain, ...]
+    # Its law reads no nominal dynamics (M0, C0, G0): the model error (7) of scenario 3 cannot reach it.
+    model_free: bool = False
     cls: type[CompiledController] = field(init=False, repr=False, compare=False)
 
     @property
@@ -81,6 +83,7 @@ KINDS: tuple[Kind, ...] = (
         SHARED_INTERNALS,
         pd.params,
         (Gain("pd.kp"), Gain("pd.kd"), *FORCE_PI_GAINS),
+        model_free=True,  # (61): -kp x1~ - kd x1~', no gravity compensation
     ),
     Kind(
         ControllerKind.smc,

@@ -94,6 +94,14 @@ def check_faults(fc: FaultChecks, t: float, force: float) -> tuple[int, int, flo
     return NO_FAULT, 0, 0.0
 
 
+def plate_stop_text(travel: float, margin: float, t: float) -> str:
+    """The plate-stop fault in physical terms: the probe pressed the spring-mounted plate to the end of its slide."""
+    return (
+        f"the probe pushed the wall's plate {travel - margin:g} m in, to the end of its {travel:g} m travel "
+        f"(a hard stop, no longer a spring) at t={t:.3f} s"
+    )
+
+
 def describe(code: int, index: int, value: float, t: float, f: FaultSettings) -> str:
     """The one-line message of a fault code."""
     if code == NON_FINITE:
@@ -103,5 +111,5 @@ def describe(code: int, index: int, value: float, t: float, f: FaultSettings) ->
     if code == JOINT_RANGE:
         return f"joint {index + 1} is {value:.3f} rad beyond its range at t={t:.3f} s"
     if code == PLATE_STOP:
-        return f"the wall was driven into its upper stop at t={t:.3f} s"
+        return plate_stop_text(PLATE_TRAVEL, f.plate_stop_margin, t)
     return f"contact lost for more than {f.max_contact_loss:g} s at t={t:.3f} s"

@@ -14,7 +14,7 @@ SATURATION_NOTABLE = 0.05  # share of ticks with a joint's commanded torque beyo
 SATURATION_DOMINANT = 0.5  # above this the torque limits, not the controller, decide the run
 OBSERVER_NOTABLE = 1.0  # rad/s RMS |d - d^|: the estimate is useless for compensation
 LIMIT_NOTABLE = 0.05  # share of ticks with a joint at the end of its range
-WORKING_COMMAND = "puma-contact run --set d_scale=0 --set preset=contact"
+SYMBOLS = "docs/experiment.md, section Metrics"  # where every symbol and metric of the summary is defined
 
 
 def _fmt(x: float, unit: str = "", digits: int = 3) -> str:
@@ -48,7 +48,21 @@ def _not_assessed(s: Settings) -> str:
     return f"the run ended within the grace time of {s['metrics']['contact_grace']:g} s"
 
 
-def verdict(result: RunResult) -> list[str]:
+def without_disturbance(settings: Settings, overrides: dict[str, Any] | None = None) -> str:
+    """The command of the run the user made (config, scenario, controller, overrides) without
+    the mismatched disturbance; ARHFPC's also with its preset re-tuned for contact."""
+    s = settings
+    parts = ["puma-contact run"] + ([f"--config {s['config']}"] if s.get("config") else [])
+    parts += [f"--scenario {s['scenario']}", f"--controller {s['controller']}"]
+    kept = (overrides or {}).items()
+    parts += [f"--set {k}={_value(v)}" for k, v in kept if k not in ("scenario", "controller", "config", "d_scale")]
+    parts.append("--set d_scale=0")
+    if s["controller"] == "arhfpc" and "preset" not in (overrides or {}):  # the presets are ARHFPC's gains
+        parts.append("--set preset=contact")
+    return " ".join(parts)
+
+
+def verdict(result: RunResult, overrides: dict[str, Any] | None = None) -> list[str]:
     """What the run's own diagnostics say went wrong (or that nothing did), most serious first."""
     s, m = result.settings, result.metrics
     causes: list[str] = []
@@ -93,7 +107,8 @@ def verdict(result: RunResult) -> list[str]:
         causes.insert(0, f"contact not assessed: {_not_assessed(s)}")
     lines = ["verdict: " + causes[0]] + [f"  also: {c}" for c in causes[1:]]
     if m["contact_lost"] is True and s["d_scale"] > 0:
-        lines.append(f"  the method at work, without the mismatched disturbance: {WORKING_COMMAND}")
+        preset = " and ARHFPC's contact preset" if "preset=contact" in without_disturbance(s, overrides) else ""
+        lines.append(f"  the same run without the mismatched disturbance{preset}: {without_disturbance(s, overrides)}")
     return lines
 
 
@@ -123,17 +138,21 @@ def run_summary(result: RunResult, overrides: dict[str, Any] | None = None) -> s
         f"contact: {contact}",
         f"force after {mt['transient']:g} s: RMS error {_fmt(m['force_rms'], ' N', 2)}, "
         f"max |error| {_fmt(m['force_max'], ' N', 2)}; {settled}",
-        "joint error RMS: " + " ".join(_fmt(m[f"rms_e{i}"], "", 4) for i in (1, 2, 3)) + " rad",
-        f"I_RSE (68): {_fmt(m['i_rse'])}",
+        "joint error RMS: "
+        + " ".join(_fmt(m[f"rms_e{i}"], "", 4) for i in (1, 2, 3))
+        + " rad (q - q_d of joints 1 2 3)",
+        f"I_RSE (68): {_fmt(m['i_rse'])} (the paper's index of the joint and force errors)",
         f"saturation: {100 * m['saturation_share']:.1f} % of ticks; max |tau_cmd| "
         + " ".join(f"{m[f'max_tau{i}']:.1f}" for i in (1, 2, 3))
-        + " N m",
+        + " N m (tau_cmd: the commanded torque, before the limits)",
         f"joint stops: {100 * m['limit_share']:.1f} % of ticks with a joint at the end of its range",
-        f"observer RMS |d - d^|: {_fmt(m['observer_rms'], ' rad/s')}",
-        f"force sensor against the wall's spring force k_e * deflection: RMS {_fmt(m['sensor_model_rms'], ' N', 3)} "
+        f"observer RMS |d - d^|: {_fmt(m['observer_rms'], ' rad/s')} (d: the mismatched disturbance, d^: its estimate)",
+        "force sensor against the wall's spring force k_e * deflection (k_e: the wall's stiffness): "
+        f"RMS {_fmt(m['sensor_model_rms'], ' N', 3)} "
         f"(the plate's inertia while pressed: RMS {_fmt(m['plate_inertia_rms'], ' N', 3)})",
+        f"symbols and metrics: {SYMBOLS}",
     ]
     lines += [note for note in (force_window_note(s),) if note]
     lines += [f"warning: {w}" for w in result.warnings]
-    lines += verdict(result)
+    lines += verdict(result, overrides)
     return "\n".join(lines)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from puma_contact import settings as settings_mod
+from puma_contact.control.kinds import KINDS
 from puma_contact.grid.backends import (
     NO_RESULT,
     Cell,
@@ -24,6 +25,7 @@ from puma_contact.grid.backends import (
 )
 from puma_contact.grid.feasibility import d_max_for, ideal_tracker
 from puma_contact.grid.figures import scenario_figures, sweep_figures
+from puma_contact.settings import Settings
 
 SWEEP_METRICS = ("i_rse", "force_rms", "force_max", "saturation_share", "contact_lost_time", "rms_e2")
 DIAGNOSTICS = (
@@ -36,15 +38,17 @@ DIAGNOSTICS = (
     ("force_rms", "force RMS err [N]"),
     ("force_max", "force max err [N]"),
     ("settling_time", "settling [s]"),
-    ("saturation_share", "saturated ticks"),
-    ("limit_share", "ticks at a joint stop"),
-    ("observer_rms", "RMS d-d^ [rad/s]"),
+    ("saturation_share", "saturated ticks [%]"),
+    ("limit_share", "ticks at a joint stop [%]"),
+    ("observer_rms", "RMS d - d^ [rad/s]"),
     ("contact_lost", "contact lost"),
     ("contact_lost_time", "time lost [s]"),
     ("tension_time", "spring pulls [s]"),
     ("sensor_model_rms", "RMS force - k_e δ [N]"),
     ("plate_inertia_rms", "RMS plate inertia [N]"),
 )
+MODEL_FREE = {k.name for k in KINDS if k.model_free}  # no nominal model: the model error (7) cannot reach them
+PERCENT = ("saturation_share", "limit_share")  # shares of ticks (0-1 in the CSVs), in % in the tables
 RESULTS_CSV = "results.csv"
 IDEAL = "ideal tracker"  # the reference row of exact joint tracking (feasibility.ideal_tracker)
 
@@ -109,11 +113,13 @@ def _aggregate(rows: list[dict[str, Any]], key: str) -> tuple[float, float]:
 
 
 def _cell_text(rows: list[dict[str, Any]], key: str, failed_as_status: bool = False) -> str:
-    """One table entry: the value (mean ± std over repeats) of completed runs.
+    """One table entry: the value (mean ± std over repeats) of completed runs, shares in %.
 
     A run that ended early keeps the metrics of the part it ran; with failed_as_status
     (the I_RSE table) it shows its status instead, since a shorter run is not comparable."""
     failed = [r for r in rows if r["status"] not in ("completed", "reference")]
+    if key in PERCENT:
+        rows = [dict(r, **{key: _percent(r[key])}) for r in rows]
     if len(rows) == 1:
         r = rows[0]
         if failed and failed_as_status:
@@ -126,16 +132,55 @@ def _cell_text(rows: list[dict[str, Any]], key: str, failed_as_status: bool = Fa
     return text + (f" ({len(failed)} of {len(rows)} failed)" if failed else "")
 
 
+def _percent(value: Any) -> Any:
+    """A share as %: numbers (also those read back from a CSV as text) times 100, else as is."""
+    try:
+        return 100.0 * float(value)
+    except (TypeError, ValueError):
+        return value
+
+
 def _status_text(rows: list[dict[str, Any]]) -> str:
     return ", ".join(sorted({r["status"] + (f" ({r['reason']})" if r["reason"] else "") for r in rows}))
 
 
-def compare_table(rows: list[dict[str, Any]], command: str, ideal: dict[int, dict[str, Any]] | None = None) -> str:
+def _model_free_note(controllers: list[str], settings: dict[int, Settings]) -> list[str]:
+    """Why a controller without a nominal model (its kind says so) has the same rows with and
+    without the model error (7): the note under the I_RSE table, or nothing."""
+    free = [c for c in controllers if c in MODEL_FREE]
+    uncertain = [s for s, st in settings.items() if any(st["uncertainty"].values())]
+    if not free or not uncertain:
+        return []
+
+    def rest(st: Settings) -> dict[str, Any]:  # the settings but the scenario and its model error
+        return {k: v for k, v in st.items() if k not in ("scenario", "uncertainty")}
+
+    twins = [
+        f"its scenario {b} rows equal its scenario {a} rows"
+        for b in uncertain
+        for a in settings
+        if a not in uncertain and rest(settings[a]) == rest(settings[b])
+    ]
+    names = " and ".join(free)
+    return [
+        "",
+        f"Note: {names} uses no nominal model M0, C0, G0 (its kind in control/kinds.py), so the model error (7) of "
+        f"scenario {', '.join(map(str, uncertain))} (`uncertainty.*`) does not reach it"
+        + (f"; {', '.join(twins)}, the same runs without that error." if twins else "."),
+    ]
+
+
+def compare_table(
+    rows: list[dict[str, Any]],
+    command: str,
+    ideal: dict[int, dict[str, Any]] | None = None,
+    settings: dict[int, Settings] | None = None,
+) -> str:
     """Markdown: I_RSE per controller and scenario (the paper's Table 4), then diagnostics.
 
     With repeats, each entry is the mean ± standard deviation over the repeats. `ideal` (per
     scenario) adds the reference row of exact joint tracking, from the task and the
-    environment alone."""
+    environment alone; `settings` (per scenario) adds the note on controllers that use no model."""
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     groups: dict[tuple, list[dict[str, Any]]] = {}
@@ -166,6 +211,7 @@ def compare_table(rows: list[dict[str, Any]], command: str, ideal: dict[int, dic
     ]
     for c in controllers:
         lines.append(f"| {c} | " + " | ".join(_cell_text(groups[(c, s)], "i_rse", True) for s in scenarios) + " |")
+    lines += _model_free_note(controllers, settings or {})
     lines += [
         "",
         "## Diagnostics",
@@ -206,7 +252,7 @@ def run_compare(
     scenario_settings = [(settings_mod.resolve(overrides=dict(overrides, scenario=s)),) for s in scenarios]
     ideal = dict(zip(scenarios, map_in_processes(ideal_tracker, scenario_settings, options.jobs), strict=True))
     check_stop()
-    table = compare_table(rows, command, ideal)
+    table = compare_table(rows, command, ideal, {s: st for s, (st,) in zip(scenarios, scenario_settings, strict=True)})
     write_atomic(folder / "table.csv", rows_to_csv(rows))
     write_atomic(folder / "table.md", table)
     return rows, table, figures
@@ -267,7 +313,7 @@ def run_sweep(
 
 
 def sweep_table(rows: list[dict[str, Any]], param: str) -> str:
-    header = ["controller", param] + list(SWEEP_METRICS) + ["status"]
+    header = ["controller", param] + [f"{m} [%]" if m in PERCENT else m for m in SWEEP_METRICS] + ["status"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
