@@ -127,7 +127,8 @@ def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep)
     _, strict, _ = faulting_sweep
     assert strict.returncode == 3, strict.stderr
     assert "1 of 2 runs ended in a fault" in strict.stderr
-    assert re.search(r"^resume: 1 of 2 runs already done in g, skipping them$", strict.stdout, re.M), strict.stdout
+    # The faulted run is a result too: resume keeps it (issue 26).
+    assert re.search(r"^resume: 2 of 2 runs already done in g, skipping them$", strict.stdout, re.M), strict.stdout
 
 
 # ------------------------------------------------------------------ 2: viewer failures

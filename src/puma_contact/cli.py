@@ -481,6 +481,35 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
     return EXIT_FAULT if failed or (strict and faults) else 0
 
 
+# Grid options that say where and how a grid runs, not what it computes (their number of
+# values): left out of the command its tables and figures show, so that a figure is the same
+# wherever it was made and a --resume that only redraws it leaves its command as it was.
+HOW_OPTIONS = {
+    "--out": 1,
+    "--jobs": 1,
+    "--backend": 1,
+    "--scheduler": 1,
+    "--figure-format": 1,
+    "--resume": 0,
+    "--force": 0,
+    "--strict": 0,
+    "--rerun-save": 0,
+}
+
+
+def _shown_command(kind: str, argv: list[str]) -> str:
+    """`puma-contact KIND ...` with the command line's HOW_OPTIONS left out."""
+    shown, skip = [], 0
+    for arg in argv:
+        if skip:
+            skip -= 1
+        elif arg.split("=", 1)[0] in HOW_OPTIONS:
+            skip = 0 if "=" in arg else HOW_OPTIONS[arg]
+        else:
+            shown.append(arg)
+    return " ".join(["puma-contact", kind, *shown])
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     from puma_contact.grid.compare import compare_cells, run_compare
 
@@ -491,7 +520,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     folder = _grid_folder(args, "compare")
     cells = compare_cells(controllers, scenarios, overrides, folder, options)
     _check_grid(cells, folder, "--controllers/--scenarios")
-    command = "puma-contact compare " + " ".join(sys.argv[2:])
+    command = _shown_command("compare", sys.argv[2:])
 
     def run(update):
         rows, table, figures = run_compare(controllers, scenarios, overrides, folder, options, command, update)
@@ -518,7 +547,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     cells = sweep_cells(args.param, values, controllers, overrides, folder, options)
     _check_grid(cells, folder, "--values")
 
-    command = "puma-contact sweep " + " ".join(sys.argv[2:])
+    command = _shown_command("sweep", sys.argv[2:])
 
     def run(update):
         rows, figures = run_sweep(args.param, values, controllers, overrides, folder, options, update, command)

@@ -60,6 +60,7 @@ METRIC_KEYS = (
     "plate_inertia_rms",
 )
 NO_RESULT = ("lost", "failed")  # row statuses without metrics: a dead worker, an unwritable recording
+FINISHED = ("completed", "fault")  # row statuses of a run that ended by itself: --resume keeps them
 BACKENDS = ("local", "dask")
 DASK_CONNECT_TIMEOUT = "5s"
 PR_SET_PDEATHSIG = 1
@@ -283,11 +284,12 @@ class ResultsLog:
                 self.rows[row["settings_hash"]] = row
 
     def trusted(self, cell: Cell, digest: str) -> bool:
-        """The row says completed and the recording is complete, completed, of these settings."""
+        """The row says completed or fault (a fault is a result) and the recording is complete,
+        ended so, of these settings."""
         row = self.rows.get(digest)
-        if row is None or row["status"] != "completed":
+        if row is None or row["status"] not in FINISHED:
             return False
-        return _recording_identity(cell.path) == ("completed", digest)
+        return _recording_identity(cell.path) == (row["status"], digest)
 
     def restart(self, keep: list[dict[str, Any]]) -> None:
         """Rewrite the file with only `keep` (rows of other or replaced runs go)."""

@@ -195,6 +195,9 @@ def compare_table(
     lines = [
         f"Command: `{command}`, {time.strftime('%Y-%m-%d')}. Metrics: docs/experiment.md, section Metrics; "
         f"force metrics after the transient, contact loss after the grace time.{note}",
+        "Symbols: I_RSE the paper's index (68) of the joint and force errors; e_i = q_i - q_d,i of joint i; "
+        "d the mismatched disturbance, d^ its estimate; k_e δ the wall's spring force (stiffness k_e, "
+        "deflection δ); shares of ticks in %.",
         *(
             [
                 f"The {IDEAL} row is exact joint tracking of the task in this environment (q = q_d, the "
