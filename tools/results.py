@@ -2,6 +2,8 @@
 
     python tools/results.py                  # about 15 minutes on 2 cores
     python tools/results.py --duration 5     # a quick look (the numbers then differ)
+    python tools/results.py --reuse          # from the outputs already in recordings/results: the grids
+                                             # only redraw their tables and figures (--resume), no run
 
 Nothing in docs/results.md is typed by hand: every table is a command's own output file
 (table.md, the sweep CSV, feasibility.json), and every cell of the claims table is computed
@@ -23,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from puma_contact.grid.compare import PERCENT
 from puma_contact.grid.feasibility import ideal_tracker
 from puma_contact.recording.readback import read_recording
 from puma_contact.settings import resolve
@@ -37,7 +40,7 @@ SWEEP = [0.0, 0.1, 0.25, 0.5, 1.0]
 
 
 DOCUMENT = ROOT / "docs" / "results.md"
-REUSE = False  # --reuse: outputs already in the work folder are not made again
+REUSE = False  # --reuse: outputs already in the work folder are not made again (grids only redraw)
 
 
 def sh(args: list[str], log: list[str]) -> str:
@@ -48,7 +51,9 @@ def sh(args: list[str], log: list[str]) -> str:
     log.append(command)
     out = args[args.index("--out") + 1] if "--out" in args else None
     if REUSE and out is not None and (ROOT / out).exists():
-        return ""
+        if args[0] not in ("compare", "sweep"):
+            return ""
+        args = [*args, "--resume"]  # runs nothing again, redraws the tables and figures in this version's format
     print(f"$ {command}", file=sys.stderr, flush=True)
     done = subprocess.run([sys.executable, "-m", "puma_contact", *args], capture_output=True, text=True, cwd=ROOT)
     if done.returncode not in (0, 3):
@@ -115,8 +120,8 @@ def claim_observer(folder: Path) -> str:
     excess = rms(a["d_hat"] - ideal)
     verdict = "holds" if excess <= 0.2 * size else "refuted"
     return (
-        f"{verdict}: RMS d^ - d^_ideal {excess:.3g} rad/s, {100 * excess / size:.0f} % of RMS d {size:.3g} "
-        f"(RMS d - d^ {100 * err / size:.0f} %; the ideal observer's own floor {100 * floor / size:.0f} %)"
+        f"{verdict}: RMS d̂ - d̂_ideal {excess:.3g} rad/s, {100 * excess / size:.0f} % of RMS d {size:.3g} "
+        f"(RMS d - d̂ {100 * err / size:.0f} %; the ideal observer's own floor {100 * floor / size:.0f} %)"
     )
 
 
@@ -152,12 +157,12 @@ def claim_network(on: dict, off: dict, folder: Path, normalised: tuple[dict, dic
     n_on, n_off = (num(r, "i_rse") for r in normalised)
     verdict = "holds" if i_on < 0.99 * i_off else "refuted"
     return (
-        f"{verdict}: I_RSE {i_on:.3g} with the network, {i_off:.3g} without; max \\|W^T S\\| {network:.2g} N m; "
+        f"{verdict}: I_RSE {i_on:.3g} with the network, {i_off:.3g} without; max \\|Wᵀ S\\| {network:.2g} N m; "
         f"with normalised inputs (an active network): {n_on:.3g} with, {n_off:.3g} without"
     )
 
 
-BOUNDED_SIGNALS = (("tau_cmd", "tau_cmd"), ("theta", "theta"), ("w_norm", "W"), ("d_hat", "d^"))
+BOUNDED_SIGNALS = (("tau_cmd", "τ_cmd"), ("theta", "θ"), ("w_norm", "W"), ("d_hat", "d̂"))  # recorded signal, symbol
 
 
 def claim_bounded(rows: list[dict], folder: Path) -> str:
@@ -216,8 +221,9 @@ CLAIMS = [
     ),
     (
         "The MDO tracks d quickly (Fig. 2)",
-        "RMS of d^ - d^_ideal after 1 s at most 20 % of RMS d, scenario 1, d_scale 1; d^_ideal is the printed "
-        "observer with a perfect model on the recorded d (D2: it passes L s/(s+L) d, so d - d^_ideal is its floor)",
+        "RMS of d̂ - d̂_ideal after 1 s at most 20 % of RMS d, scenario 1, d_scale 1 (d the mismatched disturbance, "
+        "d̂ the observer's estimate); d̂_ideal is the printed observer with a perfect model on the recorded d "
+        "(D2: it passes L s/(s+L) d, so d - d̂_ideal is its floor)",
     ),
     (
         "ARHFPC's control input is continuous (Figs. 5 and 10)",
@@ -231,11 +237,12 @@ CLAIMS = [
     ),
     (
         "All signals stay bounded (IV)",
-        "all three ARHFPC runs complete without a fault, and no peak of |tau_cmd|, |theta|, |W| or |d^| in the "
+        "all three ARHFPC runs complete without a fault, and no peak of the commanded torque \\|τ_cmd\\|, the ADS "
+        "state \\|θ\\|, the weights \\|W\\| or \\|d̂\\| in the "
         "second half after the transient more than twice the first half's",
     ),
     (
-        "The force follows lambda_d",
+        "The force follows λ_d",
         "ARHFPC, scenario 1, d_scale 1: force RMS error after 2 s <= 2 N and, on a one-sided wall, no contact loss "
         "(a two-sided spring is never left: the time it pulls is given instead)",
     ),
@@ -367,11 +374,11 @@ def findings(results: dict) -> list[str]:
     return [
         f"- ADS (26), D19: in the default run (scenario 1, d_scale 1) ARHFPC's commanded torque exceeds a limit "
         f"on {100 * np.mean(excess > 0):.0f} % of the ticks, by a median {np.median(excess[excess > 0]):.3g} N m; "
-        f"|theta| never exceeds {theta.max():.3g} (omega = 0.01), so tau_a = Ka theta stays within "
+        f"the auxiliary state's \\|θ\\| never exceeds {theta.max():.3g} (ω = 0.01), so τ_a = K_a θ stays within "
         f"{np.abs(a1['tau_a']).max():.3g} N m: the auxiliary system cannot take the excess away.",
         f"- The network (10)-(12) with the printed inputs: its largest basis value has a median of "
         f"{np.median(a1['basis_max']):.3g} at d_scale 1 and {np.median(a0['basis_max']):.3g} at d_scale 0; "
-        f"max |W^T S| is {np.abs(a1['network']).max():.3g} N m at d_scale 1 and the median |W^T S| of joint 2 "
+        f"max \\|Wᵀ S\\| is {np.abs(a1['network']).max():.3g} N m at d_scale 1 and the median \\|Wᵀ S\\| of joint 2 "
         f"{np.median(np.abs(a0['network'][:, 1])):.3g} N m at d_scale 0.",
         f"- Force-integral windup (D21): PD (scenario 1, d_scale 1) is out of contact on {100 * lost.mean():.0f} % of "
         f"the ticks; its force integral reaches {pd['force_integral'].min():.3g} N s and its commanded force has a "
@@ -413,6 +420,14 @@ def claims(results: dict) -> list[list[str]]:
         row.append(rule)
         table.append(row)
     return table
+
+
+def percent(text: str) -> str:
+    """A share of ticks from a CSV (0-1), in % as the tables give it."""
+    try:
+        return f"{100 * float(text):.4g}"
+    except ValueError:
+        return text
 
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
@@ -462,7 +477,7 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         parts += [f"## {title[0].upper()}{title[1:]}", ""]
         parts += ["Commands:", "", "```sh", *logs[name], "```", ""]
         parts += [
-            f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - |tau*| at d_scale 1 per joint "
+            f"Feasibility: d_max = {f['d_max']:g}; worst margin limit - \\|τ*\\| at d_scale 1 per joint "
             + ", ".join(f"{m:.2f} N m at {t:.2f} s" for m, t in zip(f["worst_margin"], f["worst_time"], strict=False))
             + ".",
             "",
@@ -488,7 +503,9 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
             data = list(csv.DictReader(fcsv))
         keys = ["controller", "value", "status", "i_rse", "force_rms", "contact_lost_time", "tension_time"]
         keys += ["saturation_share", "sensor_model_rms", "plate_inertia_rms"]
-        parts += [markdown_table(keys, [[row.get(k, "") for k in keys] for row in data]), ""]
+        header = [f"{k} [%]" if k in PERCENT else k for k in keys]
+        cells = [[percent(row.get(k, "")) if k in PERCENT else row.get(k, "") for k in keys] for row in data]
+        parts += [markdown_table(header, cells), ""]
         for png in copy_figures(sweep, f"{name}_sweep"):
             parts += [f"![{png}](figures/results/{png})", ""]
     parts += [
@@ -539,7 +556,10 @@ def main() -> int:
     parser.add_argument("--work", type=Path, default=ROOT / "recordings" / "results")
     parser.add_argument("--out", type=Path, default=DOCUMENT)
     parser.add_argument(
-        "--reuse", action="store_true", help="keep the outputs already in --work (only rewrite the document)"
+        "--reuse",
+        action="store_true",
+        help="keep the outputs already in --work: grids only redraw their tables and figures (--resume), "
+        "then the document is rewritten",
     )
     args = parser.parse_args()
     global REUSE
