@@ -15,7 +15,7 @@ import hashlib
 import os
 import textwrap
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import matplotlib
 
@@ -24,6 +24,7 @@ matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays text: editable, s
 matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType in PDF, as journals ask
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.patches import Patch
 
 from puma_contact.grid.backends import NO_RESULT
@@ -103,6 +104,11 @@ def new_figure(nrows: int, ncols: int, size: tuple[float, float], **kwargs: Any)
     return plt.subplots(nrows, ncols, figsize=size, dpi=DPI, layout="constrained", squeeze=False, **kwargs)
 
 
+def _renderer(fig: plt.Figure) -> Any:
+    """The Agg canvas's renderer (the backend chosen above), to measure text before saving."""
+    return cast(Any, fig.canvas).get_renderer()
+
+
 def legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
     """One legend for the figure, below the panels (`_footer` places it): every label of its
     axes once, in as many columns as the canvas's width holds."""
@@ -113,7 +119,7 @@ def legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
     if BAND in entries:  # one entry for every controller's band, in no controller's colour
         entries[BAND] = Patch(color="0.5", alpha=0.35, lw=0)
         entries[BAND] = entries.pop(BAND)  # last
-    renderer = fig.canvas.get_renderer()
+    renderer = _renderer(fig)
     for ncol in range(min(len(entries), 4), 0, -1):
         legend = fig.legend(entries.values(), entries.keys(), loc="lower center", ncol=ncol, fontsize=8)
         if ncol == 1 or legend.get_window_extent(renderer).width <= fig.bbox.width - 2 * MARGIN:
@@ -124,7 +130,7 @@ def legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
 def _footer(fig: plt.Figure, text: str) -> None:
     """The provenance at the foot of the canvas, wrapped to its width, and the figure's legend
     above it; the layout keeps the panels above both."""
-    renderer = fig.canvas.get_renderer()
+    renderer = _renderer(fig)
     note = fig.text(
         MARGIN / fig.bbox.width,
         MARGIN / fig.bbox.height,
@@ -145,7 +151,9 @@ def _footer(fig: plt.Figure, text: str) -> None:
     for legend in fig.legends:
         legend.set_bbox_to_anchor((0.5, bottom / fig.bbox.height), transform=fig.transFigure)
         bottom += legend.get_window_extent(renderer).height + MARGIN
-    fig.get_layout_engine().set(rect=(0, bottom / fig.bbox.height, 1, 1 - bottom / fig.bbox.height))
+    engine = fig.get_layout_engine()
+    assert isinstance(engine, ConstrainedLayoutEngine)  # new_figure's
+    engine.set(rect=(0, bottom / fig.bbox.height, 1, 1 - bottom / fig.bbox.height))
 
 
 def save_figure(fig: plt.Figure, path: Path, footer: str) -> None:
