@@ -56,7 +56,10 @@ def test_default_run_verdict_names_the_saturated_joint_and_feasibility(default_r
     assert "`puma-contact feasibility`" in verdict[0]
     assert "also: contact was lost for 0.5 s" in out
     assert "also: the disturbance observer is off by" in out
-    assert "puma-contact run --set d_scale=0 --set preset=contact" in out
+    assert (
+        "puma-contact run --scenario 1 --controller arhfpc --set duration=1.5 --set d_scale=0 --set preset=contact"
+        in out
+    )
     # The verdict ends the summary, before the recording line.
     assert out.index("verdict: ") > out.index("observer RMS")
 
