@@ -43,7 +43,7 @@ def at_rest(k: float, push: float) -> tuple[float, float]:
 
 
 def main(out: str) -> None:
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     for k, colour in zip(STIFFNESSES, ("C0", "C1", "C2"), strict=True):
         points = np.array([at_rest(k, push) for push in PUSHES])
         worst = np.max(np.abs(points[:, 1] - k * points[:, 0]) / points[:, 1])
@@ -51,11 +51,11 @@ def main(out: str) -> None:
         line = np.linspace(0.0, points[:, 0].max() * 1.05, 2)
         ax.plot(line * 1e3, k * line, "--", color=colour, lw=1, label=f"k δ, k = {k:g} N/m")
         ax.plot(points[:, 0] * 1e3, points[:, 1], "o", color=colour, ms=4, label=f"contact sensor, k = {k:g} N/m")
-    ax.set_xlabel("plate deflection δ (mm)")
-    ax.set_ylabel("contact force (N)")
+    ax.set_xlabel("plate deflection δ [mm]")
+    ax.set_ylabel("contact force [N]")
     ax.set_title("compliant_wall: contact force at rest against deflection")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the data, not on it
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     print(f"wrote {out}")
