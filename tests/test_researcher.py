@@ -50,7 +50,10 @@ def test_default_run_verdict_names_the_saturated_joint_and_feasibility(default_r
     assert "`puma-contact feasibility`" in verdict[0]
     assert "also: contact was lost for 0.5 s" in out
     assert "also: the disturbance observer is off by" in out
-    assert "puma-contact run --set d_scale=0 --set preset=contact" in out
+    assert (
+        "puma-contact run --scenario 1 --controller arhfpc --set duration=1.5 --set d_scale=0 --set preset=contact"
+        in out
+    )
     # The verdict ends the summary, before the recording line.
     assert out.index("verdict: ") > out.index("observer RMS")
 
@@ -121,7 +124,8 @@ def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep)
     _, strict, _ = faulting_sweep
     assert strict.returncode == 3, strict.stderr
     assert "1 of 2 runs ended in a fault" in strict.stderr
-    assert re.search(r"^resume: 1 of 2 runs already done in g, skipping them$", strict.stdout, re.M), strict.stdout
+    # The faulted run is a result too: resume keeps it (issue 26).
+    assert re.search(r"^resume: 2 of 2 runs already done in g, skipping them$", strict.stdout, re.M), strict.stdout
 
 
 # ------------------------------------------------------------------ 2: viewer failures
@@ -286,7 +290,7 @@ def test_compare_figures_in_svg_carry_provenance_and_paper_numbers(svg_compare):
     assert "scenario 1, preset contact, d_scale 1, tau_d_scale 1, task plate_sweep, 2.2 s" in force
     assert "puma-contact compare --controllers pd,backstepping" in force
     assert "the paper&#39;s Fig. 6" in force or "the paper's Fig. 6" in force
-    assert "force lambda [N]" in force and "time [s]" in force
+    assert "λ" in force and "time [s]" in force  # the label $\lambda$ [N], glyph by glyph
 
 
 def test_one_colour_per_controller_in_compare_and_sweep(svg_compare, faulting_sweep):
@@ -304,7 +308,7 @@ def test_one_colour_per_controller_in_compare_and_sweep(svg_compare, faulting_sw
 def test_faulted_runs_are_marked_on_sweep_figures(faulting_sweep):
     sweep = (faulting_sweep[2] / "i_rse_vs_faults_max_contact_loss.svg").read_text()
     assert "ended in a fault (metrics of the part run)" in sweep
-    assert "I_RSE (68)" in sweep and "(swept: faults.max_contact_loss)" in sweep
+    assert "I_RSE (68)" in sweep and "swept: faults.max_contact_loss" in sweep
 
 
 def test_torque_panels_draw_the_limits_and_force_panels_the_fault(svg_compare):
