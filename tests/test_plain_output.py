@@ -3,8 +3,7 @@ the note on a controller without a model, the actuated joints in `info`."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
+from conftest import cli
 
 from puma_contact.experiment.summary import without_disturbance
 from puma_contact.grid.compare import DIAGNOSTICS, MODEL_FREE, PERCENT, compare_table, sweep_table
@@ -53,7 +52,7 @@ def test_the_hint_keeps_the_config_scenario_controller_and_overrides():
 
 
 def test_info_says_which_joints_are_actuated():
-    proc = subprocess.run([sys.executable, "-m", "puma_contact", "info"], capture_output=True, text=True, timeout=300)
+    proc = cli("info")
     assert proc.returncode == 0, proc.stderr
     assert "robot: a PUMA 560; 3 of its 6 joints are actuated (joint1-joint3), its wrist (link4, link5, link6)" in (
         proc.stdout

@@ -5,20 +5,16 @@ version gets the new format (issue 26)."""
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
+
+from conftest import cli
 
 ARGS = ("compare", "--controllers", "pd,backstepping", "--scenarios", "1", "--duration", "2.2")
 ARGS += ("--set", "preset=contact", "--jobs", "2")
 
 
 def compare(folder: Path, *more: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run(
-        [sys.executable, "-m", "puma_contact", *ARGS, "--out", str(folder), *more],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    proc = cli(*ARGS, "--out", str(folder), *more)
     assert proc.returncode == 0, proc.stderr
     return proc
 

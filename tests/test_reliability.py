@@ -589,7 +589,7 @@ def test_compare_with_a_cell_that_faults_at_the_first_tick(tmp_path):
         (row,) = list(csv.DictReader(f))
     assert (
         row["status"] == "fault"
-        and row["reason"].startswith("the probe pushed the wall's plate 0.495 m in")
+        and row["reason"].startswith("the probe pushed the wall's plate 0 m in")  # travel 0.5 m - margin 0.5 m
         and "at t=0" in row["reason"]
     )
 
