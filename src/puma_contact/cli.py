@@ -14,6 +14,7 @@ from puma_contact import _early
 _early.hold()  # a signal during the imports below is noted: main() ends the command with its code
 
 import argparse
+import math
 import os
 from pathlib import Path
 from typing import Any, NoReturn
@@ -42,6 +43,8 @@ if not _early.is_command_line():  # importers other than the command line keep t
 EXIT_USAGE = 2
 EXIT_FAULT = 3
 EXIT_INTERRUPTED = 130
+FOXGLOVE_PORT = 8765  # the Foxglove app's default WebSocket port
+MAX_FPS = 120  # frames per second of a video (a frame is drawn in a few tenths of a second)
 
 
 class _Formatter(argparse.HelpFormatter):
@@ -153,11 +156,73 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
     if spawn:
         require_display("--rerun-spawn")
     foxglove_port = getattr(args, "foxglove_serve", None)
+    foxglove_wait = getattr(args, "foxglove_serve_wait", False)
+    if foxglove_wait and foxglove_port is None:
+        foxglove_port = FOXGLOVE_PORT
     if foxglove_port is not None and not 0 < foxglove_port < 65536:
         raise SettingsError(f"--foxglove-serve {foxglove_port}: a port is 1 to 65535")
     return RerunTargets(
-        save=save, connect=connect, serve_port=port, spawn=spawn, serve_wait=wait, foxglove_port=foxglove_port
+        save=save,
+        connect=connect,
+        serve_port=port,
+        spawn=spawn,
+        serve_wait=wait,
+        foxglove_port=foxglove_port,
+        foxglove_wait=foxglove_wait,
     )
+
+
+def _realtime(text: str | None) -> float | None:
+    """--realtime FACTOR: the wall-time pace (1 = real time), or None for as fast as it goes."""
+    if text is None:
+        return None
+    try:
+        factor = float(text)
+    except ValueError:
+        factor = math.nan
+    if not (math.isfinite(factor) and factor > 0):
+        raise SettingsError(f"--realtime {text}: allowed a number > 0 (1 = real time, 0.5 = half speed)")
+    return factor
+
+
+def _video_options(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The checked --video options (None without --video): before the run, also whether an
+    encoder and a GL backend are there, so that a run never ends without its video."""
+    from puma_contact.recording import video
+
+    if args.video is None:
+        return None
+    out = Path(args.video)
+    if out.suffix != ".mp4":
+        raise SettingsError(f"--video {out}: the video must be a .mp4 file")
+    check_new_file("--video", out, args.force)
+    if not out.parent.is_dir():
+        raise SettingsError(f"--video {out}: the folder {out.parent} does not exist")
+    if not (math.isfinite(args.fps) and 0 < args.fps <= MAX_FPS):
+        raise SettingsError(f"--fps {args.fps:g}: allowed more than 0 to {MAX_FPS}")
+    if args.jobs < 1:
+        raise SettingsError(f"--jobs {args.jobs}: must be >= 1")
+    options = {
+        "out": out,
+        "fps": args.fps,
+        "camera": video.check_camera(args.camera),
+        "size": video.parse_size(args.size),
+        "jobs": args.jobs,
+    }
+    video.require_encoder()
+    video.gl_backend()
+    return options
+
+
+def _write_video(recording: Path, options: dict[str, Any], force: bool) -> str:
+    from puma_contact.recording.video import read_source, write_video
+
+    source = read_source(recording, options["fps"])
+    update, close = _progress(len(source.frames), unit="frame")
+    try:
+        return write_video(source, force=force, progress=update, **options)
+    finally:
+        close()
 
 
 def _stopped_before_start() -> int:
@@ -185,6 +250,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     path = Path(args.out) if args.out is not None else default_recording_path(s)
     check_output(path, args.force)
     targets = _rerun_targets(args)
+    realtime = _realtime(args.realtime)
+    video = _video_options(args)
     needs = [(path.parent, recording_bytes(s))]
     if targets.save:
         needs.append((Path(targets.save).parent, recording_bytes(s, rrd=True)))
@@ -209,13 +276,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         round(s["duration"] / s["control_period"]), scale=s["control_period"], scale_unit="s simulated"
     )
     try:
-        result = run_recorded(s, path, progress=update, rerun=targets, force=args.force)
+        result = run_recorded(s, path, progress=update, rerun=targets, force=args.force, realtime=realtime)
     finally:
         close()
     print(run_summary(result, overrides))
     print(f"recording: {path}" + (" (partial)" if result.status != "completed" else ""))
     if targets.save:
         print(f"rerun recording: {targets.save}")
+    if video is not None and result.status != "interrupted" and result.ticks:
+        print(_write_video(path, video, args.force))
     if targets.serve_wait and result.status != "interrupted":
         from puma_contact.recording.rerun_log import serve_until_stopped
 
@@ -286,6 +355,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
         require_reachable("--connect", args.connect)
     if args.spawn or (path.suffix == ".rrd" and not args.connect):
         require_display("replay --spawn" if args.spawn else f"replay {path}")
+    if args.video is not None:
+        if path.suffix != ".mcap":
+            raise SettingsError(f"--video {args.video}: goes with a .mcap input; {path} is a Rerun recording")
+        if args.save or args.connect or args.spawn:
+            raise SettingsError(f"--video {args.video}: give it alone, without --save, --connect or --spawn")
+        print(_write_video(path, _video_options(args) or {}, args.force))
+        return 0
     if path.suffix == ".rrd":
         print(replay_rrd(path, args.connect))
         return 0
@@ -294,7 +370,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         if not Path(args.save).parent.is_dir():
             raise SettingsError(f"--save {args.save}: the folder {Path(args.save).parent} does not exist")
     if not (args.save or args.connect or args.spawn):
-        raise SettingsError("replay: say where to: --spawn, --save OUT.rrd or --connect URL")
+        raise SettingsError("replay: say where to: --spawn, --save OUT.rrd, --connect URL or --video OUT.mp4")
     print(replay_mcap(path, RerunTargets(save=args.save, connect=args.connect, spawn=args.spawn), args.force))
     if args.save:
         print(f"wrote {args.save}")
@@ -626,6 +702,20 @@ def cmd_wall_mjcf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_video_options(p: argparse.ArgumentParser, option: str, text: str) -> None:
+    from puma_contact.recording import video
+
+    p.add_argument(option, metavar="OUT.mp4", help=text)
+    p.add_argument("--fps", type=float, default=video.DEFAULT_FPS, help="with --video: frames per second")
+    p.add_argument("--camera", default=video.DEFAULT_CAMERA, help=f"with --video: {' | '.join(video.CAMERAS)}")
+    p.add_argument("--size", default="{}x{}".format(*video.DEFAULT_SIZE), metavar="WxH", help="with --video: pixels")
+    from puma_contact.grid.backends import default_jobs
+
+    p.add_argument(
+        "--jobs", type=int, default=default_jobs(), help="with --video: worker processes that draw the frames"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     from puma_contact import __version__
 
@@ -662,6 +752,19 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PORT",
         help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT (same topics as the MCAP)",
     )
+    run.add_argument(
+        "--foxglove-serve-wait",
+        action="store_true",
+        help="with --foxglove-serve (default port 8765): wait for the first client before the run starts",
+    )
+    run.add_argument(
+        "--realtime",
+        nargs="?",
+        const="1",
+        metavar="FACTOR",
+        help="pace the run to wall time for live viewers: 1 = real time (bare --realtime), 0.5 = half speed",
+    )
+    _add_video_options(run, "--video", "after the run, render it to this .mp4 file (offscreen, [video] extra)")
     run.set_defaults(func=cmd_run)
     compare = sub.add_parser("compare", help="run controllers x scenarios, write table and figures")
     _add_grid_options(compare)
@@ -688,7 +791,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--spawn", action="store_true", help="open a Rerun viewer")
     replay.add_argument("--save", metavar="OUT.rrd", help="write an .rrd file (from a .mcap)")
     replay.add_argument("--connect", metavar="URL", help="send to a running viewer")
-    replay.add_argument("--force", action="store_true", help="overwrite --save")
+    replay.add_argument("--force", action="store_true", help="overwrite --save or --video")
+    _add_video_options(replay, "--video", "render the recording to this .mp4 file (offscreen, [video] extra)")
     replay.set_defaults(func=cmd_replay)
     info = sub.add_parser("info", help="print the model summary")
     _add_run_options(info)

@@ -79,6 +79,7 @@ from puma_contact.settings import Settings, fault_settings, metrics_settings, pl
 from puma_contact.tasks.tasks import ReferenceBlock, make_task
 
 CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
+PACE_STEP = 0.02  # s of wall time per chunk of a paced run (--realtime): the pace is kept this closely
 CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
 
 
@@ -350,11 +351,11 @@ class Chunk(NamedTuple):
     t_end: float
 
 
-def chunk_sizes(ticks: int, block_ticks: int) -> Iterator[int]:
-    """The loop's chunks of a run: at most CHUNK_TICKS ticks, never across the end of a block."""
+def chunk_sizes(ticks: int, block_ticks: int, most: int = CHUNK_TICKS) -> Iterator[int]:
+    """The loop's chunks of a run: at most `most` ticks, never across the end of a block."""
     done = row = 0
     while done < ticks:
-        n = min(CHUNK_TICKS, block_ticks - row, ticks - done)
+        n = min(most, block_ticks - row, ticks - done)
         yield n
         done += n
         row = (row + n) % block_ticks
@@ -367,6 +368,28 @@ def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
     steps = np.full(n * substeps, dt)
     steps[0] = t0
     return np.add.accumulate(steps)[::substeps]
+
+
+class Pacer:
+    """Holds a run to wall time: after `ticks` ticks it sleeps until ticks * period / factor
+    seconds have passed since the first call (factor 1 = real time). A run that falls behind
+    goes on at full speed, without catching up."""
+
+    def __init__(self, factor: float, period: float) -> None:
+        self.factor, self._period = factor, period
+        self._start: float | None = None
+
+    def chunk_ticks(self) -> int:
+        """Ticks per chunk: PACE_STEP of wall time, at least one, at most CHUNK_TICKS."""
+        return max(1, min(CHUNK_TICKS, round(PACE_STEP * self.factor / self._period)))
+
+    def __call__(self, ticks: int) -> None:
+        now = time.perf_counter()
+        if self._start is None:
+            self._start = now
+        ahead = self._start + ticks * self._period / self.factor - now
+        if ahead > 0 and not StopRequest.signal_name:
+            time.sleep(ahead)  # at most one chunk's PACE_STEP after the first
 
 
 class Experiment:
@@ -392,7 +415,9 @@ class Experiment:
         sinks: tuple[BlockSink, ...] = (),
         keep_rows: bool = True,
         progress: Callable[[int], None] | None = None,
+        realtime: float | None = None,
     ) -> RunResult:
+        """Run the experiment; with realtime (a factor > 0) paced to wall time (`Pacer`)."""
         s, plant, L = self.settings, self.plant, self.layout
         plant.reset(self.task.initial_q())
         self.controller.reset()
@@ -428,7 +453,8 @@ class Experiment:
                 kept.append(rows)
             helper.submit(rows, last)
 
-        sizes = chunk_sizes(self.ticks, len(block))
+        pace = Pacer(realtime, s["control_period"]) if realtime is not None else None
+        sizes = chunk_sizes(self.ticks, len(block), pace.chunk_ticks() if pace else CHUNK_TICKS)
 
         def after(chunk: Chunk | None) -> Future | None:
             """The references of the chunk after `chunk` (if it runs to its end), computed
@@ -444,6 +470,8 @@ class Experiment:
                 n = next(sizes, 0)
                 chunk = self._references(plant.time, n) if n else None
                 upcoming = after(chunk)
+                if pace:
+                    pace(0)
                 while chunk is not None:
                     if StopRequest.signal_name:
                         raise KeyboardInterrupt
@@ -461,6 +489,8 @@ class Experiment:
                         raise RunFault(fault)
                     if StopRequest.signal_name:  # the chunk may have stopped early for it
                         raise KeyboardInterrupt
+                    if pace:
+                        pace(state["ticks"])
                     # The next chunk's references are ready; the one after it is queued before
                     # this block, so that the sinks' thread computes it first.
                     chunk = upcoming.result() if upcoming is not None else None

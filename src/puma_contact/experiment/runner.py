@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -104,10 +105,13 @@ def run_recorded(
     progress: Callable[[int], None] | None = None,
     rerun: RerunTargets | None = None,
     force: bool = False,
+    realtime: float | None = None,
 ) -> RunResult:
     """Run one experiment and record it to `path` (and to Rerun if asked); every output is
     closed with the run's final status whatever happens. Without force an existing output is
-    an OutputError (exit 2), also one another writer created a moment ago."""
+    an OutputError (exit 2), also one another writer created a moment ago. With realtime the
+    run is paced to wall time (Experiment.simulate); with rerun.foxglove_wait it starts when
+    the first Foxglove client subscribes."""
     experiment = Experiment(settings)
     ctrl = experiment.controller
     mjcf = mjcf_files()
@@ -148,7 +152,10 @@ def run_recorded(
     sinks = [recorder.write_block] + [s for s in (viewer, live) if s is not None]
     result, output_failed = None, False
     try:
-        result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress)
+        if live is not None and rerun is not None and rerun.foxglove_wait:
+            print(f"waiting for a Foxglove client at {live.url} (Ctrl-C to stop)", file=sys.stderr, flush=True)
+            live.wait_for_client()  # a stop request while waiting stops the run at its first chunk
+        result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress, realtime=realtime)
     finally:
         status: list[Any]
         if result is None:

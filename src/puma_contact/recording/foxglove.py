@@ -4,6 +4,8 @@ into transforms."""
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
@@ -165,6 +167,18 @@ class FrameTransformsEncoder:
         return out
 
 
+def _first_subscription(event: threading.Event):
+    """A server listener that sets `event` when a client subscribes to a topic (is ready to
+    receive); foxglove is imported with the server, not with this module."""
+    from foxglove.websocket import ServerListener
+
+    class FirstSubscription(ServerListener):
+        def on_subscribe(self, client, channel) -> None:
+            event.set()
+
+    return FirstSubscription()
+
+
 class FoxgloveServer:
     """A live Foxglove WebSocket server for one run: the same topics, schemas and messages as
     the run's MCAP file (`recording.McapRecorder`), sent block by block as the run goes.
@@ -197,9 +211,14 @@ class FoxgloveServer:
         # server drops what does not fit in a client's queue, so it holds a few blocks.
         topics = topic_groups(layout, config.controller, controller_groups)
         backlog = 4 * config.block_ticks * (len(topics) + 1)
+        self._subscribed = threading.Event()
         try:
             self.server = foxglove.start_server(
-                name="puma_contact", host="127.0.0.1", port=port, message_backlog_size=backlog
+                name="puma_contact",
+                host="127.0.0.1",
+                port=port,
+                message_backlog_size=backlog,
+                server_listener=_first_subscription(self._subscribed),
             )
         except Exception as exc:  # the port is taken, or not ours to bind
             from puma_contact.settings import SettingsError
@@ -240,6 +259,16 @@ class FoxgloveServer:
         self._view_every = config.view_every
         self._last = 0
         self._scene.log(self._scene_data, log_time=0)
+
+    def wait_for_client(self, poll: float = 0.1) -> bool:
+        """Block until a client subscribes to a topic (True), or SIGINT or SIGTERM asks the
+        run to stop (False)."""
+        from puma_contact.interfaces import StopRequest
+
+        while not self._subscribed.wait(poll):
+            if StopRequest.signal_name:
+                return False
+        return True
 
     def __call__(self, rows: np.ndarray) -> None:
         if len(rows) == 0:

@@ -95,6 +95,15 @@ def open_exclusive(option: str, path: Path, force: bool) -> BinaryIO:
         raise OutputError(f"{option} {path}: cannot create the file ({describe(exc)})") from None
 
 
+def temporary_beside(path: Path, suffix: str) -> Path:
+    """An empty file with a unique name in path's folder, with open()'s permissions, for a
+    writer that gives it its name at the end (link_into_place)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.fchmod(fd, 0o666 & ~_UMASK)
+    os.close(fd)
+    return Path(tmp)
+
+
 def write_new(path: Path, data: bytes, replace: bool = False) -> None:
     """Write a whole file under a temporary name, then link it into place (rename with replace).
 

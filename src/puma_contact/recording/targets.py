@@ -44,6 +44,7 @@ class RerunTargets:
     spawn: bool = False
     serve_wait: bool = False  # keep serving after the run until Ctrl-C
     foxglove_port: int | None = None
+    foxglove_wait: bool = False  # start the run when the first Foxglove client subscribes
 
     @property
     def any(self) -> bool:
