@@ -26,12 +26,17 @@ import numpy as np
 from puma_contact.settings import SettingsError
 
 # Free cameras (lookat x, y, z in m; distance m; azimuth, elevation in degrees) that show the
-# arm, its base and the plate's face at the default x_e = 1 m.
+# arm, its base and the plate's face at the default x_e = 1 m: from a little below the face,
+# which is seen from underneath as a band at the top (from above, the plate would cover the arm).
 CAMERAS: dict[str, tuple[tuple[float, float, float], float, float, float]] = {
-    "side": ((0.3, 0.0, 0.6), 2.3, 90.0, 10.0),
-    "front": ((0.3, 0.0, 0.6), 2.3, 180.0, 10.0),
-    "oblique": ((0.3, 0.0, 0.6), 2.6, 135.0, -15.0),
+    "oblique": ((0.3, 0.0, 0.65), 2.0, 120.0, 5.0),
+    "side": ((0.3, 0.0, 0.6), 2.2, 90.0, 6.0),
+    "front": ((0.3, 0.0, 0.6), 2.2, 180.0, 6.0),
 }
+# What the frames change in MuJoCo's scene (never in the model): the plate more opaque, and a
+# brighter headlight, as the scene's one light is above the plate.
+PLATE_RGBA = (0.3, 0.6, 1.0, 0.75)
+HEADLIGHT = (0.35, 0.6)  # ambient, diffuse
 DEFAULT_CAMERA = "oblique"
 DEFAULT_SIZE = (320, 240)
 DEFAULT_FPS = 24.0
@@ -107,10 +112,21 @@ class FrameRenderer:
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self._camera.lookat[:] = lookat
         self._camera.distance, self._camera.azimuth, self._camera.elevation = distance, azimuth, elevation
+        self._plate = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "plate")
 
     def __call__(self, data: Any) -> np.ndarray:
         """The frame of `data` as it is (its kinematics computed): (height, width, 3) uint8."""
+        import mujoco
+
         self._renderer.update_scene(data, camera=self._camera)
+        scene = self._renderer.scene
+        for i in range(scene.ngeom):
+            geom = scene.geoms[i]
+            if geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid == self._plate:
+                geom.rgba[:] = PLATE_RGBA
+        for i in range(scene.nlight):
+            if scene.lights[i].headlight:
+                scene.lights[i].ambient[:], scene.lights[i].diffuse[:] = HEADLIGHT
         return self._renderer.render()
 
     def close(self) -> None:
