@@ -108,7 +108,7 @@ def test_no_gl_backend_is_one_line_and_exit_2_before_the_run(tmp_path):
     [
         ("--size", "321x240", "--size 321x240: each side must be even"),
         ("--size", "big", "--size big: allowed WIDTHxHEIGHT in pixels"),
-        ("--camera", "top", "--camera top: allowed side | front | oblique"),
+        ("--camera", "top", "--camera top: allowed oblique | side | front"),
         ("--fps", "0", "--fps 0: allowed more than 0 to 120"),
         ("--jobs", "0", "--jobs 0: must be >= 1"),
     ],

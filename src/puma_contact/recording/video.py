@@ -239,15 +239,28 @@ def render_frames(
 ) -> Iterator[np.ndarray]:
     """The video's frames in order, drawn by `jobs` worker processes with MUJOCO_GL=backend."""
     parts = [frames.part(i, i + BATCH) for i in range(0, len(frames), BATCH)]
-    os.environ["MUJOCO_GL"] = backend  # the spawned workers inherit it and import mujoco with it
-    with ProcessPoolExecutor(
-        max_workers=max(1, min(jobs, len(parts))),
-        mp_context=get_context("spawn"),
-        initializer=_start_worker,
-        initargs=(mjcf, wall, size, camera),
-    ) as pool:
-        for batch in pool.map(_render_part, parts):
-            yield from batch
+    previous = os.environ.get("MUJOCO_GL")
+    os.environ["MUJOCO_GL"] = backend  # the workers import mujoco with it (this process may have already)
+    try:
+        with ProcessPoolExecutor(
+            max_workers=max(1, min(jobs, len(parts))),
+            mp_context=get_context("spawn"),
+            initializer=_start_worker,
+            initargs=(mjcf, wall, size, camera),
+        ) as pool:
+            batches = pool.map(_render_part, parts)  # submits every part: the workers start now
+            _restore_gl(previous)
+            for batch in batches:
+                yield from batch
+    finally:
+        _restore_gl(previous)
+
+
+def _restore_gl(previous: str | None) -> None:
+    if previous is None:
+        os.environ.pop("MUJOCO_GL", None)
+    else:
+        os.environ["MUJOCO_GL"] = previous
 
 
 @dataclass(frozen=True)
