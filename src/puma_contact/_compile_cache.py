@@ -17,7 +17,6 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
-import importlib.abc
 import importlib.machinery
 import os
 import re
@@ -195,8 +194,9 @@ def _patch(caching: ModuleType) -> None:
     caching.CacheImpl._locator_classes.insert(0, SourceKeyedLocator)
 
 
-class _PatchOnImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds numba's caching module with the normal finders and patches it once executed."""
+class _PatchOnImport:
+    """Finds numba's caching module with the normal finders and patches it once executed (a
+    meta path finder and loader by protocol: importlib.abc costs 20 ms at every start)."""
 
     def find_spec(self, name: str, path: Any, target: Any = None) -> importlib.machinery.ModuleSpec | None:
         if name != _CACHING:
@@ -206,7 +206,7 @@ class _PatchOnImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         if spec is None or spec.loader is None:
             return spec
         self._loader = spec.loader
-        spec.loader = self
+        spec.loader = self  # type: ignore[assignment]  # a Loader by protocol
         return spec
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:

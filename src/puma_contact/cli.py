@@ -18,12 +18,9 @@ import os
 from pathlib import Path
 from typing import Any, NoReturn
 
-import numpy as np
-
 from puma_contact import settings as settings_mod
-from puma_contact.experiment.loop import EXIT_CODES, install_stop_handlers
-from puma_contact.grid.backends import GridInterrupted
-from puma_contact.interfaces import StopRequest
+from puma_contact.grid import default_jobs
+from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handlers
 from puma_contact.plugins import controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
 from puma_contact.recording.targets import (
@@ -230,7 +227,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_smoke(args: argparse.Namespace) -> int:
     import tempfile
 
-    from puma_contact.grid.backends import write_atomic
+    from puma_contact.grid.backends import GridInterrupted, write_atomic
     from puma_contact.grid.smoke import junit_xml, run_smoke, smoke_cells
 
     if not args.duration > 0:
@@ -303,6 +300,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_info(args: argparse.Namespace) -> int:
     import mujoco
+    import numpy as np
 
     from puma_contact.robot.model import NominalModel, load_scene_model
     from puma_contact.tasks.tasks import make_task
@@ -442,6 +440,7 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
 
     A fault is a result (it stands in the table): exit 0 unless a run crashed or was lost,
     or `strict` is set and a run faulted."""
+    from puma_contact.grid.backends import GridInterrupted
     from puma_contact.grid.compare import resumable
 
     total = len(cells)
@@ -535,8 +534,6 @@ def _check_sweep_param(param: str, overrides: dict[str, Any], options) -> None:
 
 
 def _add_grid_options(p: argparse.ArgumentParser) -> None:
-    from puma_contact.grid.backends import default_jobs
-
     p.add_argument("--controllers", default="arhfpc,pd,smc,backstepping", help="comma-separated list")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time of every run")
     p.add_argument("--out", metavar="FOLDER", help="output folder (default: recordings/<kind>_<time>)")
@@ -679,8 +676,6 @@ def build_parser() -> argparse.ArgumentParser:
     smoke.add_argument("--out", metavar="FOLDER", help="keep the recordings here (default: a temporary folder)")
     _add_config_option(smoke)
     smoke.add_argument("--force", action="store_true", help="overwrite --junit and the recordings in --out")
-    from puma_contact.grid.backends import default_jobs
-
     smoke.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")
     smoke.set_defaults(func=cmd_smoke)
     replay = sub.add_parser("replay", help="show a .mcap or .rrd recording in Rerun")

@@ -7,9 +7,13 @@ import of the plant to read its sensors, and a recorder or viewer none of the lo
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import signal
+from typing import TYPE_CHECKING, NamedTuple
 
-import numpy as np
+if TYPE_CHECKING:  # the command line's start imports this module: no numpy for annotations
+    import numpy as np
+
+EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}  # a command stopped by a signal: 128 + its number
 
 
 class Measurement(NamedTuple):
@@ -36,3 +40,9 @@ class StopRequest:
     @classmethod
     def request(cls, name: str) -> None:
         cls.signal_name = name
+
+
+def install_stop_handlers() -> None:
+    """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))

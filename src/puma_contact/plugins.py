@@ -9,8 +9,6 @@ runs such classes on its Python path.
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
-
 from puma_contact.choices import ControllerKind, names
 
 ENTRY_POINT_GROUP = "puma_contact.controllers"
@@ -29,6 +27,8 @@ def register_controller(cls: type, name: str | None = None) -> str:
 
 
 def _entry_points() -> dict:
+    from importlib.metadata import entry_points  # 30 ms: not at the command line's start
+
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 

@@ -82,14 +82,7 @@ CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request wait
 CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
 
 
-EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}
 T = TypeVar("T")
-
-
-def install_stop_handlers() -> None:
-    """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
 
 
 @contextlib.contextmanager

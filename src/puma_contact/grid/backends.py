@@ -28,9 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from puma_contact import settings as settings_mod
-from puma_contact.experiment.loop import EXIT_CODES, install_stop_handlers
 from puma_contact.experiment.runner import run_recorded
-from puma_contact.interfaces import StopRequest
+from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handlers
 from puma_contact.recording.outputs import write_new
 from puma_contact.recording.readback import read_recording
 from puma_contact.recording.recorder import settings_hash
@@ -386,10 +385,6 @@ def run_grid(
         if progress:
             progress(len(rows))
     return [rows[i] for i in range(len(cells))]
-
-
-def default_jobs() -> int:
-    return os.cpu_count() or 1
 
 
 def write_atomic(path: Path, text: str, replace: bool = True) -> None:
