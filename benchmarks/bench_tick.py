@@ -1,0 +1,134 @@
+"""Where a controller tick's time goes: its compiled parts, each timed alone, against the floor.
+
+Every part runs N times in one compiled loop (the package's own compiled functions, called
+from a harness compiled here), at N states sampled around the plate sweep's start pose; the
+floor is MuJoCo stepping the experiment scene by itself, `mj_step(m, d, nstep=N)`. Parts and
+floor are interleaved over rounds and each part's time per call is divided by the same
+round's floor time per step (paired); the table gives median, min and max over the rounds.
+
+    python benchmarks/bench_tick.py [--ticks N] [--rounds R]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from puma_contact.control import make_controller
+from puma_contact.control.compiled import controller_advance, controller_compute
+from puma_contact.control.parts.linalg import matvec
+from puma_contact.control.parts.rbf import rbf_features
+from puma_contact.robot.model import load_scene_model, nominal_bias, nominal_coriolis, nominal_update
+from puma_contact.settings import resolve
+from puma_contact.tasks.tasks import make_task
+
+
+@njit(cache=True)
+def _update(fns, nom, qs, qds):
+    for k in range(qs.shape[0]):
+        nominal_update(fns, nom, qs[k], qds[k])
+
+
+@njit(cache=True)
+def _bias(fns, nom, qs, qds):
+    for k in range(qs.shape[0]):
+        nom.qvel[:] = qds[k]
+        nominal_bias(fns, nom)
+
+
+@njit(cache=True)
+def _coriolis(fns, nom, qs, qds):
+    out = np.empty(3)
+    for k in range(qs.shape[0]):
+        nominal_coriolis(fns, nom, qds[k], out)
+
+
+@njit(cache=True)
+def _rbf(centres, width, weights, zs):
+    features = np.empty(centres.shape[0])
+    network = np.empty(weights.shape[0])
+    for k in range(zs.shape[0]):
+        rbf_features(zs[k], centres, width, features)
+        matvec(weights, features, network)
+
+
+@njit(cache=True)
+def _tick(fns, nom, par, st, qs, qds, q_d, tcp_d):
+    zero = np.zeros(3)
+    out = np.empty(3)
+    for k in range(qs.shape[0]):
+        controller_compute(fns, nom, par, st, qs[k], qds[k], 5.0, q_d, zero, zero, tcp_d, 10.0, out)
+        controller_advance(fns, nom, par, st, out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--ticks", type=int, default=20000)
+    p.add_argument("--rounds", type=int, default=5)
+    args = p.parse_args(argv)
+    n = args.ticks
+    rng = np.random.default_rng(1)
+    s = resolve()
+    q0 = make_task(s).initial_q()
+    qs = q0 + rng.uniform(-0.05, 0.05, (n, 3))
+    qds = rng.uniform(-0.5, 0.5, (n, 3))
+    model = load_scene_model()
+    data = mujoco.MjData(model)
+
+    def floor() -> float:
+        mujoco.mj_resetData(model, data)
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, nstep=n)
+        return time.perf_counter() - t0
+
+    controllers = {k: make_controller(resolve(overrides={"controller": k})) for k in ("arhfpc", "pd")}
+    arh = controllers["arhfpc"]
+    fns, nom = arh.nominal.fns, arh.nominal.arrays
+    arh.nominal.update(q0, np.zeros(3))
+    tcp_d = arh.nominal.tcp.copy()
+    par = arh.params
+    zs = rng.uniform(-1.0, 1.0, (n, 12))
+
+    def tick(kind: str) -> Callable[[], None]:
+        c = controllers[kind]
+        return lambda: _tick(c.nominal.fns, c.nominal.arrays, c.params, c.state, qs, qds, q0, tcp_d)
+
+    parts: dict[str, Callable[[], None]] = {
+        "arhfpc tick (compute + advance)": tick("arhfpc"),
+        "pd tick (compute + advance)": tick("pd"),
+        "nominal_update (M, G, TCP, J: 1 RNE)": lambda: _update(fns, nom, qs, qds),
+        "nominal_coriolis C(q, q')v (2 RNE)": lambda: _coriolis(fns, nom, qs, qds),
+        "one bias pass (com_vel + RNE)": lambda: _bias(fns, nom, qs, qds),
+        f"RBF features + W S ({len(par.centres)} nodes)": lambda: _rbf(par.centres, par.rbf_width, arh.state.weights, zs),
+    }
+    for fn in parts.values():  # compile (or load) and warm
+        fn()
+    floor()
+    ratios: dict[str, list[float]] = {k: [] for k in parts}
+    floors = []
+    for _ in range(args.rounds):
+        gc.collect()
+        f = floor()
+        floors.append(f / n * 1e6)
+        for key, fn in parts.items():
+            t0 = time.perf_counter()
+            fn()
+            ratios[key].append((time.perf_counter() - t0) / f)
+    print(f"floor: mj_step of the scene, median {statistics.median(floors):.2f} us/step over {args.rounds} rounds")
+    print("| part, per call | x floor step median | min | max |")
+    print("|---|---|---|---|")
+    for key, rs in ratios.items():
+        print(f"| {key} | {statistics.median(rs):.3f} | {min(rs):.3f} | {max(rs):.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
