@@ -8,7 +8,10 @@ absolute medians are printed too, for the targets of issue 24 (0.3 s for --versi
 and settings, 1 s for `run --duration 0.1`, warm). One untimed round first warms the page
 cache and the compiled loop's cache.
 
-    python benchmarks/bench_startup.py [--rounds N] [--json PATH]
+    python benchmarks/bench_startup.py [--rounds N] [--json PATH] [--only=--version,--help]
+
+The commands run the puma_contact that this interpreter imports; with PYTHONPATH=OTHER/src
+they run another checkout's (`--only` then spares its compile of the loop).
 """
 
 from __future__ import annotations
@@ -49,10 +52,13 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rounds", type=int, default=10)
     p.add_argument("--json", type=Path, default=DEFAULT_JSON)
+    p.add_argument("--only", help="comma-separated commands of the table to time (the baseline always runs)")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as name:
         tmp = Path(name)
         cmds = commands(tmp)
+        if args.only:
+            cmds = {k: v for k, v in cmds.items() if k == BASELINE or k in args.only.split(",")}
         for cmd in cmds.values():  # untimed: caches
             wall(cmd, tmp)
         times: dict[str, list[float]] = {k: [] for k in cmds}
