@@ -107,7 +107,9 @@ def main(argv: list[str] | None = None) -> int:
         "nominal_update (M, G, TCP, J: 1 RNE)": lambda: _update(fns, nom, qs, qds),
         "nominal_coriolis C(q, q')v (2 RNE)": lambda: _coriolis(fns, nom, qs, qds),
         "one bias pass (com_vel + RNE)": lambda: _bias(fns, nom, qs, qds),
-        f"RBF features + W S ({len(par.centres)} nodes)": lambda: _rbf(par.centres, par.rbf_width, arh.state.weights, zs),
+        f"RBF features + W S ({len(par.centres)} nodes)": lambda: _rbf(
+            par.centres, par.rbf_width, arh.state.weights, zs
+        ),
     }
     for fn in parts.values():  # compile (or load) and warm
         fn()
