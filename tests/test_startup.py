@@ -4,6 +4,7 @@ by what sys.modules holds after main() returned."""
 
 from __future__ import annotations
 
+import ast
 import json
 import subprocess
 import sys
@@ -37,3 +38,40 @@ def test_commands_without_a_simulation_import_no_numba_mujoco_or_numpy(argv, tmp
 def test_bad_input_is_told_without_the_simulation_imports(tmp_path):
     result = loaded_after("settings", "--set", "no_such_key=1", cwd=tmp_path)
     assert result == {"code": 2, "loaded": []}
+
+
+def _walked_imports(path):
+    """The reference: every import node of the whole file's tree."""
+    from puma_contact import _compile_cache
+
+    original = _compile_cache._import_statements
+    try:
+        _compile_cache._import_statements = lambda source: list(ast.walk(ast.parse(source)))
+        return _compile_cache._imports(path)
+    finally:
+        _compile_cache._import_statements = original
+
+
+def test_the_compile_keys_import_scan_finds_what_the_whole_tree_holds(tmp_path, monkeypatch):
+    from puma_contact import _compile_cache
+
+    for path in sorted(_compile_cache._PACKAGE.rglob("*.py")):
+        assert _compile_cache._imports(path) == _walked_imports(path), path
+    package = tmp_path / "puma_contact"
+    (package / "sub").mkdir(parents=True)
+    for name in ("a", "b", "c", "d", "sub/__init__", "sub/e"):
+        (package / f"{name}.py").write_text("")
+    (package / "main.py").write_text(
+        "from puma_contact import (\n    a,\n    b,\n)\n\n\ndef f():\n    from .sub import e\n    import puma_contact.c as c\n"
+    )
+    # a docstring's line that reads as an import, a parenthesis in a comment: the whole tree
+    (package / "tricky.py").write_text(
+        '"""A docstring:\nimport of nothing.\n"""\nfrom puma_contact import (\n    a,  # see (b)\n    d,\n)\n'
+    )
+    monkeypatch.setattr(_compile_cache, "_PACKAGE", package)
+
+    def found(name):
+        return {p.relative_to(package).as_posix() for p in _compile_cache._imports(package / name)}
+
+    assert found("main.py") == {"a.py", "b.py", "c.py", "sub/__init__.py", "sub/e.py"}
+    assert found("tricky.py") == {"a.py", "d.py"}
