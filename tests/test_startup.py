@@ -62,7 +62,8 @@ def test_the_compile_keys_import_scan_finds_what_the_whole_tree_holds(tmp_path, 
     for name in ("a", "b", "c", "d", "sub/__init__", "sub/e"):
         (package / f"{name}.py").write_text("")
     (package / "main.py").write_text(
-        "from puma_contact import (\n    a,\n    b,\n)\n\n\ndef f():\n    from .sub import e\n    import puma_contact.c as c\n"
+        "from puma_contact import (\n    a,\n    b,\n)\n\n\n"
+        "def f():\n    from .sub import e\n    import puma_contact.c as c\n"
     )
     # a docstring's line that reads as an import, a parenthesis in a comment: the whole tree
     (package / "tricky.py").write_text(
