@@ -199,17 +199,24 @@ def run_compare(
                 recs.setdefault(r["controller"], folder / r["recording"])
         if recs:  # every run of the scenario lost: no figure
             work.append((recs, scenario, folder, command, options.figure_format))
-    # A scenario's figures per worker process (drawing is most of a short compare's time);
-    # a signal in this phase stops the command too, and the tables come last.
-    figures = [path for paths in map_in_processes(scenario_figures, work, options.jobs) for path in paths]
-    check_stop()
-    scenario_settings = [(settings_mod.resolve(overrides=dict(overrides, scenario=s)),) for s in scenarios]
-    ideal = dict(zip(scenarios, map_in_processes(ideal_tracker, scenario_settings, options.jobs), strict=True))
+    # A scenario's figures per worker process (drawing is most of a short compare's time),
+    # the ideal trackers in the same pool after them: with 3 scenarios on 2 workers they fill
+    # the second worker's wait for the third scenario's figures. A signal in this phase stops
+    # the command too, and the tables come last.
+    ideal_work = [(ideal_tracker, settings_mod.resolve(overrides=dict(overrides, scenario=s))) for s in scenarios]
+    done = map_in_processes(_call, [(scenario_figures, *item) for item in work] + ideal_work, options.jobs)
+    figures = [path for paths in done[: len(work)] for path in paths]
+    ideal = dict(zip(scenarios, done[len(work) :], strict=True))
     check_stop()
     table = compare_table(rows, command, ideal)
     write_atomic(folder / "table.csv", rows_to_csv(rows))
     write_atomic(folder / "table.md", table)
     return rows, table, figures
+
+
+def _call(fn: Any, *args: Any) -> Any:
+    """fn(*args): one pool for work of several functions."""
+    return fn(*args)
 
 
 def _run_cells(cells: list[Cell], folder: Path, options: GridOptions, progress) -> list[dict[str, Any]]:
