@@ -5,6 +5,8 @@ from a harness compiled here), at N states sampled around the plate sweep's star
 floor is MuJoCo stepping the experiment scene by itself, `mj_step(m, d, nstep=N)`. Parts and
 floor are interleaved over rounds and each part's time per call is divided by the same
 round's floor time per step (paired); the table gives median, min and max over the rounds.
+The whole closed loop (`Experiment(...).simulate()`, ARHFPC and PD, N ticks of 1 ms) runs in
+the same rounds, so the controller's share of a loop tick is its tick's time over its loop's.
 
     python benchmarks/bench_tick.py [--ticks N] [--rounds R]
 """
@@ -26,6 +28,7 @@ from puma_contact.control import make_controller
 from puma_contact.control.compiled import controller_advance, controller_compute
 from puma_contact.control.parts.linalg import matvec
 from puma_contact.control.parts.rbf import rbf_features
+from puma_contact.experiment.loop import Experiment
 from puma_contact.robot.model import load_scene_model, nominal_bias, nominal_coriolis, nominal_update
 from puma_contact.settings import resolve
 from puma_contact.tasks.tasks import make_task
@@ -71,7 +74,7 @@ def _tick(fns, nom, par, st, qs, qds, q_d, tcp_d):
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--ticks", type=int, default=20000)
+    p.add_argument("--ticks", type=int, default=5000)
     p.add_argument("--rounds", type=int, default=5)
     args = p.parse_args(argv)
     n = args.ticks
@@ -101,7 +104,13 @@ def main(argv: list[str] | None = None) -> int:
         c = controllers[kind]
         return lambda: _tick(c.nominal.fns, c.nominal.arrays, c.params, c.state, qs, qds, q0, tcp_d)
 
+    def loop(kind: str) -> Callable[[], None]:
+        settings = resolve(overrides={"controller": kind, "duration": n * s["dt"]})
+        return lambda: Experiment(settings).simulate(keep_rows=False)  # construction included
+
     parts: dict[str, Callable[[], None]] = {
+        "arhfpc closed loop, per tick": loop("arhfpc"),
+        "pd closed loop, per tick": loop("pd"),
         "arhfpc tick (compute + advance)": tick("arhfpc"),
         "pd tick (compute + advance)": tick("pd"),
         "nominal_update (M, G, TCP, J: 1 RNE)": lambda: _update(fns, nom, qs, qds),
@@ -129,6 +138,11 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|")
     for key, rs in ratios.items():
         print(f"| {key} | {statistics.median(rs):.3f} | {min(rs):.3f} | {max(rs):.3f} |")
+    print("the controller's share of a closed-loop tick (its tick / its loop's, paired per round):")
+    for kind in ("arhfpc", "pd"):
+        ticks, loops = ratios[f"{kind} tick (compute + advance)"], ratios[f"{kind} closed loop, per tick"]
+        shares = [c / lp for c, lp in zip(ticks, loops, strict=True)]
+        print(f"  {kind}: median {statistics.median(shares):.2f} (min {min(shares):.2f}, max {max(shares):.2f})")
     return 0
 
 
