@@ -17,7 +17,6 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
-import importlib.abc
 import importlib.machinery
 import os
 import re
@@ -43,6 +42,21 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
+# An import statement starts a line: its text, with its parenthesised names. Parsing these
+# alone, not the whole files, spares about 0.2 s of every run's start.
+_IMPORT_TEXT = re.compile(rb"^[ \t]*(?:import|from)[ \t][^\n(]*(?:\([^)]*\))?[^\n]*", re.M)
+
+
+def _import_statements(source: bytes) -> list[ast.stmt]:
+    """The import statements of a module's source (the nodes that matter; others may come
+    along). Text that only looks like one, such as a docstring's line, does not parse: then
+    the whole file is parsed and walked, so that no import is ever missed."""
+    try:
+        return [node for text in _IMPORT_TEXT.findall(source) for node in ast.parse(text.strip()).body]
+    except SyntaxError:
+        return [node for node in ast.walk(ast.parse(source)) if isinstance(node, ast.stmt)]
+
+
 def _imports(path: Path) -> set[Path]:
     """The package's files that `path` imports, anywhere in it (a function's own imports too)."""
     parts = ["puma_contact", *path.relative_to(_PACKAGE).with_suffix("").parts]
@@ -50,7 +64,7 @@ def _imports(path: Path) -> set[Path]:
         parts.pop()
     here = parts if path.name == "__init__.py" else parts[:-1]
     found: set[Path] = set()
-    for node in ast.walk(ast.parse(path.read_bytes())):
+    for node in _import_statements(path.read_bytes()):
         names: list[str] = []
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
@@ -195,8 +209,9 @@ def _patch(caching: ModuleType) -> None:
     caching.CacheImpl._locator_classes.insert(0, SourceKeyedLocator)
 
 
-class _PatchOnImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds numba's caching module with the normal finders and patches it once executed."""
+class _PatchOnImport:
+    """Finds numba's caching module with the normal finders and patches it once executed (a
+    meta path finder and loader by protocol: importlib.abc costs 20 ms at every start)."""
 
     def find_spec(self, name: str, path: Any, target: Any = None) -> importlib.machinery.ModuleSpec | None:
         if name != _CACHING:
@@ -206,7 +221,7 @@ class _PatchOnImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         if spec is None or spec.loader is None:
             return spec
         self._loader = spec.loader
-        spec.loader = self
+        spec.loader = self  # type: ignore[assignment]  # a Loader by protocol
         return spec
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:

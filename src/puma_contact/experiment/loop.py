@@ -83,14 +83,7 @@ PACE_STEP = 0.02  # s of wall time per chunk of a paced run (--realtime): the pa
 CLOCK_MISMATCH = -1  # run_ticks: the plant's clock is not the reference's (a bug, never a result)
 
 
-EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}
 T = TypeVar("T")
-
-
-def install_stop_handlers() -> None:
-    """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
 
 
 @contextlib.contextmanager
