@@ -14,7 +14,7 @@ from puma_contact.control.parts.saturation import saturate
 from puma_contact.control.state import FORCE_CMD, INTEGRAL, KI, KP
 from puma_contact.interfaces import Measurement
 from puma_contact.recording.signals import Layout
-from puma_contact.settings import CHOICES, flatten, resolve
+from puma_contact.settings import CHOICES, resolve
 from puma_contact.tasks.tasks import Reference
 
 
@@ -31,20 +31,6 @@ def test_the_controller_lists_are_the_table():
         assert CONTROLLERS[row.name] is row.cls
         assert row.cls.name == row.name and row.cls.kind == row.kind
         assert row.cls.internal_groups == row.internals
-
-
-@pytest.mark.parametrize("row", KINDS, ids=lambda row: row.name)
-def test_tunable_gains_are_positive_settings_with_two_decades(row):
-    """A log-uniform range needs a positive value: each tunable gain is a setting of the
-    schema whose paper value is > 0, and its default range spans 0.1x to 10x of it."""
-    flat = flatten(resolve(overrides={"controller": row.name, "preset": "paper"}))
-    assert row.tunable
-    for gain in row.tunable:
-        value = np.asarray(flat[gain.key], dtype=float)
-        assert np.all(value > 0), gain.key
-        low, high = gain.bounds(value)
-        np.testing.assert_allclose(np.log10(high / low), 2.0)
-        np.testing.assert_allclose(np.sqrt(low * high), value)
 
 
 @pytest.mark.parametrize("row", KINDS, ids=lambda row: row.name)

@@ -1,4 +1,4 @@
-"""Command line: `puma-contact run | compare | sweep | smoke | replay | info | settings | feasibility | wall-mjcf`.
+"""Command line: `puma-contact run|compare|sweep|tune|smoke|replay|info|settings|feasibility|wall-mjcf`.
 
 Bad input exits with code 2 and one line naming the setting; a run that ends in a fault
 exits with 3, one stopped by SIGINT or SIGTERM with 130 or 143.
@@ -375,10 +375,9 @@ def _open_grid_folder(folder: Path) -> FolderLock:
     return FolderLock(folder)
 
 
-def _grid_options(args: argparse.Namespace):
+def _check_backend(args: argparse.Namespace) -> None:
+    """--backend, --scheduler and --jobs of a grid or a tune."""
     from puma_contact.grid.backends import BACKENDS
-    from puma_contact.grid.compare import GridOptions
-    from puma_contact.grid.figures import FORMATS
 
     if args.backend not in BACKENDS:
         raise SettingsError(f"--backend {args.backend}: allowed values are {', '.join(BACKENDS)}")
@@ -390,6 +389,13 @@ def _grid_options(args: argparse.Namespace):
             raise SettingsError(f"--scheduler {args.scheduler}: expected local:N with N >= 1, or an address")
     if args.jobs < 1:
         raise SettingsError(f"--jobs {args.jobs}: must be >= 1")
+
+
+def _grid_options(args: argparse.Namespace):
+    from puma_contact.grid.compare import GridOptions
+    from puma_contact.grid.figures import FORMATS
+
+    _check_backend(args)
     if args.repeat < 1:
         raise SettingsError(f"--repeat {args.repeat}: must be >= 1")
     if args.figure_format not in FORMATS:
@@ -559,6 +565,93 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--figure-format", default="png", metavar="png|svg|pdf", help="file format of the figures")
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    import time
+
+    from puma_contact.grid.tune import OBJECTIVES, RECORD, STUDY_FILE, TuneOptions, run_tune
+
+    pairs = [settings_mod.parse_override(text) for text in args.set]
+    overrides = {k: v for k, v in pairs if not k.startswith("tune.")}
+    for key in ("controller", "duration", "config"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    base = settings_mod.resolve(overrides=overrides)
+    space = settings_mod.search_space(base, {k: v for k, v in pairs if k.startswith("tune.")})
+    if args.objective not in OBJECTIVES:
+        raise SettingsError(f"--objective {args.objective}: allowed values are {', '.join(OBJECTIVES)}")
+    if args.record not in RECORD:
+        raise SettingsError(f"--record {args.record}: allowed values are {', '.join(RECORD)}")
+    if args.trials < 1:
+        raise SettingsError(f"--trials {args.trials}: must be >= 1")
+    _check_backend(args)
+    from puma_contact.tasks.tasks import make_task
+
+    make_task(base)  # an unreachable wall or path is a SettingsError
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    folder = Path(args.out) if args.out is not None else Path("recordings") / f"tune_{base['controller']}_{stamp}"
+    check_path("--out", folder)
+    check_path("--out", folder / "x")
+    if folder.exists() and not folder.is_dir():
+        raise SettingsError(f"--out {folder}: is a file, expected a folder")
+    has_study = (folder / STUDY_FILE).exists()
+    if args.resume and not has_study:
+        raise SettingsError(f"--resume: {folder} holds no tune study ({STUDY_FILE})")
+    if not args.resume and folder.exists() and any(p.name != LOCK_NAME for p in folder.iterdir()):
+        what = f"holds a tune study ({STUDY_FILE})" if has_study else "is not empty"
+        raise SettingsError(f"--out {folder}: {what}; use --resume to continue it, or another folder")
+    options = TuneOptions(
+        base, tuple(space), args.trials, args.objective, args.seed, args.jobs, args.backend, args.scheduler, args.record
+    )
+    options.check()
+    if StopRequest.signal_name:
+        return _stopped_before_start()
+    _lock = _open_grid_folder(folder)  # held until the command returns
+    free = sum(not g.fixed for g in space)
+    print(
+        f"starting: tune {base['controller']}, {args.trials} trials of {base['duration']:g} s, "
+        f"{free} gains, minimising {args.objective} -> {folder}",
+        flush=True,
+    )
+    command = "puma-contact tune " + " ".join(sys.argv[2:])
+    try:
+        result = run_tune(options, folder, args.resume, lambda line: print(line, flush=True), command)
+    except GridInterrupted as exc:
+        print(f"puma-contact: tune stopped by {exc}; the study is kept in {folder} (--resume goes on)", file=sys.stderr)
+        return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
+    print(f"wrote {', '.join(str(p) for p in result.files)}")
+    if result.best is None:
+        print("tune: no trial completed, so no best gains", file=sys.stderr)
+        return EXIT_FAULT
+    best = result.best
+    print(f"best: trial {best['trial']}, {args.objective} {best['objective']:.4g}; --config {folder}/best.toml runs it")
+    return 0
+
+
+def _add_tune_options(p: argparse.ArgumentParser) -> None:
+    from puma_contact.grid.backends import default_jobs
+
+    p.add_argument("--controller", required=True, help="arhfpc | pd | smc | backstepping")
+    p.add_argument("--trials", type=int, required=True, metavar="N", help="the budget: trials that run to their end")
+    p.add_argument("--objective", default="i_rse", help="the metric to minimise (i_rse, force_rms, rms_e2, ...)")
+    _add_config_option(p)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a setting of every trial, or a gain's range: tune.CONTROLLER.GAIN=[low, high] as factors "
+        "(experiments/search_space.toml)",
+    )
+    p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time of every trial")
+    p.add_argument("--jobs", type=int, default=default_jobs(), help="trials at a time (default: all cores)")
+    p.add_argument("--backend", default="local", help="local (process pool, default) | dask")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a scheduler address, or local:N")
+    p.add_argument("--out", metavar="FOLDER", help="output folder (default: recordings/tune_<controller>_<time>)")
+    p.add_argument("--resume", action="store_true", help="continue the study in --out")
+    p.add_argument("--seed", type=int, default=0, help="the sampler's seed")
+    p.add_argument("--record", default="metrics", help="none | metrics (the best trial recorded) | full (every trial)")
+
+
 def cmd_settings(args: argparse.Namespace) -> int:
     s, sources = settings_mod.resolve_sources(overrides=_overrides(args))
     print("# puma-contact settings: the resolved settings; each value's source is its comment")
@@ -693,6 +786,9 @@ def build_parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="print the model summary")
     _add_run_options(info)
     info.set_defaults(func=cmd_info)
+    tune = sub.add_parser("tune", help="tune one controller's gains (Optuna TPE), write best.toml and trials.csv")
+    _add_tune_options(tune)
+    tune.set_defaults(func=cmd_tune)
     shown = sub.add_parser("settings", help="print the resolved settings as TOML, with each value's source")
     _add_run_options(shown)
     shown.set_defaults(func=cmd_settings)

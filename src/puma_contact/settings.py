@@ -88,6 +88,7 @@ NON_NEGATIVE = (
     "arhfpc.dki_step",
 )
 REFERENCE_PRESET = "paper"
+SEARCH_SPACE = "search_space.toml"  # experiments/: the gains `tune` varies (not a run setting)
 MAX_DT = 0.001  # s: EXPERIMENT.md section 4
 MIN_DT = 1e-6  # s: a smaller physics step would take hours per simulated second
 MAX_TASK_AMPLITUDE = 1e3
@@ -310,7 +311,8 @@ def _file_kind(path: Path) -> str:
 def configs(folder: Path | None = None) -> list[str]:
     """Names of the experiment files shipped in experiments/ (not defaults or scenarios)."""
     files = (folder or experiments_dir()).glob("*.toml")
-    return sorted(p.stem for p in files if p.stem != "defaults" and not p.stem.startswith("scenario"))
+    not_configs = ("defaults", Path(SEARCH_SPACE).stem)
+    return sorted(p.stem for p in files if p.stem not in not_configs and not p.stem.startswith("scenario"))
 
 
 def _config_label(path: Path, folder: Path) -> str:
@@ -397,13 +399,13 @@ def resolve_sources(
     return validate(settings), sources
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
         return json.dumps(value)  # a TOML basic string has JSON's escapes
     if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
     return repr(value)
 
 
@@ -415,7 +417,7 @@ def to_toml(settings: Settings, sources: dict[str, str] | None = None) -> str:
     flat = flatten(settings)
 
     def line(key: str, leaf: str) -> str:
-        text = f"{'# ' if key == 'config' else ''}{leaf} = {_toml_value(flat[key])}"
+        text = f"{'# ' if key == 'config' else ''}{leaf} = {toml_value(flat[key])}"
         return f"{text:35s} # {sources[key]}" if sources else text
 
     top = [line(k, k) for k in flat if "." not in k]
@@ -426,6 +428,62 @@ def to_toml(settings: Settings, sources: dict[str, str] | None = None) -> str:
             tables.setdefault(table, []).append(line(key, leaf))
     parts = ["\n".join(top)] + [f"[{t}]\n" + "\n".join(lines) for t, lines in tables.items()]
     return "\n\n".join(parts) + "\n"
+
+
+# ----------------------------------------------------------------------- tune's search space
+
+
+@dataclass(frozen=True)
+class GainRange:
+    """One gain `tune` varies: the setting `key`, drawn log-uniform as a factor from `low` to
+    `high` of its resolved value (fixed at `low` when low == high)."""
+
+    key: str
+    low: float
+    high: float
+
+    @property
+    def fixed(self) -> bool:
+        return self.low == self.high
+
+
+def _gain_key(controller: str, name: str) -> str:
+    """tune.pd.kp -> pd.kp, tune.pd.force_pi.kp0 -> force_pi.kp0."""
+    rest = name.removeprefix(f"tune.{controller}.")
+    return rest if "." in rest else f"{controller}.{rest}"
+
+
+def search_space(settings: Settings, overrides: dict[str, Any], folder: Path | None = None) -> list[GainRange]:
+    """The gains `tune` varies for the settings' controller: its table of
+    experiments/search_space.toml, then the `tune.CONTROLLER.GAIN=[low, high]` overrides."""
+    controller = settings["controller"]
+    table = _load_toml((folder or experiments_dir()) / SEARCH_SPACE).get(controller)
+    if table is None:
+        raise SettingsError(f"controller {controller!r}: {SEARCH_SPACE} has no search space for it")
+    schema = {f"tune.{controller}.{k}": v for k, v in flatten(table).items()}
+    ranges = dict(schema)
+    for key, value in overrides.items():
+        if key not in schema:
+            raise _unknown(key, list(schema))
+        ranges[key] = _coerce(key, value, schema[key])
+    flat = flatten(settings)
+    space = []
+    for name, (low, high) in ranges.items():
+        if not (math.isfinite(low) and math.isfinite(high) and low > 0):
+            raise SettingsError(f"setting {name}={[low, high]!r}: a log-uniform range needs finite bounds > 0")
+        if low > high:
+            raise SettingsError(f"setting {name}={[low, high]!r}: needs low <= high (low == high fixes the gain)")
+        key = _gain_key(controller, name)
+        values = flat[key] if isinstance(flat[key], list) else [flat[key]]
+        if not all(v > 0 for v in values):
+            raise SettingsError(f"setting {key}={flat[key]!r}: tune scales it log-uniform, so it must be > 0")
+        space.append(GainRange(key, low, high))
+    return space
+
+
+def scaled(value: Any, factor: float) -> Any:
+    """A gain (a number or a per-joint list) times a factor."""
+    return [v * factor for v in value] if isinstance(value, list) else value * factor
 
 
 # ----------------------------------------------------------------------- typed sections

@@ -1,11 +1,11 @@
 """The built-in controller kinds, one row each: everything the package needs to run a kind.
 
 A row names its `choices.ControllerKind` (the name a run's `controller` setting gives and
-the id the compiled tick branches on), its internals (label, size) in record order, its
-params builder (its own fields of `ControllerParams`) and the gains a tuner may vary. Its
-`CompiledController` subclass is made from the row. `settings.CHOICES["controller"]` and
-`plugins.BUILT_IN` take the names from `ControllerKind`, `control.CONTROLLERS` the classes
-from here; a test checks that every kind has exactly one row, in id order.
+the id the compiled tick branches on), its internals (label, size) in record order and its
+params builder (its own fields of `ControllerParams`); the gains `tune` varies are declared
+in experiments/search_space.toml. Its `CompiledController` subclass is made from the row.
+`settings.CHOICES["controller"]` and `plugins.BUILT_IN` take the names from `ControllerKind`,
+`control.CONTROLLERS` the classes from here; a test checks that every kind has exactly one row, in id order.
 """
 
 from __future__ import annotations
@@ -22,22 +22,6 @@ from puma_contact.settings import ControlSettings
 
 
 @dataclass(frozen=True)
-class Gain:
-    """A gain a tuner may vary: the setting `key`, drawn log-uniform from `low` to `high`
-    times its value in the paper's settings (two decades around it by default)."""
-
-    key: str
-    low: float = 0.1
-    high: float = 10.0
-
-    def bounds(self, paper_value: float) -> tuple[float, float]:
-        return paper_value * self.low, paper_value * self.high
-
-
-FORCE_PI_GAINS = (Gain("force_pi.kp0"), Gain("force_pi.ki0"))  # the baselines' PI force loop (41)
-
-
-@dataclass(frozen=True)
 class Kind:
     """One built-in controller kind; `cls` is made from the other fields."""
 
@@ -45,7 +29,6 @@ class Kind:
     doc: str
     internals: tuple[tuple[str, int], ...]
     params: Callable[[ControlSettings], dict[str, Any]]
-    tunable: tuple[Gain, ...]
     cls: type[CompiledController] = field(init=False, repr=False, compare=False)
 
     @property
@@ -70,30 +53,23 @@ KINDS: tuple[Kind, ...] = (
         "The paper's adaptive robust hybrid force/position controller (control/arhfpc.py).",
         arhfpc.INTERNALS,
         arhfpc.params,
-        tuple(
-            Gain(f"arhfpc.{k}")
-            for k in ("k0", "k1", "k2", "ka", "observer_gain", "adaptation_gain", "kp0", "ki0", "dkp_step", "dki_step")
-        ),
     ),
     Kind(
         ControllerKind.pd,
         "The PD baseline (61) (control/pd.py).",
         SHARED_INTERNALS,
         pd.params,
-        (Gain("pd.kp"), Gain("pd.kd"), *FORCE_PI_GAINS),
     ),
     Kind(
         ControllerKind.smc,
         "The sliding-mode baseline (62) (control/smc.py).",
         smc.INTERNALS,
         smc.params,
-        (Gain("smc.ks1"), Gain("smc.ks2"), *FORCE_PI_GAINS),
     ),
     Kind(
         ControllerKind.backstepping,
         "The backstepping baseline (63) (control/backstepping.py).",
         SHARED_INTERNALS,
         backstepping.params,
-        (Gain("backstepping.kb1"), Gain("backstepping.kb2"), *FORCE_PI_GAINS),
     ),
 )

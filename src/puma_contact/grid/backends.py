@@ -157,7 +157,7 @@ def map_in_processes(fn: Callable[..., Any], items: list[tuple], jobs: int) -> l
             check_stop()
             results.append(fn(*item))
         return results
-    pool = _worker_pool(min(jobs, len(items)))
+    pool = worker_pool(min(jobs, len(items)))
     futures = [pool.submit(fn, *item) for item in items]
     try:
         pending = set(futures)
@@ -165,17 +165,17 @@ def map_in_processes(fn: Callable[..., Any], items: list[tuple], jobs: int) -> l
             _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             check_stop()
     except GridInterrupted:
-        _stop_workers(pool)
+        stop_workers(pool)
         raise
     pool.shutdown(wait=True)
     return [future.result() for future in futures]
 
 
-def _worker_pool(workers: int) -> ProcessPoolExecutor:
+def worker_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
+def stop_workers(pool: ProcessPoolExecutor) -> None:
     """SIGTERM the pool's live workers (a run in progress closes its recording), then wait."""
     for process in list(getattr(pool, "_processes", {}).values()):
         if process.is_alive():
@@ -190,7 +190,7 @@ def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, 
             yield i, worker(cell)
             check_stop()
         return
-    pool = _worker_pool(jobs)
+    pool = worker_pool(jobs)
     futures = {pool.submit(worker, cell): i for i, cell in enumerate(cells)}
     reported = set()
     try:
@@ -206,7 +206,7 @@ def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, 
     except GridInterrupted:
         for future in futures:
             future.cancel()
-        _stop_workers(pool)
+        stop_workers(pool)
         # Runs that finished (or stopped at the signal) after the last look still get their rows.
         for future, i in futures.items():
             row = _outcome(cells[i], future) if future not in reported and future.done() else None
@@ -219,27 +219,9 @@ def _local(cells: list[Cell], jobs: int, worker: Worker) -> Iterator[tuple[int, 
 
 def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[int, dict[str, Any]]]:
     """(index, row) as runs finish on a Dask cluster; a run whose workers keep dying is 'lost'."""
-    try:
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise settings_mod.SettingsError(
-            "--backend dask needs the cluster extra: pip install 'puma-contact[cluster]'"
-        ) from None
-    cluster = None
-    if scheduler.startswith("local:"):
-        cluster = LocalCluster(
-            n_workers=int(scheduler.split(":", 1)[1]),
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            raise SettingsError(f"--scheduler {scheduler}: cannot connect ({str(exc).splitlines()[0]})") from None
+    from dask.distributed import as_completed
+
+    client, cluster = dask_client(scheduler)
     try:
         # No retries: a retry would meet the first attempt's recording and hide its error.
         futures = {client.submit(worker, cell, pure=False): i for i, cell in enumerate(cells)}
@@ -257,6 +239,30 @@ def _dask(cells: list[Cell], scheduler: str, worker: Worker) -> Iterator[tuple[i
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def dask_client(scheduler: str) -> tuple[Any, Any]:
+    """(client, cluster) for --scheduler: `local:N` starts N worker processes here (the
+    cluster, else None); an address connects to a running scheduler."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise settings_mod.SettingsError(
+            "--backend dask needs the cluster extra: pip install 'puma-contact[cluster]'"
+        ) from None
+    if scheduler.startswith("local:"):
+        cluster = LocalCluster(
+            n_workers=int(scheduler.split(":", 1)[1]),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout=DASK_CONNECT_TIMEOUT), None
+    except (OSError, TimeoutError) as exc:
+        raise SettingsError(f"--scheduler {scheduler}: cannot connect ({str(exc).splitlines()[0]})") from None
 
 
 class ResultsLog:

@@ -10,6 +10,7 @@ fault is marked where it ended, and each figure carries its provenance in a foot
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -332,3 +333,62 @@ def sweep_figures(
         _save(fig, path, footer)
         written.append(path)
     return written
+
+
+def tune_figures(
+    rows: list[dict[str, Any]],
+    space: tuple,
+    objective: str,
+    folder: Path,
+    settings: dict[str, Any],
+    command: str | None = None,
+) -> list[Path]:
+    """A tune's optimisation history (every trial's objective and the best so far) and a
+    slice per free gain (the objective against the gain's factor), failed trials marked."""
+    footer = provenance_footer(settings, command)
+    color = controller_color(settings["controller"])
+    number = np.array([r["trial"] for r in rows])
+    value = np.array([float(r["objective"]) if r["status"] == "completed" else np.nan for r in rows])
+    ok = np.isfinite(value)
+    failed = np.array([r["status"] not in ("completed", "interrupted") for r in rows])
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.plot(number[ok], value[ok], "o", color=color, ms=4, label=f"{objective} of a trial")
+    if ok.any():
+        best = np.fmin.accumulate(np.where(ok, value, np.inf))
+        shown = np.isfinite(best)
+        ax.step(number[shown], best[shown], where="post", color="black", lw=1.2, label="best so far")
+        ax.set_yscale("log")
+        low = np.nanmin(value)
+        ax.plot(number[failed], np.full(failed.sum(), low), "x", color=FAULT_COLOR, label="failed trial")
+    ax.set_xlabel("trial")
+    ax.set_ylabel(objective)
+    ax.set_title(f"tune {settings['controller']}: {objective} per trial ({ok.sum()} of {len(rows)} completed)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    history = folder / "history.png"
+    _save(fig, history, footer)
+    free = [g for g in space if not g.fixed]
+    if not free:
+        return [history]
+    cols = min(4, len(free))
+    nrows = math.ceil(len(free) / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(3.2 * cols, 2.8 * nrows), squeeze=False, sharey=True)
+    for ax, gain in zip(axes.flat, free, strict=False):
+        factor = np.array([float(r[f"{gain.key}_factor"]) for r in rows])
+        ax.scatter(factor[ok], value[ok], c=number[ok], cmap="viridis", s=12)
+        ax.set_xscale("log")
+        ax.set_xlim(gain.low, gain.high)
+        if ok.any():
+            ax.set_yscale("log")
+            ax.plot(factor[failed], np.full(failed.sum(), np.nanmin(value)), "x", color=FAULT_COLOR, ms=5)
+        ax.set_xlabel(f"{gain.key} (x its value)", fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(free) :]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(objective)
+    title = f"tune {settings['controller']}: {objective} against each gain (colour: trial number; x: failed)"
+    fig.suptitle(title, fontsize=10)
+    gains = folder / "gains.png"
+    _save(fig, gains, footer)
+    return [history, gains]
