@@ -336,7 +336,7 @@ def _rows(study, options: TuneOptions) -> list[dict[str, Any]]:
     for t in study.get_trials(deepcopy=False):
         a = t.user_attrs
         row: dict[str, Any] = {"trial": t.number, "status": a.get("status", INTERRUPTED), "reason": a.get("reason", "")}
-        row["objective"] = a.get(options.objective, math.nan)
+        row["objective"] = math.nan if t.value is None else t.value  # as told to the sampler: none if failed
         row.update({g.key: settings_mod.toml_value(a["settings"][g.key]) for g in options.space})
         row.update({f"{g.key}_factor": t.params.get(g.key, g.low) for g in options.space})
         row.update({k: a.get(k, math.nan) for k in METRIC_KEYS})
