@@ -113,7 +113,7 @@ def test_best_toml_reproduces_the_best_trial_exactly(faulting_tune):
 
 def _tune(folder: Path, record: str, *extra: str):
     return start(
-        "tune", "--controller", "pd", "--trials", "6", "--config", "paper_sim", "--duration", "10", "--jobs", "1",
+        "tune", "--controller", "pd", "--trials", "6", "--config", "paper_sim", "--duration", "4", "--jobs", "1",
         "--seed", "5", "--record", record, "--out", str(folder), *extra, cwd=folder.parent,
     )  # fmt: skip
 

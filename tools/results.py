@@ -34,6 +34,8 @@ SETTINGS = {  # name: (title, extra command-line options)
     "table": ("the physical table below (`--config table`)", ["--config", "table"]),
 }
 SWEEP = [0.0, 0.1, 0.25, 0.5, 1.0]
+CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
+TUNE_SEED = 0  # every controller's tune: the same budget and seed (issue 29)
 
 
 DOCUMENT = ROOT / "docs" / "results.md"
@@ -212,7 +214,8 @@ def why(cell: str, ideal: dict, d_max: float, task_decides: bool) -> str:
 CLAIMS = [
     (
         "ARHFPC has the smallest I_RSE in scenarios 1, 2 and 3 (Table 4)",
-        "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1",
+        "smallest I_RSE (68) of the four controllers in each scenario at d_scale 1, with Table 1's gains and with "
+        "each controller's tuned ones (`puma-contact tune`: the same budget each, scenario 1, d_scale 1)",
     ),
     (
         "The MDO tracks d quickly (Fig. 2)",
@@ -321,6 +324,61 @@ def run_setting(name: str, extra: list[str], work: Path, duration: float, jobs: 
     return out
 
 
+def run_tuned(name: str, extra: list[str], work: Path, duration: float, jobs: int, log: list[str], budget) -> dict:
+    """Every controller tuned with the same budget (scenario 1, d_scale 1: the setting's
+    defaults), then compared with its best gains in the three scenarios at `duration`."""
+    trials, tune_duration = budget
+    out = {}
+    for c in CONTROLLERS:
+        folder = work / name / f"tune_{c}"
+        sh(
+            ["tune", "--controller", c, "--trials", str(trials), "--duration", f"{tune_duration:g}"]
+            + ["--seed", str(TUNE_SEED), "--jobs", str(jobs), "--record", "none", *extra, "--out", str(folder)],
+            log,
+        )
+        best, compare = folder / "best.toml", work / name / f"tuned_{c}"
+        if best.exists():  # no best when no trial completed
+            sh(
+                ["compare", "--controllers", c, "--config", str(best), "--duration", f"{duration:g}"]
+                + ["--jobs", str(jobs), "--out", str(compare)],
+                log,
+            )
+        out[c] = compare if best.exists() else None
+    return out
+
+
+def tuned_rows(tuned: dict) -> list[dict] | None:
+    """The tuned compares' rows of every controller; None if a controller has none."""
+    if any(folder is None for folder in tuned.values()):
+        return None
+    return [r for folder in tuned.values() for r in rows_of(folder)]
+
+
+def tuned_table(paper: Path | None, tuned: dict) -> str:
+    """Table 1 gains beside each controller's tuned gains, per scenario: I_RSE and what the
+    tuned optimum gives up (the joints' RMS errors, the force RMS error)."""
+    paper_rows = rows_of(paper) if paper is not None and (paper / "results.csv").exists() else []
+    header = ["controller", "scenario", "I_RSE Table 1", "I_RSE tuned", "RMS e1, e2, e3 [rad] Table 1"]
+    header += ["RMS e1, e2, e3 [rad] tuned", "force RMS [N] Table 1", "force RMS [N] tuned", "tuned status"]
+
+    def cells(row: dict | None) -> tuple[str, str, str]:
+        if row is None:
+            return "n/a", "n/a", "n/a"
+        errors = ", ".join(f"{num(row, k):.3g}" for k in ("rms_e1", "rms_e2", "rms_e3"))
+        return f"{num(row, 'i_rse'):.4g}", errors, f"{num(row, 'force_rms'):.3g}"
+
+    lines = []
+    for c, folder in tuned.items():
+        rows = rows_of(folder) if folder is not None else []
+        for s in (1, 2, 3):
+            mine = next((r for r in rows if r["scenario"] == str(s)), None)
+            before = next((r for r in paper_rows if r["controller"] == c and r["scenario"] == str(s)), None)
+            (i0, e0, f0), (i1, e1, f1) = cells(before), cells(mine)
+            status = "no trial completed" if folder is None else (mine or {}).get("status", "n/a")
+            lines.append([c, str(s), i0, i1, e0, e1, f0, f1, status])
+    return markdown_table(header, lines)
+
+
 VARIANTS = [  # name, title, extra settings: each against the same runs without it
     ("contact", "ARHFPC's second preset (`contact`)", ["--set", "preset=contact"]),
     ("scaled", "saturation = scaled", ["--set", "saturation=scaled"]),
@@ -409,7 +467,13 @@ def claims(results: dict) -> list[list[str]]:
                     name == "paper_sim",
                 )
             task_decides = title.startswith(("ARHFPC has the smallest", "The force follows"))
-            row.append(why(cell, r["ideal"], r["feasibility"]["d_max"], task_decides))
+            cell = why(cell, r["ideal"], r["feasibility"]["d_max"], task_decides)
+            if title.startswith("ARHFPC has the smallest") and "tuned" in r:
+                rows_tuned = tuned_rows(r["tuned"])
+                cell += "; tuned: " + (
+                    claim_smallest_i_rse(rows_tuned) if rows_tuned else "n/a (a tune found no gains)"
+                )
+            row.append(cell)
         row.append(rule)
         table.append(row)
     return table
@@ -473,6 +537,18 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
         ):
             table = (r["folders"][label] / "table.md").read_text().replace(f"{ROOT}/", "")
             parts += [f"### Compare at {text}", "", table.strip(), ""]
+        if "tuned" in r:
+            trials, tune_duration = r["budget"]
+            parts += [
+                "### Table 1 gains and tuned gains, d_scale = 1",
+                "",
+                f"Each controller tuned by `puma-contact tune` with the same budget ({trials} trials of "
+                f"{tune_duration:g} s, scenario 1, d_scale 1, seed {TUNE_SEED}, minimising I_RSE), then compared "
+                f"with its best gains (`--config tune_C/best.toml`, {duration:g} s) beside the runs above.",
+                "",
+                tuned_table(r["folders"]["d1"], r["tuned"]),
+                "",
+            ]
         sweep = r["folders"]["sweep"]
         csv_name = next(sweep.glob("sweep_*.csv")).name
         parts += [
@@ -516,8 +592,8 @@ def headline(table: list[list[str]]) -> list[str]:
     for row in table[:3] + table[4:6]:
         parts = []
         for i, name in enumerate(SETTINGS):
-            cell = row[1 + i]
-            verdict = cell.split(":")[0]
+            cell, _, tuned = row[1 + i].partition("; tuned: ")
+            verdict = cell.split(":")[0] + (f", tuned {tuned.split(':')[0]}" if tuned else "")
             cause = cell.split("why: ")[1] if "why: " in cell else ""
             cause = re.sub(r"\s*\([^)]*\)", "", cause).replace("the ", "")  # the causes, without their numbers
             parts.append(f"{name} {verdict}" + (f" ({cause})" if cause else ""))
@@ -541,6 +617,11 @@ def main() -> int:
     parser.add_argument(
         "--reuse", action="store_true", help="keep the outputs already in --work (only rewrite the document)"
     )
+    parser.add_argument("--tune-trials", type=int, default=40, help="every controller's tune budget: trials")
+    parser.add_argument("--tune-duration", type=float, default=10.0, help="and simulated seconds per trial")
+    parser.add_argument(
+        "--only-tuned", action="store_true", help="run only the tunes and their compares into --work, print the tables"
+    )
     args = parser.parse_args()
     global REUSE
     REUSE = args.reuse
@@ -548,9 +629,17 @@ def main() -> int:
         shutil.rmtree(args.work)
     started = time.strftime("%Y-%m-%d")
     results, logs = {}, {}
+    budget = (args.tune_trials, args.tune_duration)
+    if args.only_tuned:
+        for name, (title, extra) in SETTINGS.items():
+            tuned = run_tuned(name, extra, args.work, args.duration, args.jobs, [], budget)
+            print(f"## {title}\n\n{tuned_table(args.work / name / 'compare_d1', tuned)}\n")
+        return 0
     for name, (_, extra) in SETTINGS.items():
         logs[name] = []
         results[name] = run_setting(name, extra, args.work, args.duration, args.jobs, logs[name])
+        results[name]["tuned"] = run_tuned(name, extra, args.work, args.duration, args.jobs, logs[name], budget)
+        results[name]["budget"] = budget
     logs["variants"] = []
     results["variants"] = run_variants(args.work, args.duration, args.jobs, logs["variants"])
     args.out.write_text(document(results, logs, args.duration, started))

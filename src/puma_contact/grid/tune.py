@@ -111,6 +111,7 @@ def run_trial(settings: Settings, path: Path | None) -> dict[str, Any]:
         result = run_recorded(settings, path, force=True)
     row: dict[str, Any] = {"status": result.status, "reason": result.reason}
     row.update({k: result.metrics[k] for k in METRIC_KEYS})
+    row["sim_time"] = result.sim_time  # a failed trial's metrics cover this much
     row["wall_time"] = time.perf_counter() - start
     return row
 
@@ -196,7 +197,7 @@ def _outcome(future: Any) -> dict[str, Any] | None:
         if type(exc).__name__ == "CancelledError":
             return None
         reason = f"{type(exc).__name__}: {exc}".splitlines()[0]
-        return {"status": "lost", "reason": reason, **dict.fromkeys(METRIC_KEYS, math.nan), "wall_time": math.nan}
+        return {"status": "lost", "reason": reason, **dict.fromkeys((*METRIC_KEYS, "sim_time", "wall_time"), math.nan)}
 
 
 @dataclass
@@ -206,11 +207,31 @@ class TuneResult:
     files: list[Path]
 
 
+def _storage(path: Path):
+    """The study's SQLite file, in WAL mode without an fsync per commit: a trial's dozen
+    commits then cost microseconds, not tens of milliseconds each; a killed client still
+    loses nothing (only a power cut can take the last commits)."""
+    import optuna
+    from sqlalchemy import event
+
+    storage = optuna.storages.RDBStorage(f"sqlite:///{path.resolve()}")
+
+    def pragmas(connection, _record) -> None:
+        cursor = connection.cursor()
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA synchronous=NORMAL")
+        cursor.close()
+
+    event.listen(storage.engine, "connect", pragmas)
+    storage.engine.dispose()  # the connection opened before the listener is dropped
+    return storage
+
+
 def _open_study(options: TuneOptions, folder: Path, resume: bool):
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = optuna.storages.RDBStorage(f"sqlite:///{(folder / STUDY_FILE).resolve()}")
+    storage = _storage(folder / STUDY_FILE)
     identity = options.identity()
     if resume:
         study = optuna.load_study(study_name=STUDY_NAME, storage=storage)
@@ -304,12 +325,10 @@ def _run_round(study, asked: list, options: TuneOptions, folder: Path, pool, rep
                 trial.set_user_attr("status", INTERRUPTED)
                 study.tell(trial, state=optuna.trial.TrialState.FAIL)
                 continue
-            status, reason = _verdict(row, options.objective)
-            for key in ("status", "reason"):
-                row[key] = {"status": status, "reason": reason}[key]
-            for key, value in row.items():
-                trial.set_user_attr(key, value)
-            if status == "completed":
+            row["status"], row["reason"] = _verdict(row, options.objective)
+            trial.set_user_attr("status", row["status"])
+            trial.set_user_attr("result", row)  # one commit for the metrics
+            if row["status"] == "completed":
                 study.tell(trial, float(row[options.objective]))
             else:
                 study.tell(trial, state=optuna.trial.TrialState.FAIL)
@@ -334,13 +353,12 @@ def _rows(study, options: TuneOptions) -> list[dict[str, Any]]:
     """One row per trial: number, status, reason, objective, the gains, the metrics, wall time."""
     rows = []
     for t in study.get_trials(deepcopy=False):
-        a = t.user_attrs
+        a = dict(t.user_attrs.get("result", {}), settings=t.user_attrs["settings"])
         row: dict[str, Any] = {"trial": t.number, "status": a.get("status", INTERRUPTED), "reason": a.get("reason", "")}
         row["objective"] = math.nan if t.value is None else t.value  # as told to the sampler: none if failed
         row.update({g.key: settings_mod.toml_value(a["settings"][g.key]) for g in options.space})
         row.update({f"{g.key}_factor": t.params.get(g.key, g.low) for g in options.space})
-        row.update({k: a.get(k, math.nan) for k in METRIC_KEYS})
-        row["wall_time"] = a.get("wall_time", math.nan)
+        row.update({k: a.get(k, math.nan) for k in (*METRIC_KEYS, "sim_time", "wall_time")})
         rows.append(row)
     return rows
 
@@ -379,7 +397,7 @@ def _finish(study, options: TuneOptions, folder: Path, command: str, report: Cal
         if options.record == "metrics":
             again = run_trial(settings, folder / f"{BEST_MCAP}.mcap")
             files.append(folder / f"{BEST_MCAP}.mcap")
-            same = all(_same(again[k], trial.user_attrs[k]) for k in METRIC_KEYS)
+            same = all(_same(again[k], trial.user_attrs["result"][k]) for k in METRIC_KEYS)
             report(
                 f"{BEST_MCAP}.mcap: trial {trial.number} run again and recorded; "
                 + ("its metrics are the trial's" if same else "WARNING: its metrics differ from the trial's")
