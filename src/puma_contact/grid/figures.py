@@ -358,8 +358,9 @@ def tune_figures(
         shown = np.isfinite(best)
         ax.step(number[shown], best[shown], where="post", color="black", lw=1.2, label="best so far")
         ax.set_yscale("log")
-        low = np.nanmin(value)
-        ax.plot(number[failed], np.full(failed.sum(), low), "x", color=FAULT_COLOR, label="failed trial")
+        if failed.any():  # at the lowest value: a failed trial has none
+            low = np.nanmin(value)
+            ax.plot(number[failed], np.full(failed.sum(), low), "x", color=FAULT_COLOR, label="failed trial")
     ax.set_xlabel("trial")
     ax.set_ylabel(objective)
     ax.set_title(f"tune {settings['controller']}: {objective} per trial ({ok.sum()} of {len(rows)} completed)")

@@ -390,7 +390,7 @@ def _finish(study, options: TuneOptions, folder: Path, command: str, report: Cal
         header = (
             f"# puma-contact tune: the best of {_finished(study)} trials of {options.base['controller']}"
             f" (trial {trial.number}, {options.objective} = {trial.value!r}).\n"
-            f"# {command}\n# Run it again with: puma-contact run --config {BEST_TOML}.toml\n"
+            f"# {command}\n# Run it again with: puma-contact run --config {folder / BEST_TOML}.toml\n"
         )
         write_atomic(folder / f"{BEST_TOML}.toml", header + settings_mod.to_toml(settings))
         files.append(folder / f"{BEST_TOML}.toml")
