@@ -629,10 +629,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def _add_tune_options(p: argparse.ArgumentParser) -> None:
     from puma_contact.grid.backends import default_jobs
+    from puma_contact.grid.tune import OBJECTIVES, RECORD
 
     p.add_argument("--controller", required=True, help="arhfpc | pd | smc | backstepping")
     p.add_argument("--trials", type=int, required=True, metavar="N", help="the budget: trials that run to their end")
-    p.add_argument("--objective", default="i_rse", help="the metric to minimise (i_rse, force_rms, rms_e2, ...)")
+    p.add_argument("--objective", default="i_rse", help=f"the metric to minimise: {' | '.join(OBJECTIVES)}")
     _add_config_option(p)
     p.add_argument(
         "--set",
@@ -648,8 +649,10 @@ def _add_tune_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a scheduler address, or local:N")
     p.add_argument("--out", metavar="FOLDER", help="output folder (default: recordings/tune_<controller>_<time>)")
     p.add_argument("--resume", action="store_true", help="continue the study in --out")
-    p.add_argument("--seed", type=int, default=0, help="the sampler's seed")
-    p.add_argument("--record", default="metrics", help="none | metrics (the best trial recorded) | full (every trial)")
+    p.add_argument("--seed", type=int, default=0, help="the sampler's seed (default: 0)")
+    p.add_argument(
+        "--record", default="metrics", help=f"{' | '.join(RECORD)}: metrics records the best trial, full every one"
+    )
 
 
 def cmd_settings(args: argparse.Namespace) -> int:
