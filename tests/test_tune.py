@@ -109,6 +109,11 @@ def test_best_toml_reproduces_the_best_trial_exactly(faulting_tune):
     assert result.status == "completed"
     for key in METRIC_KEYS:  # the CSV holds repr() of each float: equal text is the same number
         assert str(result.metrics[key]) == best[key], key
+    # A compare of another scenario with --config best.toml gets that scenario's disturbance.
+    # Regression: a full dump of the settings pinned scenario 1's tau_d_amplitude (1.5) in all three.
+    other = resolve(overrides={"scenario": 2, "config": str(folder / "best.toml")})
+    assert other["tau_d_amplitude"] == resolve(scenario=2)["tau_d_amplitude"] == 5.0
+    assert other["pd"]["kp"] == float(best["pd.kp"])
 
 
 def _tune(folder: Path, record: str, *extra: str):

@@ -370,6 +370,15 @@ def _write_trials(study, options: TuneOptions, folder: Path) -> list[dict[str, A
     return rows
 
 
+def experiment_file(settings: Settings) -> Settings:
+    """The settings as an experiment file: scenario, preset and every value that differs from
+    what those two give (a full dump would pin the scenario's values in every scenario)."""
+    chosen = {"scenario": settings["scenario"], "preset": settings["preset"]}
+    plain = settings_mod.flatten(settings_mod.resolve(overrides=chosen))
+    own = {k: v for k, v in settings_mod.flatten(settings).items() if k in chosen or (k != "config" and v != plain[k])}
+    return settings_mod.unflatten(own)
+
+
 def _same(a: Any, b: Any) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
 
@@ -391,8 +400,10 @@ def _finish(study, options: TuneOptions, folder: Path, command: str, report: Cal
             f"# puma-contact tune: the best of {_finished(study)} trials of {options.base['controller']}"
             f" (trial {trial.number}, {options.objective} = {trial.value!r}).\n"
             f"# {command}\n# Run it again with: puma-contact run --config {folder / BEST_TOML}.toml\n"
+            "# The settings that differ from the defaults with this scenario and preset: so a compare of\n"
+            "# other scenarios with --config gets their own values for the rest.\n"
         )
-        write_atomic(folder / f"{BEST_TOML}.toml", header + settings_mod.to_toml(settings))
+        write_atomic(folder / f"{BEST_TOML}.toml", header + settings_mod.to_toml(experiment_file(settings)))
         files.append(folder / f"{BEST_TOML}.toml")
         if options.record == "metrics":
             again = run_trial(settings, folder / f"{BEST_MCAP}.mcap")
