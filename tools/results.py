@@ -1,7 +1,13 @@
 """Regenerate docs/results.md: run the commands it quotes, then write their outputs into it.
 
-    python tools/results.py                  # about 15 minutes on 2 cores
+    python tools/results.py                  # about 15 minutes on 2 cores, plus the tunes
     python tools/results.py --duration 5     # a quick look (the numbers then differ)
+    python tools/results.py --only-tuned --work /tmp/t --duration 1 --tune-trials 4 --tune-duration 1
+
+The tunes: every controller in every setting gets the same budget (--tune-trials of
+--tune-duration s, 12 tunes of 40 trials of 10 s by default: 480 trials, about 10 minutes at
+benchmarks/bench_tune.py's rate), then a compare with its best gains. --only-tuned runs only
+those into --work and prints their tables (the Table 1 columns need the full run's compares).
 
 Nothing in docs/results.md is typed by hand: every table is a command's own output file
 (table.md, the sweep CSV, feasibility.json), and every cell of the claims table is computed
