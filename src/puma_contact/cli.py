@@ -676,6 +676,7 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
 def cmd_tune(args: argparse.Namespace) -> int:
     import time
 
+    from puma_contact.grid.backends import GridInterrupted
     from puma_contact.grid.tune import OBJECTIVES, RECORD, STUDY_FILE, TuneOptions, run_tune
 
     pairs = [settings_mod.parse_override(text) for text in args.set]
@@ -713,30 +714,34 @@ def cmd_tune(args: argparse.Namespace) -> int:
     options.check()
     if StopRequest.signal_name:
         return _stopped_before_start()
-    _lock = _open_grid_folder(folder)  # held until the command returns
-    free = sum(not g.fixed for g in space)
-    print(
-        f"starting: tune {base['controller']}, {args.trials} trials of {base['duration']:g} s, "
-        f"{free} gains, minimising {args.objective} -> {folder}",
-        flush=True,
-    )
-    command = "puma-contact tune " + " ".join(sys.argv[2:])
-    try:
-        result = run_tune(options, folder, args.resume, lambda line: print(line, flush=True), command)
-    except GridInterrupted as exc:
-        print(f"puma-contact: tune stopped by {exc}; the study is kept in {folder} (--resume goes on)", file=sys.stderr)
-        return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
-    print(f"wrote {', '.join(str(p) for p in result.files)}")
-    if result.best is None:
-        print("tune: no trial completed, so no best gains", file=sys.stderr)
-        return EXIT_FAULT
-    best = result.best
-    print(f"best: trial {best['trial']}, {args.objective} {best['objective']:.4g}; --config {folder}/best.toml runs it")
-    return 0
+    with _open_grid_folder(folder):  # held until the command returns
+        free = sum(not g.fixed for g in space)
+        print(
+            f"starting: tune {base['controller']}, {args.trials} trials of {base['duration']:g} s, "
+            f"{free} gains, minimising {args.objective} -> {folder}",
+            flush=True,
+        )
+        command = _shown_command("tune", args.argv[1:])
+        try:
+            result = run_tune(options, folder, args.resume, lambda line: print(line, flush=True), command)
+        except GridInterrupted as exc:
+            print(
+                f"puma-contact: tune stopped by {exc}; the study is kept in {folder} (--resume goes on)",
+                file=sys.stderr,
+            )
+            return EXIT_CODES.get(str(exc), EXIT_INTERRUPTED)
+        print(f"wrote {', '.join(str(p) for p in result.files)}")
+        if result.best is None:
+            print("tune: no trial completed, so no best gains", file=sys.stderr)
+            return EXIT_FAULT
+        best = result.best
+        print(
+            f"best: trial {best['trial']}, {args.objective} {best['objective']:.4g}; --config {folder}/best.toml runs it"
+        )
+        return 0
 
 
 def _add_tune_options(p: argparse.ArgumentParser) -> None:
-    from puma_contact.grid.backends import default_jobs
     from puma_contact.grid.tune import OBJECTIVES, RECORD
 
     p.add_argument("--controller", required=True, help="arhfpc | pd | smc | backstepping")
@@ -837,8 +842,6 @@ def _add_video_options(p: argparse.ArgumentParser, option: str, text: str) -> No
     p.add_argument("--fps", type=float, default=video.DEFAULT_FPS, help="with --video: frames per second")
     p.add_argument("--camera", default=video.DEFAULT_CAMERA, help=f"with --video: {' | '.join(video.CAMERAS)}")
     p.add_argument("--size", default="{}x{}".format(*video.DEFAULT_SIZE), metavar="WxH", help="with --video: pixels")
-    from puma_contact.grid.backends import default_jobs
-
     p.add_argument(
         "--jobs", type=int, default=default_jobs(), help="with --video: worker processes that draw the frames"
     )

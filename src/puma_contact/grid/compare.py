@@ -252,12 +252,13 @@ def run_compare(
     # the ideal trackers in the same pool after them: with 3 scenarios on 2 workers they fill
     # the second worker's wait for the third scenario's figures. A signal in this phase stops
     # the command too, and the tables come last.
-    ideal_work = [(ideal_tracker, settings_mod.resolve(overrides=dict(overrides, scenario=s))) for s in scenarios]
+    scenario_settings = {s: settings_mod.resolve(overrides=dict(overrides, scenario=s)) for s in scenarios}
+    ideal_work = [(ideal_tracker, st) for st in scenario_settings.values()]
     done = map_in_processes(_call, [(scenario_figures, *item) for item in work] + ideal_work, options.jobs)
     figures = [path for paths in done[: len(work)] for path in paths]
     ideal = dict(zip(scenarios, done[len(work) :], strict=True))
     check_stop()
-    table = compare_table(rows, command, ideal, {s: st for s, (st,) in zip(scenarios, scenario_settings, strict=True)})
+    table = compare_table(rows, command, ideal, scenario_settings)
     write_atomic(folder / "table.csv", rows_to_csv(rows))
     write_atomic(folder / "table.md", table)
     return rows, table, figures

@@ -453,7 +453,7 @@ def tune_figures(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     history = folder / "history.png"
-    _save(fig, history, footer)
+    save_figure(fig, history, footer)
     free = [g for g in space if not g.fixed]
     if not free:
         return [history]
@@ -477,5 +477,5 @@ def tune_figures(
     title = f"tune {settings['controller']}: {objective} against each gain (colour: trial number; x: failed)"
     fig.suptitle(title, fontsize=10)
     gains = folder / "gains.png"
-    _save(fig, gains, footer)
+    save_figure(fig, gains, footer)
     return [history, gains]
