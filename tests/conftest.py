@@ -4,6 +4,7 @@ numba caches it on disk, so the workers and the CLI runs that tests start as sub
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import subprocess
@@ -89,3 +90,30 @@ def cli_process(
         text=True,
         timeout=timeout,
     )
+
+
+# ------------------------------------------------------------------ offscreen rendering
+
+
+@functools.cache
+def _gl_problem() -> str | None:
+    from puma_contact.recording.video import gl_backend
+    from puma_contact.settings import SettingsError
+
+    try:
+        gl_backend()
+    except SettingsError as exc:
+        return str(exc)
+    return None
+
+
+@pytest.fixture
+def needs_gl() -> None:
+    """For tests that draw frames. A machine without a headless GL driver (a fresh one may have
+    none) skips them, saying what to install; with PUMA_CONTACT_REQUIRE_GL=1, as in CI, whose
+    .ci/run installs the drivers, they fail instead."""
+    problem = _gl_problem()
+    if problem is not None:
+        if os.environ.get("PUMA_CONTACT_REQUIRE_GL") == "1":
+            pytest.fail(problem)
+        pytest.skip(problem)

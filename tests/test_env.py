@@ -139,6 +139,7 @@ print(f"{(first != later).any(axis=2).mean():.4f}")
 """
 
 
+@pytest.mark.usefixtures("needs_gl")
 def test_render_returns_a_frame_that_follows_the_arm():
     """Headless through EGL (MUJOCO_GL is read when mujoco is imported: a fresh process)."""
     env = {**os.environ, "MUJOCO_GL": "egl"}

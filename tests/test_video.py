@@ -48,6 +48,7 @@ def test_frame_times_take_the_last_tick_at_or_before_each_frame():
     assert rows.tolist() == [0, 125, 250, 375, 500, 625, 750, 875, 1000, 1125, 1250, 1375]
 
 
+@pytest.mark.usefixtures("needs_gl")
 def test_frames_show_the_recorded_motion(recording):
     source = video.read_source(recording, fps=2.0)
     frames = source.frames
@@ -78,6 +79,7 @@ def test_overlay_writes_its_lines_into_the_frame():
     assert not one[:60].any()  # the text sits at the bottom, below the scene's upper half
 
 
+@pytest.mark.usefixtures("needs_gl")
 def test_replay_video_has_the_frame_count_and_size(recording, tmp_path):
     out = tmp_path / "v.mp4"
     done = cli("replay", str(recording), "--video", str(out), "--fps", "8", "--jobs", "2", cwd=tmp_path)
@@ -122,6 +124,7 @@ def test_bad_video_options_are_one_line(recording, tmp_path, capsys, option, val
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.usefixtures("needs_gl")
 def test_run_video_renders_the_new_recording(tmp_path):
     done = cli(
         "run", "--controller", "pd", "--duration", "0.5", "--out", "r.mcap", "--video", "r.mp4", "--fps", "6",

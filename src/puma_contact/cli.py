@@ -735,9 +735,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
             print("tune: no trial completed, so no best gains", file=sys.stderr)
             return EXIT_FAULT
         best = result.best
-        print(
-            f"best: trial {best['trial']}, {args.objective} {best['objective']:.4g}; --config {folder}/best.toml runs it"
-        )
+        found = f"{args.objective} {best['objective']:.4g}"
+        print(f"best: trial {best['trial']}, {found}; --config {folder}/best.toml runs it")
         return 0
 
 

@@ -437,7 +437,8 @@ def tune_figures(
     value = np.array([float(r["objective"]) if r["status"] == "completed" else np.nan for r in rows])
     ok = np.isfinite(value)
     failed = np.array([r["status"] not in ("completed", "interrupted") for r in rows])
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, axes = new_figure(1, 1, (8, 4.5))
+    ax = axes[0, 0]
     ax.plot(number[ok], value[ok], "o", color=color, ms=4, label=f"{objective} of a trial")
     if ok.any():
         best = np.fmin.accumulate(np.where(ok, value, np.inf))
@@ -451,7 +452,7 @@ def tune_figures(
     ax.set_ylabel(objective)
     ax.set_title(f"tune {settings['controller']}: {objective} per trial ({ok.sum()} of {len(rows)} completed)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    legend_below(fig, axes)
     history = folder / "history.png"
     save_figure(fig, history, footer)
     free = [g for g in space if not g.fixed]
@@ -459,7 +460,7 @@ def tune_figures(
         return [history]
     cols = min(4, len(free))
     nrows = math.ceil(len(free) / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(3.2 * cols, 2.8 * nrows), squeeze=False, sharey=True)
+    fig, axes = new_figure(nrows, cols, (3.2 * cols, 2.8 * nrows), sharey=True)
     for ax, gain in zip(axes.flat, free, strict=False):
         factor = np.array([float(r[f"{gain.key}_factor"]) for r in rows])
         ax.scatter(factor[ok], value[ok], c=number[ok], cmap="viridis", s=12)
