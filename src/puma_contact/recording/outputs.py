@@ -76,6 +76,14 @@ def make_folder(option: str, folder: Path) -> None:
         raise OutputError(f"{option} {folder}: cannot create the folder ({describe(exc)})") from None
 
 
+def temporary_file(path: Path, suffix: str) -> tuple[int, Path]:
+    """A new temporary file beside `path` (fd, name), with the mode open() would give it
+    (0666 & ~umask), not mkstemp's 0600: it is renamed into place as `path`."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.fchmod(fd, 0o666 & ~_UMASK)
+    return fd, Path(tmp)
+
+
 def open_exclusive(option: str, path: Path, force: bool) -> BinaryIO:
     """Open a new file for writing that no other writer holds.
 
@@ -85,8 +93,7 @@ def open_exclusive(option: str, path: Path, force: bool) -> BinaryIO:
     try:
         if not force:
             return open(path, "xb")
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".new", dir=path.parent)
-        os.fchmod(fd, 0o666 & ~_UMASK)  # as open() would, not mkstemp's 0600
+        fd, tmp = temporary_file(path, ".new")
         os.replace(tmp, path)
         return os.fdopen(fd, "wb")
     except FileExistsError:
@@ -100,19 +107,18 @@ def write_new(path: Path, data: bytes, replace: bool = False) -> None:
 
     A crash never leaves a half file at `path`; without replace an existing file is an
     OutputError and is left as it is."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.fchmod(fd, 0o666 & ~_UMASK)
+    fd, tmp = temporary_file(path, ".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
         try:
-            link_into_place(Path(tmp), path, replace)
+            link_into_place(tmp, path, replace)
         except FileExistsError:
             raise OutputError(f"{path}: the file exists (another writer?; use --force to overwrite)") from None
     finally:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
 
 
 def link_into_place(tmp: Path, path: Path, replace: bool) -> None:

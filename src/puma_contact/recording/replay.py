@@ -10,10 +10,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import subprocess
-import tempfile
 from pathlib import Path
 
-from puma_contact.recording.outputs import describe, link_into_place
+from puma_contact.recording.outputs import describe, link_into_place, temporary_file
 from puma_contact.recording.readback import RecordingError, read_recording
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.settings import SettingsError, recording_settings, unflatten, validate
@@ -41,11 +40,10 @@ def replay_mcap(path: Path, targets: RerunTargets, force: bool = False) -> str:
     tmp = None
     if save is not None:
         try:
-            fd, name = tempfile.mkstemp(prefix=f".{save.name}.", suffix=".part", dir=save.parent)
+            fd, tmp = temporary_file(save, ".part")
         except OSError as exc:
             raise SettingsError(f"--save {save}: cannot write into {save.parent} ({describe(exc)})") from None
         os.close(fd)
-        tmp = Path(name)
         targets = dataclasses.replace(targets, save=str(tmp))
     try:
         line, warning = _log(path, rec, settings, targets)
