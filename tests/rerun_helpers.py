@@ -29,6 +29,22 @@ def cli_args(*args: str) -> list[str]:
     return [sys.executable, "-m", "puma_contact", *args]
 
 
+# A run's process dumps every thread's stack on SIGABRT (faulthandler), so that a run that
+# does not end within its bound shows where it was.
+DUMPING_ENV = {**os.environ, "PYTHONFAULTHANDLER": "1"}
+
+
+def communicate_or_dump(proc: subprocess.Popen, timeout: float) -> tuple[str, str]:
+    """proc.communicate(timeout), but a process still running then is aborted and the test
+    fails with its threads' stacks (proc must have been started with DUMPING_ENV)."""
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)
+        _, err = proc.communicate(timeout=30)
+        raise AssertionError(f"still running after {timeout} s; its threads:\n{str(err)[-6000:]}") from None
+
+
 cli = cli_process  # Rerun's SDK keeps process-wide state (its recordings and threads): a process per command
 
 

@@ -17,7 +17,18 @@ import pyarrow as pa
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
-from rerun_helpers import RERUN_EXE, HeadlessServer, Rrd, cli, cli_args, free_port, wait_for_port, wait_until_stable
+from rerun_helpers import (
+    DUMPING_ENV,
+    RERUN_EXE,
+    HeadlessServer,
+    Rrd,
+    cli,
+    cli_args,
+    communicate_or_dump,
+    free_port,
+    wait_for_port,
+    wait_until_stable,
+)
 
 from puma_contact.recording.readback import read_recording
 from puma_contact.recording.rerun_log import FORCE_SERIES, TORQUE_SERIES
@@ -285,10 +296,11 @@ def test_rerun_serve_delivers_the_run_to_a_client(work):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env=DUMPING_ENV,
     )
     client = None
     try:
-        wait_for_port(port, run, timeout=20)
+        wait_for_port(port, run, timeout=120)  # the start (imports) took 20 s with both cores busy
         client = subprocess.Popen(
             [
                 RERUN_EXE,
@@ -304,10 +316,10 @@ def test_rerun_serve_delivers_the_run_to_a_client(work):
             stderr=subprocess.STDOUT,
             start_new_session=True,
         )
-        out, err = run.communicate(timeout=40)
+        out, err = communicate_or_dump(run, timeout=240)  # a bound for a stall, not the run's time (0.5 s)
         assert run.returncode == 0, err[-2000:]
         assert "status: completed" in out
-        client.communicate(timeout=15)  # it stops when the stream disconnects
+        client.communicate(timeout=60)  # it stops when the stream disconnects
         assert client.returncode == 0
     finally:
         for p in (run, client):
