@@ -19,8 +19,18 @@ from typing import BinaryIO
 from puma_contact.settings import SettingsError
 
 LOCK_NAME = ".puma-contact.lock"
-_UMASK = os.umask(0)
+_UMASK = os.umask(0)  # the umask at import: the fallback where /proc does not tell it
 os.umask(_UMASK)
+
+
+def umask() -> int:
+    """The process's umask now, read without setting it (setting it, even for a moment,
+    would give a file another thread creates meanwhile the wrong mode)."""
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(line.split()[1], 8) for line in f if line.startswith("Umask:"))
+    except (OSError, StopIteration, ValueError, IndexError):
+        return _UMASK
 
 
 class OutputError(SettingsError):
@@ -80,7 +90,7 @@ def temporary_file(path: Path, suffix: str) -> tuple[int, Path]:
     """A new temporary file beside `path` (fd, name), with the mode open() would give it
     (0666 & ~umask), not mkstemp's 0600: it is renamed into place as `path`."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
-    os.fchmod(fd, 0o666 & ~_UMASK)
+    os.fchmod(fd, 0o666 & ~umask())
     return fd, Path(tmp)
 
 
