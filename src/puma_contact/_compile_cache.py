@@ -31,6 +31,7 @@ from typing import Any
 _PACKAGE = Path(__file__).resolve().parent
 _CACHING = "numba.core.caching"
 _TAG = "puma_contact-"  # a cache folder of ours: _TAG + the first 16 hex digits of the digest
+PLUGIN_KEY = "__puma_contact_plugin_key__"  # a function's attribute: the key of the plugin code it runs
 _said: set[str] = set()  # the notices printed in this process (each at most once)
 
 
@@ -138,6 +139,10 @@ def _patch(caching: ModuleType) -> None:
             self.uncached = root is None  # no folder could be written: nothing is cached
             self.notice = ""  # said at the first compile, so that --version stays quiet
             sub = Path(py_file).resolve().parent.relative_to(_PACKAGE)
+            # The loop specialised for a compiled plugin (experiment/plugin_loop.py) runs code
+            # from outside the package too: a folder of its own, keyed by that code as well.
+            plugin = getattr(py_func, PLUGIN_KEY, None)
+            sub = Path("plugins", plugin) if plugin else sub
             self._cache_path = str(_folder(root or Path(tempfile.gettempdir())) / sub)
 
         def get_cache_path(self) -> str:

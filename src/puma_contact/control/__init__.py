@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from puma_contact.control.base import CompiledController, HybridController
 from puma_contact.control.kinds import KINDS
+from puma_contact.control.plugin_compiled import CompiledPlugin
 from puma_contact.settings import Settings, SettingsError, control_settings
 
-CONTROLLERS: dict[str, type[HybridController]] = {k.name: k.cls for k in KINDS}
+CONTROLLERS: dict[str, type[CompiledController]] = {k.name: k.cls for k in KINDS}
 
 
 def one_line(exc: BaseException) -> str:
@@ -16,24 +17,25 @@ def one_line(exc: BaseException) -> str:
 
 
 def make_controller(settings: Settings) -> HybridController:
-    """The run's controller. A compiled (built-in) one gets its section of the settings; one
-    written in Python, such as a plugin (an entry point or a class given to the Python API),
-    gets the whole resolved settings."""
+    """The run's controller. A compiled one (built in, or a compiled plugin) gets its section
+    of the settings; one written in Python, such as a plugin (an entry point or a class
+    given to the Python API), gets the whole resolved settings."""
     name = settings["controller"]
     if name in CONTROLLERS:
-        cls: type[HybridController] = CONTROLLERS[name]
-    else:
-        from puma_contact.plugins import find_controller
+        return CONTROLLERS[name](control_settings(settings))
+    from puma_contact.plugins import find_controller
 
-        try:
-            cls = find_controller(name)
-        except KeyError:
-            raise
-        except Exception as exc:  # a plugin that does not import: one line, exit 2
-            raise SettingsError(f"controller {name}: cannot be loaded ({one_line(exc)})") from None
-    if issubclass(cls, CompiledController):
-        return cls(control_settings(settings))
     try:
+        cls: type[HybridController] = find_controller(name)
+    except KeyError:
+        raise
+    except Exception as exc:  # a plugin that does not import: one line, exit 2
+        raise SettingsError(f"controller {name}: cannot be loaded ({one_line(exc)})") from None
+    try:
+        if issubclass(cls, CompiledPlugin):
+            return cls(control_settings(settings))
         return cls(settings)
+    except SettingsError:
+        raise
     except Exception as exc:  # a plugin whose constructor raises: one line, exit 2
         raise SettingsError(f"controller {name}: cannot be built ({one_line(exc)})") from None

@@ -71,6 +71,44 @@ def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -
 
 
 @njit(cache=True, inline="always")
+def hybrid_begin(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    force: float,
+    q_d: np.ndarray,
+    qd_d: np.ndarray,
+    tcp_d: np.ndarray,
+    force_d: float,
+) -> None:
+    """The shared part before a kind's position law: the nominal model at the measured
+    state, x1~ (14), x1~' and the force loop's torque (41)-(45) into `st`."""
+    nominal_update(fns, nom, q, qd)
+    position_error(par.literal, par.cartesian, q, q_d, nom.tcp, tcp_d, nom.jac, st.x1_err)
+    # x1~' from the measured position's rate (slip included); on the first tick, from q'.
+    for i in range(3):
+        if st.flags[FIRST]:
+            st.x1_err_rate[i] = qd[i] - qd_d[i]
+        else:
+            st.x1_err_rate[i] = (q[i] - st.q_prev[i]) / par.period - qd_d[i]
+    st.q_prev[:] = q
+    st.force[MEASURED] = force
+    st.force[FORCE_CMD] = force_command(par, st, force, force_d)
+    force_torque(nom.jac, st.force[FORCE_CMD], par.into, st.force_torque)
+
+
+@njit(cache=True, inline="always")
+def hybrid_sum(st: ControllerState, out: np.ndarray) -> np.ndarray:
+    """The hybrid sum (46) of the position law's st.tau_cmd and the force loop's torque, into `out`."""
+    for i in range(3):
+        out[i] = st.tau_cmd[i] + st.force_torque[i]  # (46)
+    return out
+
+
+@njit(cache=True, inline="always")
 def controller_compute(
     fns: MjFunctions,
     nom: NominalArrays,
@@ -87,18 +125,7 @@ def controller_compute(
     out: np.ndarray,
 ) -> np.ndarray:
     """The commanded torque of this tick (before saturation), into `out`."""
-    nominal_update(fns, nom, q, qd)
-    position_error(par.literal, par.cartesian, q, q_d, nom.tcp, tcp_d, nom.jac, st.x1_err)
-    # x1~' from the measured position's rate (slip included); on the first tick, from q'.
-    for i in range(3):
-        if st.flags[FIRST]:
-            st.x1_err_rate[i] = qd[i] - qd_d[i]
-        else:
-            st.x1_err_rate[i] = (q[i] - st.q_prev[i]) / par.period - qd_d[i]
-    st.q_prev[:] = q
-    st.force[MEASURED] = force
-    st.force[FORCE_CMD] = force_command(par, st, force, force_d)
-    force_torque(nom.jac, st.force[FORCE_CMD], par.into, st.force_torque)
+    hybrid_begin(fns, nom, par, st, q, qd, force, q_d, qd_d, tcp_d, force_d)
     if par.kind == ControllerKind.arhfpc:
         arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
     elif par.kind == ControllerKind.pd:
@@ -113,9 +140,7 @@ def controller_compute(
     else:
         coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
         backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
-    for i in range(3):
-        out[i] = st.tau_cmd[i] + st.force_torque[i]  # (46)
-    return out
+    return hybrid_sum(st, out)
 
 
 @njit(cache=True, inline="always")

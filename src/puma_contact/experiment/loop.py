@@ -57,6 +57,7 @@ from puma_contact.experiment.faults import (
     fault_checks,
 )
 from puma_contact.experiment.metrics import MetricsAccumulator
+from puma_contact.experiment.plugin_loop import ticks_for
 from puma_contact.experiment.sinks import BackgroundSinks, BlockSink
 from puma_contact.interfaces import RunFault, StopRequest
 from puma_contact.plant.plant import (
@@ -325,14 +326,14 @@ def run_ticks(
     return n, NO_FAULT, 0, 0.0
 
 
-def compiled_loop_is_cached() -> bool:
+def compiled_loop_is_cached(ticks: Any = run_ticks) -> bool:
     """Whether numba's on-disk cache holds the compiled loop (it compiles once per install)."""
-    return Path(run_ticks._cache._cache_file._index_path).exists()  # type: ignore[attr-defined]  # numba's
+    return Path(ticks._cache._cache_file._index_path).exists()  # numba's
 
 
-def compile_notice() -> bool:
+def compile_notice(ticks: Any = run_ticks) -> bool:
     """Say so before the one-time compilation, which takes tens of seconds; True if it is due."""
-    if compiled_loop_is_cached():
+    if compiled_loop_is_cached(ticks):
         return False
     print(
         "puma-contact: compiling the control loop for this installation (once, about 20-60 s) ...",
@@ -377,6 +378,7 @@ class Experiment:
         self.plant = Plant(plant_settings(settings))
         self.task = make_task(settings)
         self.controller = make_controller(settings)
+        self._run_ticks = ticks_for(run_ticks, self.controller)  # a compiled plugin's own
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
         self.substeps = round(settings["control_period"] / settings["dt"])
         self.ticks = round(settings["duration"] / settings["control_period"])
@@ -405,11 +407,11 @@ class Experiment:
         if compiled:
             # Compile (once per install) or load the compiled loop before the clock starts,
             # so that the run's speed is the loop's own.
-            compiling, begin = not compiled_loop_is_cached(), time.perf_counter()
+            compiling, begin = not compiled_loop_is_cached(self._run_ticks), time.perf_counter()
             try:
                 with _signals_abort() if compiling else contextlib.nullcontext():
                     if compiling:
-                        compile_notice()  # after the handlers: a signal at the notice aborts too
+                        compile_notice(self._run_ticks)  # after the handlers: a signal at the notice aborts too
                     self._compiled_chunk(block, 0, self._references(0.0, 0))
             except KeyboardInterrupt:
                 reason = f"{StopRequest.signal_name or 'SIGINT'} during the compile"
@@ -501,7 +503,7 @@ class Experiment:
         assert isinstance(ctrl, CompiledController)
         times, ref = chunk.times, chunk.ref
         plant.sync_clock()
-        done, code, index, value = run_ticks(
+        done, code, index, value = self._run_ticks(
             plant.fns,
             plant.arrays,
             ctrl.nominal.arrays,

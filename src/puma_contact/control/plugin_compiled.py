@@ -1,0 +1,113 @@
+"""Compiled plugins: a controller from outside the package whose tick runs inside the
+compiled loop, like a built-in's, instead of on the Python path.
+
+A compiled plugin subclasses `CompiledPlugin` and declares, like a built-in kind:
+- `make_params(config)`: its parameters, a named tuple (the built-ins' `ControllerParams`, built
+  by `state.controller_params`, or a tuple of its own), from the run's control section;
+- `make_state(params)` and `reset_state(state, params)`: its state, a named tuple of arrays
+  changed in place (a tuple of its own may hold a `ControllerState` to reuse the shared
+  parts of control/compiled.py);
+- `internal_groups`: (label, size) of what `internals` writes, in record order;
+- three numba-compiled (`njit`) functions with the signatures of control/compiled.py's
+  `controller_compute`, `controller_advance` and `controller_internals`:
+      compute_fn(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d, out) -> out
+      advance_fn(fns, nom, par, st, applied) -> None
+      internals_fn(par, st, out) -> None
+  (`compute`, `advance` and `internals` are the controller's methods, which call them.)
+The compiled loop is specialised for the plugin (experiment/plugin_loop.py). Each function
+is compiled for the loop's argument types when the controller is built, so a function that
+does not compile, or takes other arguments, is one line (a SettingsError) before the run.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import typeof
+from numba.core.dispatcher import Dispatcher
+
+from puma_contact.control.base import CompiledController, nominal_model
+from puma_contact.interfaces import Measurement
+from puma_contact.robot.model import N_JOINTS
+from puma_contact.settings import ControlSettings, SettingsError
+from puma_contact.tasks.tasks import Reference
+
+FUNCTIONS = ("compute_fn", "advance_fn", "internals_fn")  # what a compiled plugin defines
+
+
+def _first_line(exc: BaseException) -> str:
+    """The informative line of a numba error (its first lines name the pipeline step)."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    useful = [line for line in lines if not line.startswith(("Failed in", "During:", "File ", "^"))]
+    return f"{type(exc).__name__}: {(useful or lines or [''])[0]}"
+
+
+class CompiledPlugin(CompiledController):
+    """The base of a compiled plugin; see the module's docstring for what a subclass declares."""
+
+    name = "compiled_plugin"
+    params: Any  # the plugin's own named tuples (make_params, make_state)
+    state: Any
+    compute_fn: Dispatcher  # njit functions, set by the subclass
+    advance_fn: Dispatcher
+    internals_fn: Dispatcher
+
+    @staticmethod
+    def make_params(config: ControlSettings) -> tuple:
+        raise NotImplementedError
+
+    @staticmethod
+    def make_state(params: tuple) -> tuple:
+        raise NotImplementedError
+
+    @staticmethod
+    def reset_state(state: tuple, params: tuple) -> None:
+        raise NotImplementedError
+
+    def __init__(self, config: ControlSettings) -> None:
+        self.nominal = nominal_model(config)
+        self.period = config.control_period
+        self.params = type(self).make_params(config)
+        self.state = type(self).make_state(self.params)
+        self.reset()
+        self._compile()
+
+    def _compile(self) -> None:
+        """Compile the three functions for the loop's argument types: a wrong one is one line."""
+        nom, vector = self.nominal, np.zeros(N_JOINTS)
+        args = {
+            "compute_fn": (nom.fns, nom.arrays, self.params, self.state, vector, vector, 0.0)
+            + (vector, vector, vector, vector, 0.0, vector),
+            "advance_fn": (nom.fns, nom.arrays, self.params, self.state, vector),
+            "internals_fn": (self.params, self.state, np.zeros(self.internals_size)),
+        }
+        for name, arguments in args.items():
+            fn = getattr(type(self), name, None)
+            if not isinstance(fn, Dispatcher):
+                raise SettingsError(f"controller {self.name}: {name} must be a numba njit function, not {fn!r}")
+            try:
+                fn.compile(tuple(typeof(a) for a in arguments))
+            except Exception as exc:  # numba's typing and lowering errors
+                raise SettingsError(
+                    f"controller {self.name}: {name} does not compile for the loop's arguments ({_first_line(exc)})"
+                ) from None
+
+    def reset(self) -> None:
+        type(self).reset_state(self.state, self.params)
+
+    # Called from Python (tests, the Python API), the very functions the loop runs.
+    def compute(self, meas: Measurement, ref: Reference) -> np.ndarray:
+        nom = self.nominal
+        return type(self).compute_fn(
+            nom.fns, nom.arrays, self.params, self.state, meas.q, meas.qd, meas.force,
+            ref.q, ref.qd, ref.qdd, ref.tcp, ref.force, np.empty(N_JOINTS),
+        )  # fmt: skip
+
+    def advance(self, applied: np.ndarray) -> None:
+        type(self).advance_fn(self.nominal.fns, self.nominal.arrays, self.params, self.state, applied)
+
+    def internals(self) -> np.ndarray:
+        out = np.empty(self.internals_size)
+        type(self).internals_fn(self.params, self.state, out)
+        return out
