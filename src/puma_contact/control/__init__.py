@@ -35,7 +35,7 @@ def make_controller(settings: Settings) -> HybridController:
         if issubclass(cls, CompiledPlugin):
             return cls(control_settings(settings))
         return cls(settings)
-    except SettingsError:
-        raise
+    except SettingsError as exc:  # a compiled plugin's function that does not compile
+        raise SettingsError(f"controller {name}: {exc}") from None
     except Exception as exc:  # a plugin whose constructor raises: one line, exit 2
         raise SettingsError(f"controller {name}: cannot be built ({one_line(exc)})") from None

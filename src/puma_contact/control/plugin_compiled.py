@@ -85,12 +85,12 @@ class CompiledPlugin(CompiledController):
         for name, arguments in args.items():
             fn = getattr(type(self), name, None)
             if not isinstance(fn, Dispatcher):
-                raise SettingsError(f"controller {self.name}: {name} must be a numba njit function, not {fn!r}")
+                raise SettingsError(f"{name} must be a numba njit function, not a {type(fn).__name__}")
             try:
                 fn.compile(tuple(typeof(a) for a in arguments))
             except Exception as exc:  # numba's typing and lowering errors
                 raise SettingsError(
-                    f"controller {self.name}: {name} does not compile for the loop's arguments ({_first_line(exc)})"
+                    f"{name} does not compile for the loop's arguments ({_first_line(exc)})"
                 ) from None
 
     def reset(self) -> None:
