@@ -13,6 +13,8 @@ Variants, each over the same simulated duration (--duration, default 5 s; 1 ms s
   arhfpc no rec (incl setup) Experiment(settings) + simulate(), timed together
   arhfpc MCAP                runner.run_recorded(settings, x.mcap), the whole call timed
   arhfpc MCAP + rrd          run_recorded(..., rerun=RerunTargets(save=x.rrd)), whole call timed
+  gravity_pd compiled plugin examples/my_compiled_controller.py, as "<controller> no recording";
+                             also against "pd no recording", the built-in of the same work
 
 Then (--grid, default on) the compare grid (4 controllers x 3 scenarios, --grid-duration)
 at jobs 1 and 2, and optionally (--full-compare) `puma-contact compare --duration 30 --jobs 2`
@@ -52,6 +54,7 @@ from puma_contact.control.pd import pd_law
 from puma_contact.experiment.loop import Experiment
 from puma_contact.experiment.runner import run_recorded
 from puma_contact.grid.compare import GridOptions, run_compare
+from puma_contact.plugins import register_controller
 from puma_contact.recording import recorder as recording
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.robot.model import load_scene_model
@@ -66,6 +69,8 @@ NOREC_SETUP = "arhfpc no recording (incl. setup)"
 MCAP = "arhfpc MCAP"
 MCAP_RRD = "arhfpc MCAP + rrd"
 PYTHON_PD = "pd, Python callback path"
+COMPILED_PLUGIN = "gravity_pd compiled plugin"  # examples/my_compiled_controller.py
+PLUGIN_TARGET = 1.10  # issue 23: the compiled plugin's wall time within 10 % of the built-in pd's
 BUDGETS = {MCAP: 1.3, MCAP_RRD: 1.6}  # the issue's budgets, wall time against no recording
 # Targets of the compiled loop (issue 12), wall time per simulated second over the floor's.
 TARGETS = {**{f"{c} no recording": 2.5 for c in CONTROLLERS}, MCAP: 3.0, MCAP_RRD: 4.0}
@@ -198,12 +203,21 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
     variants = [Variant(FLOOR, floor), Variant(PYLOOP, python_loop)]
     variants += [Variant(norec(c), closed_loop(c)) for c in CONTROLLERS]
     variants += [Variant(PYTHON_PD, python_path)]
+    variants += [Variant(COMPILED_PLUGIN, closed_loop(register_controller(compiled_plugin())))]
     variants += [
         Variant(NOREC_SETUP, norec_with_setup),
         Variant(MCAP, recorded(False)),
         Variant(MCAP_RRD, recorded(True)),
     ]
     return variants
+
+
+def compiled_plugin() -> type:
+    """The example's compiled gravity PD (examples/ is not a package)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    from my_compiled_controller import GravityPDCompiled
+
+    return GravityPDCompiled
 
 
 class PythonPD(HybridController):
@@ -265,6 +279,12 @@ def analyse(variants: list[Variant], dt: float) -> dict:
             entry["budget"] = BUDGETS[v.name]
             entry["within_budget"] = entry["x_no_recording"]["median"] <= BUDGETS[v.name]
         out[v.name] = entry
+    # The compiled plugin against the built-in of the same work (PD; its gravity term is a
+    # copy of G^(q), which the nominal model computes for every controller), paired per round.
+    built_in = per_sim(by_name[norec("pd")])
+    out[COMPILED_PLUGIN]["x_built_in"] = summary(
+        [w / b for w, b in zip(per_sim(by_name[COMPILED_PLUGIN]), built_in, strict=False)]
+    )
     return out
 
 
@@ -313,6 +333,11 @@ def loop_table(stats: dict, duration: float, rounds: int) -> str:
     for name, target in TARGETS.items():
         xf = stats[name]["x_floor"]["median"]
         out.append(f"  {name:<34} {xf:6.2f}x  target {target}x: {'met' if xf <= target else 'NOT MET'}")
+    x = stats[COMPILED_PLUGIN]["x_built_in"]
+    out.append(
+        f"  {COMPILED_PLUGIN} / {norec('pd')}: median {x['median']:.3f}x (min {x['min']:.3f}, max {x['max']:.3f})"
+        f"  target {PLUGIN_TARGET}x: {'met' if x['median'] <= PLUGIN_TARGET else 'NOT MET'}"
+    )
     out += [
         "",
         "recording overhead: wall time of the whole call / 'arhfpc no recording (incl. setup)', paired per round",

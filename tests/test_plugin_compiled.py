@@ -137,7 +137,7 @@ def test_an_edited_plugin_compiles_again(tmp_path):
     def gravity_ratio() -> float:
         proc = cli_process(
             "run", "--controller", "gravity_pd_compiled", "--duration", "0.2", "--set", "d_scale=0", "--out", "g.mcap",
-            cwd=tmp_path, env=env, timeout=COMPILE_TIMEOUT,
+            "--force", cwd=tmp_path, env=env, timeout=COMPILE_TIMEOUT,
         )  # fmt: skip
         assert proc.returncode == 0, proc.stderr
         a = read_recording(tmp_path / "g.mcap").arrays()

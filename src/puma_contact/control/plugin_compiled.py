@@ -89,9 +89,7 @@ class CompiledPlugin(CompiledController):
             try:
                 fn.compile(tuple(typeof(a) for a in arguments))
             except Exception as exc:  # numba's typing and lowering errors
-                raise SettingsError(
-                    f"{name} does not compile for the loop's arguments ({_first_line(exc)})"
-                ) from None
+                raise SettingsError(f"{name} does not compile for the loop's arguments ({_first_line(exc)})") from None
 
     def reset(self) -> None:
         type(self).reset_state(self.state, self.params)
