@@ -206,7 +206,7 @@ def joints_at_limit(fc: FaultChecks) -> int:
 
 @intrinsic
 def _borrowed(typingctx, value):
-    """The same array, or tuple of arrays and numbers, without numba's reference counting.
+    """The same array, or tuple (of tuples) of arrays and numbers, without numba's reference counting.
 
     Every view, and every inlined call that takes a tuple of arrays, increfs and decrefs each
     array atomically: run_ticks had 536 incref sites, and perf put the two atomic
@@ -216,6 +216,8 @@ def _borrowed(typingctx, value):
     """
 
     def strip(context, builder, ty, member):
+        if isinstance(ty, types.BaseTuple):  # a tuple in the tuple: a compiled plugin's state
+            return strip_members(context, builder, ty, member)
         if isinstance(ty, types.Array):
             array = context.make_array(ty)(context, builder, value=member)
             array.meminfo = cgutils.get_null_value(array.meminfo.type)
@@ -224,15 +226,15 @@ def _borrowed(typingctx, value):
         context.nrt.incref(builder, ty, member)  # anything else stays owned as usual
         return member
 
-    def codegen(context, builder, signature, args):
-        ty: Any = signature.args[0]
-        (arg,) = args
-        if not isinstance(ty, types.BaseTuple):
-            return strip(context, builder, ty, arg)
+    def strip_members(context, builder, ty, arg):
         out = arg
         for i, member_ty in enumerate(cast(Any, ty)):  # a numba tuple type iterates over its members
             out = builder.insert_value(out, strip(context, builder, member_ty, builder.extract_value(arg, i)), i)
         return out
+
+    def codegen(context, builder, signature, args):
+        (arg,) = args
+        return strip(context, builder, signature.args[0], arg)
 
     return value(value), codegen
 
