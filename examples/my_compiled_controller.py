@@ -44,7 +44,7 @@ class GravityState(NamedTuple):
     gravity: np.ndarray  # G^(q) of this tick
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into the loop, as the built-ins are
 def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d, out):  # type: ignore[no-untyped-def]
     b = st.base
     hybrid_begin(fns, nom, par, b, q, qd, force, q_d, qd_d, tcp_d, force_d)  # updates nom at q
@@ -54,12 +54,12 @@ def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d, o
     return hybrid_sum(b, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into the loop, as the built-ins are
 def advance(fns, nom, par, st, applied):  # type: ignore[no-untyped-def]
     controller_advance(fns, nom, par, st.base, applied)  # the force loop's integral, as PD's
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into the loop, as the built-ins are
 def internals(par, st, out):  # type: ignore[no-untyped-def]
     controller_internals(par, st.base, out)  # SHARED_INTERNALS, as PD's
     put(out, AT.gravity, st.gravity)
