@@ -107,7 +107,7 @@ BROKEN = {
     # a field its params do not have: a typing error
     "typing": ("-par.pd_kp * b.x1_err[i]", "-par.no_such_gain * b.x1_err[i]"),
     # a plain Python function where an njit one belongs
-    "python": ("@njit(cache=True)\ndef internals(", "def internals("),
+    "python": ("compute, advance, internals\n", "compute, advance, internals.py_func\n"),
 }  # fmt: skip
 
 
