@@ -22,15 +22,18 @@ def make_controller(settings: Settings) -> HybridController:
     given to the Python API), gets the whole resolved settings."""
     name = settings["controller"]
     if name in CONTROLLERS:
-        return CONTROLLERS[name](control_settings(settings))
-    from puma_contact.plugins import find_controller
+        cls: type[HybridController] = CONTROLLERS[name]
+    else:
+        from puma_contact.plugins import find_controller
 
-    try:
-        cls: type[HybridController] = find_controller(name)
-    except KeyError:
-        raise
-    except Exception as exc:  # a plugin that does not import: one line, exit 2
-        raise SettingsError(f"controller {name}: cannot be loaded ({one_line(exc)})") from None
+        try:
+            cls = find_controller(name)
+        except KeyError:
+            raise
+        except Exception as exc:  # a plugin that does not import: one line, exit 2
+            raise SettingsError(f"controller {name}: cannot be loaded ({one_line(exc)})") from None
+    if issubclass(cls, CompiledController) and not issubclass(cls, CompiledPlugin):
+        return cls(control_settings(settings))
     try:
         if issubclass(cls, CompiledPlugin):
             return cls(control_settings(settings))
