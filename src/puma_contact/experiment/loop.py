@@ -57,6 +57,7 @@ from puma_contact.experiment.faults import (
     fault_checks,
 )
 from puma_contact.experiment.metrics import MetricsAccumulator
+from puma_contact.experiment.plugin_loop import ticks_for
 from puma_contact.experiment.sinks import BackgroundSinks, BlockSink
 from puma_contact.interfaces import RunFault, StopRequest
 from puma_contact.plant.plant import (
@@ -199,7 +200,7 @@ def joints_at_limit(fc: FaultChecks) -> int:
 
 @intrinsic
 def _borrowed(typingctx, value):
-    """The same array, or tuple of arrays and numbers, without numba's reference counting.
+    """The same array, or tuple (of tuples) of arrays and numbers, without numba's reference counting.
 
     Every view, and every inlined call that takes a tuple of arrays, increfs and decrefs each
     array atomically: run_ticks had 536 incref sites, and perf put the two atomic
@@ -209,6 +210,8 @@ def _borrowed(typingctx, value):
     """
 
     def strip(context, builder, ty, member):
+        if isinstance(ty, types.BaseTuple):  # a tuple in the tuple: a compiled plugin's state
+            return strip_members(context, builder, ty, member)
         if isinstance(ty, types.Array):
             array = context.make_array(ty)(context, builder, value=member)
             array.meminfo = cgutils.get_null_value(array.meminfo.type)
@@ -217,15 +220,15 @@ def _borrowed(typingctx, value):
         context.nrt.incref(builder, ty, member)  # anything else stays owned as usual
         return member
 
-    def codegen(context, builder, signature, args):
-        ty: Any = signature.args[0]
-        (arg,) = args
-        if not isinstance(ty, types.BaseTuple):
-            return strip(context, builder, ty, arg)
+    def strip_members(context, builder, ty, arg):
         out = arg
         for i, member_ty in enumerate(cast(Any, ty)):  # a numba tuple type iterates over its members
             out = builder.insert_value(out, strip(context, builder, member_ty, builder.extract_value(arg, i)), i)
         return out
+
+    def codegen(context, builder, signature, args):
+        (arg,) = args
+        return strip(context, builder, signature.args[0], arg)
 
     return value(value), codegen
 
@@ -319,14 +322,14 @@ def run_ticks(
     return n, NO_FAULT, 0, 0.0
 
 
-def compiled_loop_is_cached() -> bool:
+def compiled_loop_is_cached(ticks: Any = run_ticks) -> bool:
     """Whether numba's on-disk cache holds the compiled loop (it compiles once per install)."""
-    return Path(run_ticks._cache._cache_file._index_path).exists()  # type: ignore[attr-defined]  # numba's
+    return Path(ticks._cache._cache_file._index_path).exists()  # numba's
 
 
-def compile_notice() -> bool:
+def compile_notice(ticks: Any = run_ticks) -> bool:
     """Say so before the one-time compilation, which takes tens of seconds; True if it is due."""
-    if compiled_loop_is_cached():
+    if compiled_loop_is_cached(ticks):
         return False
     print(
         "puma-contact: compiling the control loop for this installation (once, about 20-60 s) ...",
@@ -394,6 +397,7 @@ class Experiment:
         self.plant = Plant(plant_settings(settings))
         self.task = make_task(settings)
         self.controller = controller if controller is not None else make_controller(settings)
+        self._run_ticks = ticks_for(run_ticks, self.controller)  # a compiled plugin's own
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
         self.substeps = round(settings["control_period"] / settings["dt"])
         self.ticks = round(settings["duration"] / settings["control_period"])
@@ -423,11 +427,11 @@ class Experiment:
         if compiled:
             # Compile (once per install) or load the compiled loop before the clock starts,
             # so that the run's speed is the loop's own.
-            compiling, begin = not compiled_loop_is_cached(), time.perf_counter()
+            compiling, begin = not compiled_loop_is_cached(self._run_ticks), time.perf_counter()
             try:
                 with _signals_abort() if compiling else contextlib.nullcontext():
                     if compiling:
-                        compile_notice()  # after the handlers: a signal at the notice aborts too
+                        compile_notice(self._run_ticks)  # after the handlers: a signal at the notice aborts too
                     self._compiled_chunk(block, 0, self._references(0.0, 0))
             except KeyboardInterrupt:
                 reason = f"{StopRequest.signal_name or 'SIGINT'} during the compile"
@@ -529,7 +533,7 @@ class Experiment:
         assert isinstance(ctrl, CompiledController)
         times, ref = chunk.times, chunk.ref
         plant.sync_clock()
-        done, code, index, value = run_ticks(
+        done, code, index, value = self._run_ticks(
             plant.fns,
             plant.arrays,
             ctrl.nominal.arrays,
