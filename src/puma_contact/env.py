@@ -42,6 +42,7 @@ from puma_contact.experiment.metrics import rse_terms
 from puma_contact.interfaces import Measurement
 from puma_contact.plugins import register_controller
 from puma_contact.recording.signals import BASE_GROUPS
+from puma_contact.recording.video import DEFAULT_CAMERA, DEFAULT_SIZE, FrameRenderer, check_camera
 from puma_contact.robot.model import N_JOINTS
 from puma_contact.tasks.tasks import Reference
 
@@ -88,8 +89,9 @@ class ContactEnv(gym.Env):
       (`duration=2.0`, `d_scale=0.0`, `overrides={"wall.k_e": 300}`).
     - controller: None (the action is the torque), a built-in or plugin name, or a
       controller class (registered under its `name`, as `puma_contact.run` does).
-    - render_mode: "rgb_array" (`render()` returns an (height, width, 3) uint8 frame; needs
-      an OpenGL backend, e.g. `MUJOCO_GL=egl` set before mujoco is imported).
+    - render_mode: "rgb_array" (`render()` returns an (height, width, 3) uint8 frame of
+      width x height pixels from `camera`, one of recording/video.py's CAMERAS; needs an
+      OpenGL backend, e.g. `MUJOCO_GL=egl` set before mujoco is imported).
 
     The plant is deterministic: `reset(seed=...)` seeds `self.np_random` for a policy's use;
     the disturbances' phases are the `disturbance_seed` setting.
@@ -105,8 +107,9 @@ class ContactEnv(gym.Env):
         *,
         render_mode: str | None = None,
         overrides: dict[str, Any] | None = None,
-        width: int = 320,
-        height: int = 240,
+        width: int = DEFAULT_SIZE[0],
+        height: int = DEFAULT_SIZE[1],
+        camera: str = DEFAULT_CAMERA,
         **settings: Any,
     ) -> None:
         chosen = dict(overrides or {}, **settings)
@@ -121,9 +124,8 @@ class ContactEnv(gym.Env):
         self.render_mode = render_mode
         # A frame per step is a frame per control tick.
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.settings["control_period"])}
-        self._size = (height, width)
-        self._renderer: mujoco.Renderer | None = None
-        self._camera: Any = None  # made with the renderer
+        self._size, self._camera = (width, height), check_camera(camera)
+        self._renderer: FrameRenderer | None = None
         limit = np.array(self.settings["torque_limit"], dtype=float)
         self.action_space = spaces.Box(-limit, limit, dtype=np.float64)
         self.observation_space = spaces.Dict(
@@ -189,18 +191,13 @@ class ContactEnv(gym.Env):
         return {name: np.array(v, dtype=np.float64) for name, v in zip(OBSERVED, values, strict=True)}
 
     def render(self) -> np.ndarray | None:
-        """The scene now, seen from the side (-y, the arm's plane at q1 = 0), as an RGB frame."""
+        """The scene now, from `camera` (the videos' cameras, recording/video.py), as an RGB frame."""
         if self.render_mode != "rgb_array":
             return None
         plant = self.experiment.plant
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(plant.model, *self._size)
-            self._camera = mujoco.MjvCamera()
-            mujoco.mjv_defaultFreeCamera(plant.model, self._camera)
-            self._camera.lookat[:], self._camera.distance = (0.25, 0.0, 0.6), 2.2
-            self._camera.azimuth, self._camera.elevation = 90.0, -10.0
-        self._renderer.update_scene(plant.data, camera=self._camera)
-        return self._renderer.render()
+            self._renderer = FrameRenderer(plant.model, self._size, self._camera)
+        return self._renderer(plant.data)
 
     def close(self) -> None:
         if self._renderer is not None:
