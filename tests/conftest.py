@@ -117,3 +117,16 @@ def needs_gl() -> None:
         if os.environ.get("PUMA_CONTACT_REQUIRE_GL") == "1":
             pytest.fail(problem)
         pytest.skip(problem)
+
+
+@pytest.fixture(autouse=True)
+def _plugin_registry():
+    """Controllers a test registers in this process (`register_controller`, a class given to
+    `run`) end with it: the registry is process-wide, and the next test in the worker would
+    see them in every list of controllers."""
+    from puma_contact import plugins
+
+    saved = dict(plugins._registered)
+    yield
+    plugins._registered.clear()
+    plugins._registered.update(saved)

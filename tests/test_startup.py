@@ -56,7 +56,8 @@ def test_the_compile_keys_import_scan_finds_what_the_whole_tree_holds(tmp_path, 
     from puma_contact import _compile_cache
 
     for path in sorted(_compile_cache._PACKAGE.rglob("*.py")):
-        assert _compile_cache._imports(path) == _walked_imports(path), path
+        # never an import missed; a docstring's example import may count too (a larger key is safe)
+        assert _walked_imports(path) <= _compile_cache._imports(path), path
     package = tmp_path / "puma_contact"
     (package / "sub").mkdir(parents=True)
     for name in ("a", "b", "c", "d", "sub/__init__", "sub/e"):

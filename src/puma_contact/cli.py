@@ -676,8 +676,9 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
 def cmd_tune(args: argparse.Namespace) -> int:
     import time
 
+    from puma_contact.grid import OBJECTIVES, RECORD
     from puma_contact.grid.backends import GridInterrupted
-    from puma_contact.grid.tune import OBJECTIVES, RECORD, STUDY_FILE, TuneOptions, run_tune
+    from puma_contact.grid.tune import STUDY_FILE, TuneOptions, run_tune
 
     pairs = [settings_mod.parse_override(text) for text in args.set]
     overrides = {k: v for k, v in pairs if not k.startswith("tune.")}
@@ -741,7 +742,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _add_tune_options(p: argparse.ArgumentParser) -> None:
-    from puma_contact.grid.tune import OBJECTIVES, RECORD
+    from puma_contact.grid import OBJECTIVES, RECORD
 
     p.add_argument("--controller", required=True, help="arhfpc | pd | smc | backstepping")
     p.add_argument("--trials", type=int, required=True, metavar="N", help="the budget: trials that run to their end")

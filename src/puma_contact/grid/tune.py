@@ -40,21 +40,6 @@ from puma_contact.recording.outputs import write_new
 from puma_contact.recording.recorder import settings_hash
 from puma_contact.settings import GainRange, Settings, SettingsError
 
-# The metrics a tune can minimise (each a number every run computes).
-OBJECTIVES = (
-    "i_rse",
-    "i_rse_joint",
-    "i_rse_force",
-    "force_rms",
-    "force_max",
-    "rms_e1",
-    "rms_e2",
-    "rms_e3",
-    "settling_time",
-    "saturation_share",
-    "contact_lost_time",
-)
-RECORD = ("none", "metrics", "full")  # no recording | the best trial's | every trial's
 STUDY_FILE, SAMPLER_FILE, TRIALS_CSV, BEST_TOML, BEST_MCAP = "study.db", "sampler.pkl", "trials.csv", "best", "best"
 STUDY_NAME = "tune"
 INTERRUPTED = "interrupted"

@@ -19,11 +19,12 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from puma_contact.settings import SettingsError
+
+if TYPE_CHECKING:  # numpy on first use: the command line's --help reads this module's defaults
+    import numpy as np
 
 # Free cameras (lookat x, y, z in m; distance m; azimuth, elevation in degrees) that show the
 # arm, its base and the plate's face at the default x_e = 1 m: from a little below the face,
@@ -149,6 +150,7 @@ def render_frame(
 
 def overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     """The frame with `lines` of text at its bottom left, white on a dark band."""
+    import numpy as np
     from PIL import Image, ImageDraw, ImageFont
 
     image = Image.fromarray(frame)
@@ -190,6 +192,8 @@ class Frames:
 def frame_rows(t: np.ndarray, fps: float) -> np.ndarray:
     """The rows to show at fps: for each frame time k / fps from the first tick to the last,
     the last tick at or before it."""
+    import numpy as np
+
     count = math.floor((t[-1] - t[0]) * fps + 1e-9) + 1
     times = t[0] + np.arange(count) / fps
     return np.clip(np.searchsorted(t, times + 1e-9, side="right") - 1, 0, len(t) - 1)
