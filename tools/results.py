@@ -392,6 +392,33 @@ def tuned_table(paper: Path | None, tuned: dict) -> str:
     return markdown_table(header, lines)
 
 
+def given_up(paper: Path | None, tuned: dict) -> str:
+    """What each tuned optimum gives up, in scenario 1: the RMS errors (joints, force) that are
+    larger than with Table 1's gains, from the same rows as `tuned_table`."""
+    paper_rows = rows_of(paper) if paper is not None and (paper / "results.csv").exists() else []
+    said = []
+    for c, folder in tuned.items():
+        mine = next((r for r in rows_of(folder) if r["scenario"] == "1"), None) if folder is not None else None
+        before = next((r for r in paper_rows if r["controller"] == c and r["scenario"] == "1"), None)
+        if mine is None or before is None:
+            said.append(f"{c}: no tuned result")
+            continue
+        worse = [
+            f"{label} {num(before, key):.3g} -> {num(mine, key):.3g} {unit}"
+            for key, label, unit in (
+                ("rms_e1", "e1", "rad"),
+                ("rms_e2", "e2", "rad"),
+                ("rms_e3", "e3", "rad"),
+                ("force_rms", "force", "N"),
+            )
+            if num(mine, key) > num(before, key)
+        ]
+        said.append(f"{c}: " + (", ".join(worse) if worse else "nothing (every RMS error is smaller)"))
+    return "What the tuned optima give up in scenario 1 (RMS errors larger than with Table 1's gains): " + (
+        "; ".join(said) + "."
+    )
+
+
 VARIANTS = [  # name, title, extra settings: each against the same runs without it
     ("contact", "ARHFPC's second preset (`contact`)", ["--set", "preset=contact"]),
     ("scaled", "saturation = scaled", ["--set", "saturation=scaled"]),
@@ -568,6 +595,8 @@ def document(results: dict, logs: dict, duration: float, started: str) -> str:
                 f"with its best gains (`--config tune_C/best.toml`, {duration:g} s) beside the runs above.",
                 "",
                 tuned_table(r["folders"]["d1"], r["tuned"]),
+                "",
+                given_up(r["folders"]["d1"], r["tuned"]),
                 "",
             ]
         sweep = r["folders"]["sweep"]
