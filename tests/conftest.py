@@ -12,6 +12,7 @@ import sys
 import tempfile
 import traceback
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -79,9 +80,14 @@ def cli(*args: str, cwd: str | Path | None = None) -> subprocess.CompletedProces
 
 
 def cli_process(
-    *args: str, cwd: str | Path | None = None, env: dict | None = None, timeout: float = 180.0
+    *args: str,
+    cwd: str | Path | None = None,
+    env: dict | None = None,
+    timeout: float = 180.0,
+    preexec_fn: Any = None,
 ) -> subprocess.CompletedProcess:
-    """`python -m puma_contact ARGS` in a process of its own."""
+    """`python -m puma_contact ARGS` in a process of its own (preexec_fn: a limit set in it, such
+    as a file-size rlimit)."""
     return subprocess.run(
         [sys.executable, "-m", "puma_contact", *map(str, args)],
         cwd=cwd,
@@ -89,6 +95,7 @@ def cli_process(
         capture_output=True,
         text=True,
         timeout=timeout,
+        preexec_fn=preexec_fn,
     )
 
 

@@ -261,17 +261,6 @@ def test_a_foxglove_client_that_reads_nothing_cannot_hold_the_process(tmp_path):
 # ============================================================ 5-6. grid rows that lie
 
 
-def _cli(*args: str, cwd: Path, preexec_fn=None, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        preexec_fn=preexec_fn,
-    )
-
-
 def _small_files() -> None:
     import resource
 
@@ -282,10 +271,9 @@ def test_a_grid_whose_recordings_cannot_be_written_tables_no_metrics_and_exits_3
     """Item 5: both rows said 'fault, writing the recording failed', the table showed the
     fragment's I_RSE and 'contact lost: no', and the exit was 0."""
     out = tmp_path / "gf"
-    proc = _cli(
+    proc = cli_process(
         "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "3", "--set", "d_scale=0",
-        "--jobs", "1", "--out", str(out), cwd=tmp_path, preexec_fn=_small_files,
-    )  # fmt: skip
+        "--jobs", "1", "--out", str(out), cwd=tmp_path, preexec_fn=_small_files, timeout=300)  # fmt: skip
     assert proc.returncode == 3, (proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr
     table = (out / "table.md").read_text()
@@ -303,14 +291,13 @@ def test_a_grid_whose_recordings_cannot_be_written_tables_no_metrics_and_exits_3
 def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
     """Item 6: `run --duration 0.5` said 'contact: held' and 'verdict: contact held', and
     grids tabled contact_lost=False."""
-    run = _cli("run", "--duration", "0.5", "--out", str(tmp_path / "short.mcap"), cwd=tmp_path)
+    run = cli_process("run", "--duration", "0.5", "--out", str(tmp_path / "short.mcap"), cwd=tmp_path, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "contact: not assessed" in run.stdout, run.stdout
     assert "held" not in run.stdout
-    grid = _cli(
+    grid = cli_process(
         "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "0.5", "--jobs", "1",
-        "--out", str(tmp_path / "grid"), cwd=tmp_path,
-    )  # fmt: skip
+        "--out", str(tmp_path / "grid"), cwd=tmp_path, timeout=300)  # fmt: skip
     assert grid.returncode == 0, grid.stderr
     diagnostics = next(
         line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |")
@@ -335,7 +322,7 @@ def test_rerun_serve_on_a_port_in_use_is_one_line_and_exit_2(tmp_path, wait):
         taken.listen()
         port = taken.getsockname()[1]
         args = ["run", "--duration", "0.1", "--rerun-serve", str(port), "--out", str(tmp_path / "x.mcap")]
-        proc = _cli(*args, *(["--rerun-serve-wait"] if wait else []), cwd=tmp_path, timeout=120)
+        proc = cli_process(*args, *(["--rerun-serve-wait"] if wait else []), cwd=tmp_path, timeout=120)
     assert proc.returncode == EXIT_USAGE, (proc.stdout, proc.stderr)
     assert proc.stderr.strip().splitlines() == [
         f"puma-contact: error: --rerun-serve {port}: cannot serve on 127.0.0.1:{port} (Address already in use)"
@@ -349,7 +336,9 @@ def test_rerun_serve_on_a_port_in_use_is_one_line_and_exit_2(tmp_path, wait):
 @pytest.fixture(scope="module")
 def short_recording(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("crc")
-    proc = _cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
+    proc = cli_process(
+        "run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     return folder / "run.mcap"
 
@@ -382,7 +371,7 @@ def test_a_flipped_bit_in_a_chunk_is_one_line_and_exit_2(short_recording, tmp_pa
     damaged.write_bytes(bytes(data))
     with pytest.raises(RecordingError, match="damaged"):
         read_recording(damaged)
-    proc = _cli("replay", str(damaged), "--save", str(tmp_path / "out.rrd"), cwd=tmp_path, timeout=120)
+    proc = cli_process("replay", str(damaged), "--save", str(tmp_path / "out.rrd"), cwd=tmp_path, timeout=120)
     assert proc.returncode == EXIT_USAGE, (proc.stdout, proc.stderr)
     (line,) = proc.stderr.strip().splitlines()
     assert "damaged" in line and "Traceback" not in proc.stderr
@@ -469,9 +458,7 @@ def plugin_site(tmp_path_factory) -> dict:
 
 def _plugin_run(name: str, folder: Path, env: dict) -> subprocess.CompletedProcess:
     args = ["run", "--controller", name, "--duration", "0.5", "--set", "d_scale=0", "--out", str(folder / "p.mcap")]
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args], cwd=folder, env=env, capture_output=True, text=True, timeout=120
-    )
+    return cli_process(*args, cwd=folder, env=env, timeout=120)
 
 
 @pytest.mark.parametrize(
@@ -596,7 +583,9 @@ def test_one_completed_run_of_several_has_no_spread():
 def test_out_in_a_missing_folder_says_it_creates_it(tmp_path):
     """Item 14: `--out /nonexistent/x.mcap` created the folders silently."""
     target = tmp_path / "new" / "deeper" / "x.mcap"
-    proc = _cli("run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path)
+    proc = cli_process(
+        "run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     assert f"created the folder {target.parent} for --out" in proc.stdout
 

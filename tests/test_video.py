@@ -7,13 +7,12 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+from conftest import cli_process
 
 import puma_contact
 from puma_contact.recording import video
@@ -21,18 +20,6 @@ from puma_contact.recording.readback import read_recording
 
 DURATION = 1.5  # s simulated: the arm sweeps along the plate from the first tick
 SIZE = (160, 120)
-
-
-def cli(*args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +69,9 @@ def test_overlay_writes_its_lines_into_the_frame():
 @pytest.mark.usefixtures("needs_gl")
 def test_replay_video_has_the_frame_count_and_size(recording, tmp_path):
     out = tmp_path / "v.mp4"
-    done = cli("replay", str(recording), "--video", str(out), "--fps", "8", "--jobs", "2", cwd=tmp_path)
+    done = cli_process(
+        "replay", str(recording), "--video", str(out), "--fps", "8", "--jobs", "2", cwd=tmp_path, timeout=600
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == (f"wrote {out}: 12 frames at 8 fps (1.50 s), 320x240, camera {video.DEFAULT_CAMERA}")
     assert "progress: 100 % (12 of 12 frames)" in done.stderr
@@ -97,7 +86,9 @@ def test_replay_video_has_the_frame_count_and_size(recording, tmp_path):
 def test_no_gl_backend_is_one_line_and_exit_2_before_the_run(tmp_path):
     # libglvnd without a vendor file is what a machine without libegl-mesa0 has.
     env = dict(os.environ, MUJOCO_GL="egl", __EGL_VENDOR_LIBRARY_DIRS=str(tmp_path / "none"))
-    done = cli("run", "--duration", "0.1", "--out", "r.mcap", "--video", "r.mp4", cwd=tmp_path, env=env)
+    done = cli_process(
+        "run", "--duration", "0.1", "--out", "r.mcap", "--video", "r.mp4", cwd=tmp_path, env=env, timeout=600
+    )
     assert done.returncode == 2, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "--video: no OpenGL backend for offscreen rendering (MUJOCO_GL=egl:" in done.stderr
@@ -126,10 +117,9 @@ def test_bad_video_options_are_one_line(recording, tmp_path, capsys, option, val
 
 @pytest.mark.usefixtures("needs_gl")
 def test_run_video_renders_the_new_recording(tmp_path):
-    done = cli(
+    done = cli_process(
         "run", "--controller", "pd", "--duration", "0.5", "--out", "r.mcap", "--video", "r.mp4", "--fps", "6",
-        "--size", "160x120", cwd=tmp_path,
-    )  # fmt: skip
+        "--size", "160x120", cwd=tmp_path, timeout=600)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "wrote r.mp4: 3 frames at 6 fps (0.50 s), 160x120" in done.stdout
     assert len(read_recording(tmp_path / "r.mcap").rows) == 500
