@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 from puma_contact import settings as settings_mod
 from puma_contact.grid import default_jobs
 from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handlers
-from puma_contact.plugins import controller_names
+from puma_contact.plugins import BUILT_IN, controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
 from puma_contact.recording.targets import (
     STUCK_OUTPUTS,
@@ -66,7 +66,7 @@ class _Parser(argparse.ArgumentParser):
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     d = settings_mod.resolve()  # the packaged defaults, shown in --help
     p.add_argument("--scenario", help=f"1, 2 or 3 (default: {d['scenario']})")
-    p.add_argument("--controller", help=f"arhfpc | pd | smc | backstepping | a plugin (default: {d['controller']})")
+    p.add_argument("--controller", help=f"{' | '.join(BUILT_IN)} | a plugin (default: {d['controller']})")
     p.add_argument("--task", help=f"plate_sweep | paper_joint (default: {d['task']})")
     p.add_argument("--hybrid", help=f"projected | literal (default: {d['hybrid']})")
     p.add_argument("--duration", type=float, metavar="SECONDS", help=f"simulated time (default: {d['duration']:g})")
@@ -744,7 +744,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def _add_tune_options(p: argparse.ArgumentParser) -> None:
     from puma_contact.grid import OBJECTIVES, RECORD
 
-    p.add_argument("--controller", required=True, help="arhfpc | pd | smc | backstepping")
+    p.add_argument("--controller", required=True, help=" | ".join(BUILT_IN))
     p.add_argument("--trials", type=int, required=True, metavar="N", help="the budget: trials that run to their end")
     p.add_argument("--objective", default="i_rse", help=f"the metric to minimise: {' | '.join(OBJECTIVES)}")
     _add_config_option(p)
