@@ -5,7 +5,7 @@
 
 After the transient (2 s): RMS(force - k_e * deflection), the ticks that read 0 N while
 k_e * deflection exceeds 5 N, and the plate's inertial force (its mass times the second
-difference of the recorded deflection) while pressed. tests/test_contact.py checks the same.
+difference of the recorded deflection) while pressed. tests/plant/test_contact.py checks the same.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 
     python tools/mutation.py                       # the default modules below
     python tools/mutation.py metrics settings      # some of them
-    python tools/mutation.py tasks=tests/test_tasks.py   # any module, own tests
+    python tools/mutation.py tasks=tests/tasks/test_tasks.py   # any module, own tests
     python tools/mutation.py --control             # control/: hand-listed mutants, JIT on
 
 Each module runs in a scratch copy of the worktree (.mutation/<module>/, git-ignored) whose
@@ -30,15 +30,15 @@ WORK = ROOT / ".mutation"
 
 # Module -> the tests that check it, fast and in-process (pytest node ids or files; "-k EXPR" allowed).
 TESTS: dict[str, list[str]] = {
-    "metrics": ["tests/test_metrics.py"],
+    "metrics": ["tests/experiment/test_metrics.py"],
     "settings": [
-        "tests/test_settings_pinned.py",
-        "tests/test_reliability.py",
+        "tests/settings/test_settings_pinned.py",
+        "tests/cli/test_cli_errors.py",
         "-k",
         "settings_pinned or toml or resolve_raises or parse_override or overflowing or scenario_true",
     ],
-    "disturbances": ["tests/test_disturbances.py", "tests/test_plant_known.py"],
-    "tasks": ["tests/test_tasks.py", "tests/test_tasks_known.py"],
+    "disturbances": ["tests/plant/test_disturbances.py", "tests/plant/test_plant_known.py"],
+    "tasks": ["tests/tasks/test_tasks.py", "tests/tasks/test_tasks_known.py"],
 }
 DEFAULT = ("metrics", "settings", "disturbances", "tasks")
 COPY = ("src", "tests", "experiments", "assets", "pyproject.toml", "README.md")
@@ -59,8 +59,8 @@ MODULE_FILES = {
 # src/puma_contact/control/, old text, new text, tests), are applied one at a time to the scratch
 # copy .mutation/control/ and tested with the JIT on: the package drops its stale numba cache
 # (_compile_cache.py), so each mutant is compiled afresh.
-ARHFPC_TICKS = ["tests/test_arhfpc_parts.py", "-k", "arhfpc_ticks_by_hand"]
-PARTS = "tests/test_arhfpc_parts.py"
+ARHFPC_TICKS = ["tests/control/test_arhfpc_parts.py", "-k", "arhfpc_ticks_by_hand"]
+PARTS = "tests/control/test_arhfpc_parts.py"
 HAND: list[tuple[str, str, str, str, list[str]]] = [
     (
         "parts",
@@ -97,7 +97,7 @@ HAND: list[tuple[str, str, str, str, list[str]]] = [
         "parts/force.py",
         "return -(kp * error + ki * integral)",
         "return -(kp * error - ki * integral)",
-        [PARTS, "tests/test_deviations.py", "-k", "fuzzy_pi or d4"],
+        [PARTS, "tests/control/test_deviations.py", "-k", "fuzzy_pi or d4"],
     ),
     (
         "parts",
@@ -113,7 +113,7 @@ HAND: list[tuple[str, str, str, str, list[str]]] = [
         "parts/saturation.py",
         "ratio = min(ratio, limit[i] / abs(tau[i]))",
         "ratio = max(ratio, limit[i] / abs(tau[i]))",
-        ["tests/test_variants.py", "-k", "scaled"],
+        ["tests/control/test_variants.py", "-k", "scaled"],
     ),
     (
         "controllers",
@@ -186,7 +186,7 @@ HAND: list[tuple[str, str, str, str, list[str]]] = [
         "compiled.py",
         "hold = saturated or st.force[MEASURED] <= 0.0",
         "hold = st.force[MEASURED] <= 0.0",
-        ["tests/test_loop.py", "tests/test_variants.py", "-k", "windup or conditional"],
+        ["tests/experiment/test_loop.py", "tests/control/test_variants.py", "-k", "windup or conditional"],
     ),
 ]
 
@@ -227,7 +227,7 @@ def run_hand(label: str) -> None:
         ]
         return subprocess.run(command, cwd=work, env=env, capture_output=True, text=True)
 
-    if pytest([PARTS, "tests/test_loop.py", "-k", "arhfpc_ticks or pd_law or ads_is_told"]).returncode != 0:
+    if pytest([PARTS, "tests/experiment/test_loop.py", "-k", "arhfpc_ticks or pd_law or ads_is_told"]).returncode != 0:
         sys.exit(f"mutation: the unmutated tests fail in {work}")
     score: dict[str, list[int]] = {}
     lines = []

@@ -7,7 +7,7 @@
 
 `step(action)` runs one control tick on the run's own plant, saturation (9), disturbances
 and fault checks: the loop's Python path (experiment/loop.py `TickByTick`), which gives the
-compiled loop's rows bit for bit (tests/test_env.py). Without a controller the action is
+compiled loop's rows bit for bit (tests/experiment/test_env.py). Without a controller the action is
 the commanded torque [N m] of joints 1-3; with one (a kind of control/kinds.py or a plugin),
 the action is added to its torque before the saturation, and may be None.
 

@@ -20,7 +20,7 @@ from puma_contact.tasks.tasks import desired_path
 MJCF_FILES = ("scene.xml", "puma560.xml")
 # Bytes per simulated second = BASE + PER_VIEW_HZ * recording.view_rate, about 10 % above
 # what 5 s ARHFPC runs wrote (the largest controller record): MCAP 0.718 MB/s at 100 Hz and
-# 1.034 MB/s at 1000 Hz, .rrd 0.560 and 0.840 MB/s (tests/test_reliability_files.py checks).
+# 1.034 MB/s at 1000 Hz, .rrd 0.560 and 0.840 MB/s (tests/recording/test_output_files.py checks).
 MCAP_BASE, MCAP_PER_VIEW_HZ = 750_000, 400
 RRD_BASE, RRD_PER_VIEW_HZ = 600_000, 350
 HEADER_BYTES = 200_000  # metadata, MJCF attachments, static scene: less than this

@@ -19,7 +19,7 @@ from conftest import cli
 from puma_contact.walls import WallError, compliant_wall
 
 H = 0.001  # s: the time step of every model here
-DOC = Path(__file__).resolve().parents[1] / "docs" / "compliant-contact.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "compliant-contact.md"
 PROBE = """<body name="probe" pos="{pos}" zaxis="{axis}" gravcomp="1">
   <joint name="probe" type="slide" axis="0 0 1" damping="{probe_damping}"/>
   <geom name="tip" type="sphere" size="0.02" mass="{probe_mass}"/>
@@ -239,7 +239,7 @@ def test_the_command_reports_bad_input_in_one_line(args, option):
 
 def test_the_docs_example_runs_and_reads_k_times_the_deflection():
     """examples/compliant_wall.py, quoted in docs/compliant-contact.md."""
-    example = Path(__file__).resolve().parents[1] / "examples" / "compliant_wall.py"
+    example = Path(__file__).resolve().parents[2] / "examples" / "compliant_wall.py"
     proc = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     numbers = [float(v) for v in re.findall(r"-?\d+\.\d+", proc.stdout)]

@@ -15,7 +15,7 @@ from puma_contact.settings import resolve
 
 
 def results_tool():
-    path = Path(__file__).resolve().parent.parent / "tools" / "results.py"
+    path = Path(__file__).resolve().parents[2] / "tools" / "results.py"
     spec = importlib.util.spec_from_file_location("results_tool", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

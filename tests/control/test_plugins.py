@@ -15,7 +15,7 @@ from conftest import cli_process
 import puma_contact
 from puma_contact.recording.readback import read_recording
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_controller.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "my_controller.py"
 
 
 @pytest.fixture(scope="module")

@@ -47,7 +47,7 @@ def test_env_ticks_are_the_runs_ticks(tmp_path, controller, extra):
     """The env with the built-in controller and no action gives the MCAP rows of `run`,
     bit for bit: the env takes the Python path (Plant.step with the tick in MuJoCo's control
     callback), the run the compiled loop; both call the same compiled plant parts, controller
-    and saturation in the same order, and tests/test_loop.py holds the two paths to
+    and saturation in the same order, and tests/experiment/test_loop.py holds the two paths to
     identical rows. So the tolerance is zero."""
     settings = {**RUN, **extra}
     path = tmp_path / "run.mcap"

@@ -24,7 +24,7 @@ from puma_contact.recording.readback import read_recording
 from puma_contact.robot.model import NominalModel
 from puma_contact.settings import resolve
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 COMPILED = EXAMPLES / "my_compiled_controller.py"
 GRAVITY = "st.gravity[i] = nom.G[i]"  # the line of the example an edit changes
 COMPILE_TIMEOUT = 900.0  # a first compile of the specialised loop, with both cores busy

@@ -12,7 +12,7 @@ import pytest
 import puma_contact
 from puma_contact.settings import SettingsError
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def test_run_returns_the_result_and_writes_only_when_asked(tmp_path):

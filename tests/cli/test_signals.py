@@ -13,7 +13,8 @@ from pathlib import Path
 
 import psutil
 import pytest
-from test_reliability_files import EXIT_FAULT, cli, finish, one_error_line, rejected, start, wait_for
+from conftest import cli
+from processes import EXIT_FAULT, finish, one_error_line, rejected, start, wait_for
 
 from puma_contact.recording.readback import read_recording
 

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_reliability_files import cli, finish, rejected, start, wait_for
+from conftest import cli
+from processes import finish, rejected, start, wait_for
 
 import puma_contact
 from puma_contact.control.kinds import KINDS
