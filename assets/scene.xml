@@ -6,7 +6,7 @@
   The plant overrides x_e (body pos; the plate lies below x_e for a table), k_e (joint
   stiffness), the plate damping (wall.damping_ratio, none by default) and the contact friction.
   The plate body, its contact pair and the sensor are the lines of
-  puma_contact.walls.compliant_wall(100, damping_ratio=0, travel=0.5, at=1.0, size=(1.5, 1.5, 0.005),
+  puma_contact.plant.walls.compliant_wall(100, damping_ratio=0, travel=0.5, at=1.0, size=(1.5, 1.5, 0.005),
   name="plate", probe_geom="probe_tip") (tests/test_walls.py keeps them so).
 -->
 <mujoco model="puma560_wall">

@@ -1,4 +1,4 @@
-"""Benchmark of puma_contact.env: control ticks per wall second of `ContactEnv.step`, against
+"""Benchmark of puma_contact.experiment.env: control ticks per wall second of `ContactEnv.step`, against
 the compiled loop of `run` in the same process.
 
 Variants, interleaved (A B C A B C ...) over --rounds rounds so that load from other
@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from puma_contact.env import ContactEnv
+from puma_contact.experiment.env import ContactEnv
 from puma_contact.experiment.loop import Experiment
 from puma_contact.settings import resolve
 

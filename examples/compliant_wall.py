@@ -5,7 +5,7 @@ python examples/compliant_wall.py
 
 import mujoco
 
-from puma_contact.walls import compliant_wall
+from puma_contact.plant.walls import compliant_wall
 
 K, PUSH = 500.0, 10.0  # N/m, N
 # A wall whose face, at x = 0.5 m, looks along -x; the probe sphere is the geom that touches it.

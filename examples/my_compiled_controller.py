@@ -20,7 +20,6 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from puma_contact.choices import ControllerKind
 from puma_contact.control import pd
 from puma_contact.control.compiled import controller_advance, controller_internals, hybrid_begin, hybrid_sum
 from puma_contact.control.parts.linalg import put
@@ -34,6 +33,7 @@ from puma_contact.control.state import (
     new_state,
     reset_state,
 )
+from puma_contact.interfaces import ControllerKind
 
 INTERNALS = SHARED_INTERNALS + (("gravity", 3),)  # recorded every tick, in this order
 AT = internal_offsets(INTERNALS)  # AT.gravity: where the gravity term starts in the row

@@ -37,8 +37,8 @@ def cli(*args: str, cwd: str | Path | None = None) -> subprocess.CompletedProces
     """`puma-contact ARGS` run in this process: its exit code, and all that was written to
     file descriptors 1 and 2 meanwhile (its worker processes' output too). An exception that
     escapes the command is a traceback on stderr and exit 1, as in a process of its own."""
-    from puma_contact import _early
     from puma_contact import cli as command_line
+    from puma_contact._runtime import early as _early
     from puma_contact.interfaces import StopRequest
 
     argv = [str(a) for a in args]

@@ -16,13 +16,11 @@ import puma_contact
 PACKAGE = Path(puma_contact.__file__).resolve().parent
 # Bottom to top; a part may import its own layer's modules only within itself.
 LAYERS = {
-    "choices": 0,
-    "robot": 1,
-    "interfaces": 2,
-    "settings": 2,
-    "_compile_cache": 2,
-    "_early": 2,
+    "_runtime": 0,
+    "interfaces": 0,
     "plugins": 1,
+    "robot": 1,
+    "settings": 2,
     "plant": 3,
     "tasks": 3,
     "control": 4,
@@ -31,8 +29,6 @@ LAYERS = {
     "grid": 6,
     "api": 7,
     "cli": 7,
-    "walls": 0,
-    "env": 7,
     "__main__": 8,
 }
 
@@ -83,6 +79,12 @@ def edges() -> list[tuple[str, str, str]]:
 def test_every_part_has_a_layer():
     parts = {part_of(module_name(p)) for p in PACKAGE.rglob("*.py")} - {"__init__"}
     assert parts == set(LAYERS), parts ^ set(LAYERS)
+
+
+def test_at_most_four_modules_stand_at_the_top():
+    """The rest live in parts (issue 23): the top holds the API, the settings and what every layer shares."""
+    top = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem not in ("__init__", "__main__"))
+    assert len(top) <= 4, top
 
 
 def test_imports_point_down():

@@ -23,7 +23,6 @@ from kinematics import Kinematics
 
 import puma_contact.control as controllers_pkg
 import puma_contact.robot.model as nominal_module
-from puma_contact.choices import Observer as ObserverKind
 from puma_contact.control import make_controller
 from puma_contact.control.arhfpc import position_law as arhfpc_position_law
 from puma_contact.control.compiled import force_advance, force_command
@@ -34,6 +33,7 @@ from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_f
 from puma_contact.control.parts.saturation import auxiliary_saturation_system, saturate
 from puma_contact.control.state import INTEGRAL, KI, KP
 from puma_contact.interfaces import Measurement
+from puma_contact.interfaces import Observer as ObserverKind
 from puma_contact.plant import plant as plant_module
 from puma_contact.robot.model import NominalModel
 from puma_contact.settings import resolve

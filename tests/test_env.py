@@ -1,4 +1,4 @@
-"""puma_contact.env: the Gymnasium environment steps the run's own loop, tick for tick."""
+"""puma_contact.experiment.env: the Gymnasium environment steps the run's own loop, tick for tick."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 import puma_contact
 from puma_contact.control.base import HybridController
 from puma_contact.control.pd import pd_law
-from puma_contact.env import ENV_ID, OBSERVED, ContactEnv
+from puma_contact.experiment.env import ENV_ID, OBSERVED, ContactEnv
 from puma_contact.recording.readback import read_recording
 
 # Scenario 1 at the paper's full disturbance (the slip and tau_d in every step); 300 ticks
@@ -117,7 +117,7 @@ def test_gymnasium_checks_and_makes_the_env():
 
     env = ContactEnv(controller="arhfpc", duration=0.05)
     check_env(env, skip_render_check=True)
-    made = gym.make(f"puma_contact.env:{ENV_ID}", controller="pd", duration=0.02)
+    made = gym.make(f"puma_contact.experiment.env:{ENV_ID}", controller="pd", duration=0.02)
     obs, _ = made.reset(seed=1)
     assert made.observation_space.contains(obs)
     assert set(obs) == set(OBSERVED)
@@ -126,7 +126,7 @@ def test_gymnasium_checks_and_makes_the_env():
 
 RENDER = """
 import numpy as np
-from puma_contact.env import ContactEnv
+from puma_contact.experiment.env import ContactEnv
 env = ContactEnv(duration=0.5, render_mode="rgb_array")
 env.reset()
 first = env.render()

@@ -1,4 +1,4 @@
-"""The table of controller kinds (control/kinds.py) and the choices (choices.py): one
+"""The table of controller kinds (control/kinds.py) and the choices (interfaces.py): one
 declaration each, and every list that names them is derived from it."""
 
 from __future__ import annotations
@@ -7,12 +7,11 @@ import numpy as np
 import pytest
 
 from puma_contact import plugins
-from puma_contact.choices import ControllerKind, names
 from puma_contact.control import CONTROLLERS, make_controller
 from puma_contact.control.kinds import KINDS
 from puma_contact.control.parts.saturation import saturate
 from puma_contact.control.state import FORCE_CMD, INTEGRAL, KI, KP
-from puma_contact.interfaces import Measurement
+from puma_contact.interfaces import ControllerKind, Measurement, names
 from puma_contact.recording.signals import Layout
 from puma_contact.settings import CHOICES, resolve
 from puma_contact.tasks.tasks import Reference

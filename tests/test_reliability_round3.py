@@ -95,7 +95,7 @@ def test_an_edit_outside_the_compiled_code_keeps_its_cache(installed, tmp_path):
     cache = tmp_path / "cache"
     assert python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
     before = sorted(p.name for p in cache.iterdir())
-    cli = installed / "puma_contact" / "cli.py"
+    cli = installed / "puma_contact" / "cli" / "__init__.py"
     cli.write_text(cli.read_text() + "\n# an edit\n")
     assert python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
     assert sorted(p.name for p in cache.iterdir()) == before

@@ -155,8 +155,8 @@ INT, TERM = (signal.SIGINT, 130), (signal.SIGTERM, 143)
 # The first import of the package's own code (both signals), the CLI module, then the heavy
 # libraries (one signal each, taking turns).
 LOADING_AT = [
-    ("puma_contact._compile_cache", *INT),
-    ("puma_contact._compile_cache", *TERM),
+    ("puma_contact._runtime.compile_cache", *INT),
+    ("puma_contact._runtime.compile_cache", *TERM),
     ("puma_contact.cli", *TERM),
     ("numpy", *INT),
     ("mujoco", *TERM),
@@ -209,7 +209,12 @@ def test_a_signal_from_outside_while_the_program_loads_is_its_exit_code(tmp_path
 
 def test_a_library_importer_keeps_its_own_handlers_and_gets_the_signal(tmp_path):
     (tmp_path / "sitecustomize.py").write_text(SIGNAL_AT_IMPORT)
-    env = {**os.environ, "PYTHONPATH": str(tmp_path), "SIGNAL_AT": "puma_contact._compile_cache", "SIGNAL_NUMBER": "15"}
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(tmp_path),
+        "SIGNAL_AT": "puma_contact._runtime.compile_cache",
+        "SIGNAL_NUMBER": "15",
+    }
     code = "import signal; signal.signal(signal.SIGTERM, lambda *_: print('mine')); import puma_contact; print('on')"
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["mine", "on"], (done.stdout, done.stderr)

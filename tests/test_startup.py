@@ -42,7 +42,7 @@ def test_bad_input_is_told_without_the_simulation_imports(tmp_path):
 
 def _walked_imports(path):
     """The reference: every import node of the whole file's tree."""
-    from puma_contact import _compile_cache
+    from puma_contact._runtime import compile_cache as _compile_cache
 
     original = _compile_cache._import_statements
     try:
@@ -53,7 +53,7 @@ def _walked_imports(path):
 
 
 def test_the_compile_keys_import_scan_finds_what_the_whole_tree_holds(tmp_path, monkeypatch):
-    from puma_contact import _compile_cache
+    from puma_contact._runtime import compile_cache as _compile_cache
 
     for path in sorted(_compile_cache._PACKAGE.rglob("*.py")):
         # never an import missed; a docstring's example import may count too (a larger key is safe)

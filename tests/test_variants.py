@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from puma_contact.choices import AntiWindup
 from puma_contact.control.parts.force import integrate_error
 from puma_contact.control.parts.saturation import scale_to_limits
 from puma_contact.control.state import rbf_input_scale
 from puma_contact.experiment.loop import Experiment
+from puma_contact.interfaces import AntiWindup
 from puma_contact.settings import resolve
 
 LIMIT = np.array([50.0, 50.0, 30.0])

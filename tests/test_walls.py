@@ -1,4 +1,4 @@
-"""puma_contact.walls.compliant_wall on small models of its own (no PUMA): the contact force
+"""puma_contact.plant.walls.compliant_wall on small models of its own (no PUMA): the contact force
 is k * deflection at rest, the damped plate is the oscillator of its mass, k and c, and under
 a moving probe the force is the plate's spring plus its inertia."""
 
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from conftest import cli
 
-from puma_contact.walls import WallError, compliant_wall
+from puma_contact.plant.walls import WallError, compliant_wall
 
 H = 0.001  # s: the time step of every model here
 DOC = Path(__file__).resolve().parents[1] / "docs" / "compliant-contact.md"

@@ -1,5 +1,5 @@
 """docs/figures/compliant_contact.png: the contact force against the plate's deflection for
-three stiffnesses of `puma_contact.walls.compliant_wall`, with the line k * deflection.
+three stiffnesses of `puma_contact.plant.walls.compliant_wall`, with the line k * deflection.
 
 python tools/compliant_contact_figure.py [OUT.png]
 
@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import mujoco
 import numpy as np
 
-from puma_contact.walls import compliant_wall
+from puma_contact.plant.walls import compliant_wall
 
 SCENE = """<mujoco>
   <option timestep="0.001" gravity="0 0 0"/>

@@ -58,7 +58,7 @@ MODULE_FILES = {
 # mutmut cannot test it. Instead these hand-listed mutants, (area, file under
 # src/puma_contact/control/, old text, new text, tests), are applied one at a time to the scratch
 # copy .mutation/control/ and tested with the JIT on: the package drops its stale numba cache
-# (_compile_cache.py), so each mutant is compiled afresh.
+# (_runtime/compile_cache.py), so each mutant is compiled afresh.
 ARHFPC_TICKS = ["tests/test_arhfpc_parts.py", "-k", "arhfpc_ticks_by_hand"]
 PARTS = "tests/test_arhfpc_parts.py"
 HAND: list[tuple[str, str, str, str, list[str]]] = [

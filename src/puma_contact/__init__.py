@@ -5,11 +5,11 @@ The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run
 command line starts fast.
 """
 
-from puma_contact import _early
+from puma_contact._runtime import early as _early
 
 _early.hold()  # first: a signal while the command line loads is noted, not a traceback
 
-from puma_contact import _compile_cache
+from puma_contact._runtime import compile_cache as _compile_cache
 
 __version__ = "0.1.0"
 

@@ -1,13 +1,19 @@
-"""What crosses the layers: the measurement a controller sees, the fault that ends a run and
-the stop request of a signal.
+"""What crosses the layers: the measurement a controller sees, the fault that ends a run, the
+stop request of a signal, and the settings' named choices that the compiled code reads as
+numbers.
 
 They live below the plant, the controllers and the recorders, so that a controller needs no
 import of the plant to read its sensors, and a recorder or viewer none of the loop to stop.
+Each choice's names and codes are declared once: `settings.CHOICES` takes the names
+(`names`), the compiled code compares the codes (numba reads an `IntEnum` member as an
+integer constant), and control/kinds.py gives each `ControllerKind` its class, internals,
+parameters and gains.
 """
 
 from __future__ import annotations
 
 import signal
+from enum import IntEnum
 from typing import TYPE_CHECKING, NamedTuple
 
 if TYPE_CHECKING:  # the command line's start imports this module: no numpy for annotations
@@ -46,3 +52,46 @@ def install_stop_handlers() -> None:
     """SIGINT and SIGTERM ask the running loop to stop at its next chunk (and close its files)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
+
+
+class ControllerKind(IntEnum):
+    """The built-in (compiled) controllers; each has one row in control/kinds.py."""
+
+    arhfpc = 0
+    pd = 1
+    smc = 2
+    backstepping = 3
+
+
+class Observer(IntEnum):
+    """`arhfpc.observer`: (31) as printed, or the standard nonlinear observer (D2)."""
+
+    mdo = 0
+    standard = 1
+
+
+class Hybrid(IntEnum):
+    """`hybrid`: the position loop sees no error along the wall's normal, or the whole (D1)."""
+
+    projected = 0
+    literal = 1
+
+
+class AntiWindup(IntEnum):
+    """`force_pi.anti_windup`: of the force integral (D21)."""
+
+    none = 0
+    clamp = 1
+    conditional = 2
+
+
+class Saturation(IntEnum):
+    """`saturation`: each joint clipped to its limit, or the torque vector scaled (D23)."""
+
+    per_joint = 0
+    scaled = 1
+
+
+def names(choice: type[IntEnum]) -> tuple[str, ...]:
+    """The names a setting of this choice allows, in code order."""
+    return tuple(member.name for member in choice)

@@ -9,7 +9,7 @@ runs such classes on its Python path.
 
 from __future__ import annotations
 
-from puma_contact.choices import ControllerKind, names
+from puma_contact.interfaces import ControllerKind, names
 
 ENTRY_POINT_GROUP = "puma_contact.controllers"
 BUILT_IN = names(ControllerKind)

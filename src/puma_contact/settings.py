@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from puma_contact.choices import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
+from puma_contact.interfaces import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
 from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from puma_contact.choices import Observer
 from puma_contact.control.parts.filters import filter_decay, filter_rate, low_pass_filter
 from puma_contact.control.parts.linalg import matvec, solve3
 from puma_contact.control.parts.observers import disturbance_observer, mdo_rate, observer_signal, standard_rate
@@ -30,6 +29,7 @@ from puma_contact.control.state import (
     W,
     rbf_input_scale,
 )
+from puma_contact.interfaces import Observer
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd
 from puma_contact.settings import ControlSettings

@@ -20,12 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from puma_contact.choices import AntiWindup, Hybrid
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
 from puma_contact.control.parts.force import integrate_error, pi_force
 from puma_contact.control.parts.hybrid import force_torque, position_error
 from puma_contact.control.state import SHARED_INTERNALS, controller_params, new_state, reset_state
-from puma_contact.interfaces import Measurement
+from puma_contact.interfaces import AntiWindup, Hybrid, Measurement
 from puma_contact.robot.model import N_JOINTS, NominalModel
 from puma_contact.settings import ControlSettings, Settings, control_settings
 from puma_contact.tasks.tasks import Reference
@@ -122,7 +121,7 @@ class CompiledController(HybridController):
     """A built-in controller whose tick runs in compiled code (control/compiled.py). Each
     kind is a subclass made from its row of control/kinds.py, which sets these two."""
 
-    kind = -1  # a choices.ControllerKind
+    kind = -1  # a interfaces.ControllerKind
     own_params: Callable[[ControlSettings], dict[str, Any]]  # the kind's params builder
 
     def __init__(self, config: ControlSettings) -> None:

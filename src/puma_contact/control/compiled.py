@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.choices import ControllerKind
 from puma_contact.control import arhfpc, smc
 from puma_contact.control.arhfpc import arhfpc_advance, arhfpc_position_law
 from puma_contact.control.backstepping import backstepping_law
@@ -37,6 +36,7 @@ from puma_contact.control.state import (
     W,
     internal_offsets,
 )
+from puma_contact.interfaces import ControllerKind
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
 

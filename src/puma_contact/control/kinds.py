@@ -1,6 +1,6 @@
 """The built-in controller kinds, one row each: everything the package needs to run a kind.
 
-A row names its `choices.ControllerKind` (the name a run's `controller` setting gives and
+A row names its `interfaces.ControllerKind` (the name a run's `controller` setting gives and
 the id the compiled tick branches on), its internals (label, size) in record order and its
 params builder (its own fields of `ControllerParams`); the gains `tune` varies are declared
 in experiments/search_space.toml. Its `CompiledController` subclass is made from the row.
@@ -14,10 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from puma_contact.choices import ControllerKind
 from puma_contact.control import arhfpc, backstepping, pd, smc
 from puma_contact.control.base import CompiledController
 from puma_contact.control.state import SHARED_INTERNALS
+from puma_contact.interfaces import ControllerKind
 from puma_contact.settings import ControlSettings
 
 

@@ -11,7 +11,7 @@ from typing import Any, NamedTuple, get_type_hints
 
 import numpy as np
 
-from puma_contact.choices import AntiWindup, Hybrid
+from puma_contact.interfaces import AntiWindup, Hybrid
 from puma_contact.robot.model import N_JOINTS
 from puma_contact.settings import ControlSettings
 
@@ -73,7 +73,7 @@ class ControllerParams(NamedTuple):
     cartesian: bool  # the task is defined in Cartesian space (plate_sweep)
     into: float  # the constrained direction into the wall: +1 up (wall above), -1 down (table)
     fuzzy: bool  # fuzzy-scheduled force gains (42)-(43) in (44), else fixed PI (41)
-    anti_windup: int  # a choices.AntiWindup (D21)
+    anti_windup: int  # a interfaces.AntiWindup (D21)
     integral_limit: float  # N s, for CLAMP
     kp0: float
     ki0: float
@@ -94,7 +94,7 @@ class ControllerParams(NamedTuple):
     t0: float
     decay: float  # exp(-T / T0) of the command filter (18)
     omega: float
-    observer: int  # a choices.Observer
+    observer: int  # a interfaces.Observer
     observer_gain: np.ndarray
     centres: np.ndarray  # (l,) RBF centres on the diagonal
     rbf_scale: np.ndarray  # (12,) multiplies Z = [q, q', v, v'] before the basis (1 when raw, D20)

@@ -41,7 +41,6 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from puma_contact.choices import Saturation
 from puma_contact.control import make_controller, one_line
 from puma_contact.control.base import CompiledController, HybridController
 from puma_contact.control.compiled import controller_advance, controller_compute, controller_internals
@@ -59,7 +58,7 @@ from puma_contact.experiment.faults import (
 from puma_contact.experiment.metrics import MetricsAccumulator
 from puma_contact.experiment.plugin_loop import ticks_for
 from puma_contact.experiment.sinks import BackgroundSinks, BlockSink
-from puma_contact.interfaces import RunFault, StopRequest
+from puma_contact.interfaces import RunFault, Saturation, StopRequest
 from puma_contact.plant.plant import (
     FORCE,
     TIME,
@@ -392,7 +391,7 @@ class Experiment:
     """Plant, task and controller of one run, wired by the settings."""
 
     def __init__(self, settings: Settings, controller: HybridController | None = None) -> None:
-        """`controller`: one built already (puma_contact.env's), instead of the settings' own."""
+        """`controller`: one built already (puma_contact.experiment.env's), instead of the settings' own."""
         self.settings = settings
         self.plant = Plant(plant_settings(settings))
         self.task = make_task(settings)
@@ -641,7 +640,7 @@ class Experiment:
 
 
 class TickByTick:
-    """An experiment's Python path one control tick per call (puma_contact.env steps it).
+    """An experiment's Python path one control tick per call (puma_contact.experiment.env steps it).
 
     Each tick is `Experiment._on_control` inside the plant's physics steps, with the
     references of the chunks a run computes (`chunk_sizes`, `Experiment._references`), so its

@@ -4,7 +4,7 @@
 name; for a plugin, a copy of it whose globals name the plugin's functions instead is
 compiled, so numba inlines or calls them directly, as it does the built-ins' (no function
 pointer between them). The copy is cached on disk in a folder keyed by the package's
-sources and by the sources of the plugin's modules (_compile_cache.py): an edited plugin
+sources and by the sources of the plugin's modules (_runtime/compile_cache.py): an edited plugin
 compiles again, an unchanged one loads.
 """
 
@@ -19,7 +19,7 @@ from typing import Any
 
 from numba import njit
 
-from puma_contact._compile_cache import PLUGIN_KEY
+from puma_contact._runtime.compile_cache import PLUGIN_KEY
 from puma_contact.control.base import HybridController
 from puma_contact.control.plugin_compiled import FUNCTIONS, CompiledPlugin
 

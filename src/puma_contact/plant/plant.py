@@ -37,11 +37,11 @@ from numba import njit
 
 from puma_contact.interfaces import Measurement
 from puma_contact.plant import disturbances
+from puma_contact.plant.walls import plate_damping
 from puma_contact.robot.geometry import plate_origin_z
 from puma_contact.robot.mjc import MjFunctions, ccall, mj_functions
 from puma_contact.robot.model import N_JOINTS, load_scene_model
 from puma_contact.settings import PlantSettings, WallSettings
-from puma_contact.walls import plate_damping
 
 # Slots of PlantArrays.scalars.
 TIME, FORCE, SLIP_TIME, WALL_FORCE = range(4)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.choices import AntiWindup
+from puma_contact.interfaces import AntiWindup
 
 
 @njit(cache=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.choices import Observer
+from puma_contact.interfaces import Observer
 
 
 @njit(cache=True)

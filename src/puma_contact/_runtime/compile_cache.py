@@ -27,7 +27,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-_PACKAGE = Path(__file__).resolve().parent
+_PACKAGE = Path(__file__).resolve().parent.parent  # this file is in puma_contact/_runtime/
 _CACHING = "numba.core.caching"
 _TAG = "puma_contact-"  # a cache folder of ours: _TAG + the first 16 hex digits of the digest
 PLUGIN_KEY = "__puma_contact_plugin_key__"  # a function's attribute: the key of the plugin code it runs

@@ -1,6 +1,6 @@
 """A Gymnasium environment: the experiment one 1 ms control tick per `step()` (docs/api.md).
 
-    from puma_contact.env import ContactEnv
+    from puma_contact.experiment.env import ContactEnv
     env = ContactEnv(scenario=1, controller="arhfpc", d_scale=0.0, duration=1.0)
     obs, info = env.reset()
     obs, reward, terminated, truncated, info = env.step(None)  # the controller's torque alone
@@ -18,7 +18,7 @@ a fault (as `run` reports it: `info["fault"]`); `truncated`: the run's duration 
 `info["record"]` is the tick's record row, {group: values}, as a recording holds it.
 
 Needs gymnasium (`pip install "puma-contact[env]"`); importing this module registers
-"PumaContact-v0", so `gymnasium.make("puma_contact.env:PumaContact-v0", scenario=2)` works.
+"PumaContact-v0", so `gymnasium.make("puma_contact.experiment.env:PumaContact-v0", scenario=2)` works.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ try:
     import gymnasium as gym
     from gymnasium import spaces
 except ImportError:  # the optional extra
-    raise ImportError('puma_contact.env needs gymnasium: pip install "puma-contact[env]"') from None
+    raise ImportError('puma_contact.experiment.env needs gymnasium: pip install "puma-contact[env]"') from None
 
 from puma_contact import settings as settings_mod
 from puma_contact.control import make_controller
@@ -205,4 +205,4 @@ class ContactEnv(gym.Env):
             self._renderer = None
 
 
-gym.register(id=ENV_ID, entry_point="puma_contact.env:ContactEnv")
+gym.register(id=ENV_ID, entry_point="puma_contact.experiment.env:ContactEnv")

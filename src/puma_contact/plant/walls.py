@@ -130,7 +130,7 @@ def compliant_wall(
     collide = 'contype="0" conaffinity="0"' if probe_geom else f'contype="1" conaffinity="1" solref="{solref}"'
     lines = [
         f'<mujoco model="{name}">',
-        "  <!-- puma_contact.walls.compliant_wall: contact force = k * deflection at rest, "
+        "  <!-- puma_contact.plant.walls.compliant_wall: contact force = k * deflection at rest, "
         f"k = {_num(k)} N/m, c = {_num(c)} N s/m -->",
         "  <worldbody>",
         f'    <body name="{name}" pos="{_vec(centre)}" zaxis="{_vec(inward)}" gravcomp="1">',

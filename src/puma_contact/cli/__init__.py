@@ -9,7 +9,7 @@ from __future__ import annotations
 import signal
 import sys
 
-from puma_contact import _early
+from puma_contact._runtime import early as _early
 
 _early.hold()  # a signal during the imports below is noted: main() ends the command with its code
 
@@ -802,7 +802,7 @@ def cmd_feasibility(args: argparse.Namespace) -> int:
 
 
 def cmd_wall_mjcf(args: argparse.Namespace) -> int:
-    from puma_contact import walls
+    from puma_contact.plant import walls
 
     def numbers(option: str, text: str) -> list[float]:
         try:
