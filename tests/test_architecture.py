@@ -123,6 +123,70 @@ def test_no_cycles_between_parts():
     assert not cyclic, cyclic
 
 
+def module_imports(path: Path, modules: set[str]) -> set[str]:
+    """The package modules a source file imports: `from a.b import c` names a.b.c if c is a module."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name in modules}
+        elif isinstance(node, ast.ImportFrom) and node.module in modules:
+            found |= {f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules else node.module for a in node.names}
+    return found
+
+
+def cycles_inside_parts(package: Path) -> list[list[str]]:
+    """Each import circle among the modules of one part (a package's `__init__` included), once."""
+    files = {module_name_in(package, p): p for p in sorted(package.rglob("*.py"))}
+    graph = {
+        m: {t for t in module_imports(p, set(files)) if t != m and part_of(t) == part_of(m) != "__init__"}
+        for m, p in files.items()
+    }
+    found: list[list[str]] = []
+
+    def walk(path: list[str]) -> None:
+        for nxt in sorted(graph[path[-1]]):
+            if nxt == path[0]:
+                found.append(path)
+            elif nxt not in path and nxt > path[0]:  # each circle once: from its smallest module
+                walk([*path, nxt])
+
+    for start in sorted(graph):
+        walk([start])
+    return found
+
+
+def module_name_in(package: Path, path: Path) -> str:
+    rel = path.relative_to(package.parent).with_suffix("")
+    names = list(rel.parts)
+    if names[-1] == "__init__":
+        names.pop()
+    return ".".join(names)
+
+
+# The one circle left: the topic constants in recorder.py, which foxglove.py imports in a
+# function. Issue 23 item 4 moves them to signals.py; with that merged, this list is empty.
+KNOWN_CYCLES = [["puma_contact.recording.foxglove", "puma_contact.recording.recorder"]]
+
+
+def test_no_cycles_inside_a_part():
+    assert cycles_inside_parts(PACKAGE) == KNOWN_CYCLES
+
+
+def test_the_cycle_check_sees_a_circle_inside_a_part(tmp_path):
+    """A circle of three modules of one part, one of its imports inside a function."""
+    part = tmp_path / "puma_contact" / "recording"
+    part.mkdir(parents=True)
+    (tmp_path / "puma_contact" / "__init__.py").write_text("")
+    (part / "__init__.py").write_text("")
+    (part / "a.py").write_text("from puma_contact.recording import b\n")
+    (part / "b.py").write_text("from puma_contact.recording.c import x\n")
+    (part / "c.py").write_text("def f():\n    from puma_contact.recording.a import y\n")
+    (part / "d.py").write_text("import puma_contact.recording.a\n")
+    assert cycles_inside_parts(tmp_path / "puma_contact") == [
+        ["puma_contact.recording.a", "puma_contact.recording.b", "puma_contact.recording.c"]
+    ]
+
+
 def test_the_checks_see_an_upward_import(tmp_path, monkeypatch):
     """The reader finds imports inside functions, so the rules above can fail."""
     source = tmp_path / "mod.py"
