@@ -512,7 +512,7 @@ def test_contact_loss_fault_fires_after_exactly_the_allowed_time():
 def test_the_one_row_writer_puts_each_group_where_the_layout_says():
     """write_row (both paths' writer) at the columns built from the layout: every base
     group reads back as the value given for it, and the internals' columns are untouched."""
-    from puma_contact.experiment.loop import write_row
+    from puma_contact.experiment.ticks import write_row
     from puma_contact.recording.signals import BASE_GROUPS, Layout, columns
 
     layout = Layout(BASE_GROUPS + (("x1_err", 3), ("force_cmd", 1)))

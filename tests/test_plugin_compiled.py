@@ -18,7 +18,8 @@ import pytest
 from conftest import cli, cli_process
 
 import puma_contact
-from puma_contact.experiment.loop import Experiment, run_ticks
+from puma_contact.experiment.loop import Experiment
+from puma_contact.experiment.ticks import run_ticks
 from puma_contact.plugins import register_controller
 from puma_contact.recording.readback import read_recording
 from puma_contact.robot.model import NominalModel
