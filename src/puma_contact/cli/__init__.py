@@ -21,9 +21,10 @@ from typing import Any, NoReturn
 
 from puma_contact import settings as settings_mod
 from puma_contact.grid import default_jobs
+from puma_contact.grid.folders import default_folder, grid_folder, open_folder, tune_folder
 from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handlers
 from puma_contact.plugins import BUILT_IN, controller_names
-from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
+from puma_contact.recording.outputs import check_new_file, check_path, make_folder
 from puma_contact.recording.targets import (
     STUCK_OUTPUTS,
     RerunTargets,
@@ -432,29 +433,6 @@ def _list(text: str, setting: str, allowed: tuple) -> list:
     return values
 
 
-def _grid_folder(args: argparse.Namespace, kind: str) -> Path:
-    """The grid's output folder, checked (not created: that waits until every check passed)."""
-    import time
-
-    if args.out is not None:
-        folder = Path(args.out)
-        check_path("--out", Path(args.out))
-        check_path("--out", folder / "x")
-    else:
-        folder = Path("recordings") / f"{kind}_{time.strftime('%Y%m%d-%H%M%S')}"
-    if folder.exists() and not folder.is_dir():
-        raise SettingsError(f"--out {folder}: is a file, expected a folder")
-    if folder.exists() and any(p.name != LOCK_NAME for p in folder.iterdir()) and not (args.force or args.resume):
-        raise SettingsError(f"--out {folder}: the folder is not empty (use --force to overwrite, --resume to go on)")
-    return folder
-
-
-def _open_grid_folder(folder: Path) -> FolderLock:
-    """Create the folder and lock it: a second grid (or --resume) on it exits 2."""
-    make_folder("--out", folder)
-    return FolderLock(folder)
-
-
 def _check_backend(args: argparse.Namespace) -> None:
     """--backend, --scheduler and --jobs of a grid or a tune."""
     from puma_contact.grid.backends import BACKENDS
@@ -537,7 +515,7 @@ def _run_grid_command(kind: str, folder: Path, cells: list, run, strict: bool, r
         print(f"resume: {skipped} of {total} runs already done in {folder}, skipping them", flush=True)
     if StopRequest.signal_name:
         return _stopped_before_start()
-    with _open_grid_folder(folder):  # held until the command returns
+    with open_folder(folder):  # held until the command returns
         print(f"starting: {kind} of {total} runs -> {folder}", flush=True)
         update, close = _progress(total, unit="run")
         try:
@@ -598,7 +576,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     scenarios = _list(args.scenarios, "--scenarios", settings_mod.CHOICES["scenario"])
     overrides = _grid_overrides(args)
     options = _grid_options(args)
-    folder = _grid_folder(args, "compare")
+    folder = grid_folder(args.out, "compare", args.force, args.resume)
     cells = compare_cells(controllers, scenarios, overrides, folder, options)
     _check_grid(cells, folder, "--controllers/--scenarios")
     command = _shown_command("compare", args.argv[1:])
@@ -624,7 +602,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         overrides["scenario"] = settings_mod.parse_override(f"scenario={args.scenario}")[1]
     options = _grid_options(args)
     _check_sweep_param(args.param, overrides, options)
-    folder = _grid_folder(args, "sweep")
+    folder = grid_folder(args.out, "sweep", args.force, args.resume)
     cells = sweep_cells(args.param, values, controllers, overrides, folder, options)
     _check_grid(cells, folder, "--values")
 
@@ -674,8 +652,6 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    import time
-
     from puma_contact.grid import OBJECTIVES, RECORD
     from puma_contact.grid.backends import GridInterrupted
     from puma_contact.grid.tune import STUDY_FILE, TuneOptions, run_tune
@@ -697,25 +673,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from puma_contact.tasks.tasks import make_task
 
     make_task(base)  # an unreachable wall or path is a SettingsError
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    folder = Path(args.out) if args.out is not None else Path("recordings") / f"tune_{base['controller']}_{stamp}"
-    check_path("--out", folder)
-    check_path("--out", folder / "x")
-    if folder.exists() and not folder.is_dir():
-        raise SettingsError(f"--out {folder}: is a file, expected a folder")
-    has_study = (folder / STUDY_FILE).exists()
-    if args.resume and not has_study:
-        raise SettingsError(f"--resume: {folder} holds no tune study ({STUDY_FILE})")
-    if not args.resume and folder.exists() and any(p.name != LOCK_NAME for p in folder.iterdir()):
-        what = f"holds a tune study ({STUDY_FILE})" if has_study else "is not empty"
-        raise SettingsError(f"--out {folder}: {what}; use --resume to continue it, or another folder")
+    folder = tune_folder(args.out, base["controller"], args.resume, STUDY_FILE)
     options = TuneOptions(
         base, tuple(space), args.trials, args.objective, args.seed, args.jobs, args.backend, args.scheduler, args.record
     )
     options.check()
     if StopRequest.signal_name:
         return _stopped_before_start()
-    with _open_grid_folder(folder):  # held until the command returns
+    with open_folder(folder):  # held until the command returns
         free = sum(not g.fixed for g in space)
         print(
             f"starting: tune {base['controller']}, {args.trials} trials of {base['duration']:g} s, "
@@ -778,12 +743,10 @@ def cmd_settings(args: argparse.Namespace) -> int:
 
 
 def cmd_feasibility(args: argparse.Namespace) -> int:
-    import time
-
     from puma_contact.grid import feasibility
 
     s = settings_mod.resolve(overrides=_overrides(args))
-    folder = Path(args.out) if args.out else Path("recordings") / f"feasibility_{time.strftime('%Y%m%d-%H%M%S')}"
+    folder = Path(args.out) if args.out else default_folder("feasibility")
     target = folder / "feasibility.json"
     if target.exists() and not args.force:
         raise SettingsError(f"--out {folder}: feasibility.json exists (use --force to overwrite)")
