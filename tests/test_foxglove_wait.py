@@ -11,7 +11,8 @@ from pathlib import Path
 
 from test_foxglove_live import _listen, free_port
 
-from puma_contact.cli import FOXGLOVE_PORT, _rerun_targets, build_parser
+from puma_contact.cli.commands import FOXGLOVE_PORT, _rerun_targets
+from puma_contact.cli.parser import build_parser
 from puma_contact.recording.readback import read_recording
 
 
