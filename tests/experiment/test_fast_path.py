@@ -31,7 +31,7 @@ from puma_contact.settings import plant_settings, resolve
 
 CONTROLLERS = ("arhfpc", "pd", "smc", "backstepping")
 # Both tests of a case run in one pytest-xdist worker (--dist loadgroup), so that the case's
-# reference run, the costly part (up to 15 s for ARHFPC), is made once and cached.
+# reference run, the costly part, is made once and cached.
 CASES = [
     pytest.param(c, s, t, marks=pytest.mark.xdist_group(f"reference-{c}-{s}-{t}"))
     for c in CONTROLLERS
@@ -41,6 +41,12 @@ CASES = [
 TERMS = 8  # the longest sum a control law evaluates for one value: the eight terms of (63)
 TICK_CEILING = 1e-7  # a tolerance above this could hide a 1e-6 change of a gain
 STEP_TOLERANCE = 1e-10
+# 2 s keep the phases the 5 s runs had: in every case the probe touches the plate at the start
+# and loses it within 0.6 s (in 15 of the 16 it touches again, 2 to 57 times); ARHFPC is at a
+# torque limit on every tick (as in 5 s), PD, SMC and backstepping enter the limits 3 to 22
+# times; backstepping's plate_sweep runs end in their fault at 1.87-1.89 s. The numpy reference
+# loop is most of the test's time, and it grows with the simulated time.
+REFERENCE_DURATION = 2.0
 
 
 def settings_of(controller: str, scenario: int, task: str, duration: float, **extra) -> dict:
@@ -48,7 +54,7 @@ def settings_of(controller: str, scenario: int, task: str, duration: float, **ex
 
 
 @functools.cache
-def reference_run(controller: str, scenario: int, task: str, duration: float = 5.0):
+def reference_run(controller: str, scenario: int, task: str, duration: float = REFERENCE_DURATION):
     result = ReferenceExperiment(settings_of(controller, scenario, task, duration)).simulate()
     return result.layout, result.arrays(), result.rows
 
@@ -108,7 +114,7 @@ def tick_tolerance(fast, arrays: dict, layout, rows: np.ndarray, got: np.ndarray
     of one ulp, per signal. Bound: TERMS (n of the longest sum) times it, and at least TERMS
     ulps. Per signal, because the amplification differs by orders of magnitude between them
     (a torque near a singular pose against an integrator's state), and one global bound would
-    hide a small gain's effect on a quiet signal. Measured on all 16 cases with numpy 2.4 and
+    hide a small gain's effect on a quiet signal. Measured on all 16 cases (5 s runs) with numpy 2.4 and
     numba 0.68, the worst real difference was 1.18 times the probe's spread (backstepping,
     scenario 3, paper_joint, the first joint's torque: J is near-singular there and
     x1~ = J^-1 S1 J (q - q_d) amplifies rounding 1e5-fold; 1.09 for ARHFPC, paper_joint), so
@@ -153,9 +159,9 @@ def compared(fast, layout, rows: np.ndarray, tau: np.ndarray, internals: np.ndar
 @pytest.mark.parametrize("controller,scenario,task", CASES)
 def test_compiled_controller_matches_the_reference_on_every_tick(controller, scenario, task):
     layout, arrays, rows = reference_run(controller, scenario, task)
-    fast = make_controller(settings_of(controller, scenario, task, 5.0))
+    fast = make_controller(settings_of(controller, scenario, task, REFERENCE_DURATION))
     tau_cmd, internals = replay_ticks(fast, arrays, layout)
-    assert len(arrays["t"]) >= 1800  # 5 s, or until a fault ended the reference run (backstepping: ~1.9 s)
+    assert len(arrays["t"]) >= 1800  # 2 s, or until a fault ended the reference run (backstepping: ~1.9 s)
     got, expected = compared(fast, layout, rows, tau_cmd, internals)
     assert got.shape[1] >= 3 + 8
     assert np.all(column_errors(got, expected) < tick_tolerance(fast, arrays, layout, rows, got))
