@@ -46,12 +46,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+def _alternatives(setting: str) -> str:
+    """The values a setting allows, as --help shows them: from settings.CHOICES."""
+    return " | ".join(str(v) for v in settings_mod.CHOICES[setting])
+
+
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     d = settings_mod.resolve()  # the packaged defaults, shown in --help
-    p.add_argument("--scenario", help=f"1, 2 or 3 (default: {d['scenario']})")
+    p.add_argument("--scenario", help=f"{_alternatives('scenario')} (default: {d['scenario']})")
     p.add_argument("--controller", help=f"{' | '.join(BUILT_IN)} | a plugin (default: {d['controller']})")
-    p.add_argument("--task", help=f"plate_sweep | paper_joint (default: {d['task']})")
-    p.add_argument("--hybrid", help=f"projected | literal (default: {d['hybrid']})")
+    p.add_argument("--task", help=f"{_alternatives('task')} (default: {d['task']})")
+    p.add_argument("--hybrid", help=f"{_alternatives('hybrid')} (default: {d['hybrid']})")
     p.add_argument("--duration", type=float, metavar="SECONDS", help=f"simulated time (default: {d['duration']:g})")
     p.add_argument("--dt", type=float, metavar="SECONDS", help=f"physics step, <= 0.001 (default: {d['dt']:g})")
     _add_config_option(p)
@@ -74,7 +79,7 @@ def _add_config_option(p: argparse.ArgumentParser) -> None:
 
 
 def _add_grid_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--controllers", default="arhfpc,pd,smc,backstepping", help="comma-separated list")
+    p.add_argument("--controllers", default=",".join(BUILT_IN), help="comma-separated list")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time of every run")
     p.add_argument("--out", metavar="FOLDER", help="output folder (default: recordings/<kind>_<time>)")
     p.add_argument("--force", action="store_true", help="write into a non-empty folder")
@@ -187,13 +192,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=cmd_run)
     compare = sub.add_parser("compare", help="run controllers x scenarios, write table and figures")
     _add_grid_options(compare)
-    compare.add_argument("--scenarios", default="1,2,3", help="comma-separated list")
+    compare.add_argument(
+        "--scenarios", default=",".join(map(str, settings_mod.CHOICES["scenario"])), help="comma-separated list"
+    )
     compare.set_defaults(func=cmd_compare)
     sweep = sub.add_parser("sweep", help="run controllers over the values of one setting")
     _add_grid_options(sweep)
     sweep.add_argument("--param", required=True, help="the setting to sweep (as for --set)")
     sweep.add_argument("--values", required=True, help="comma-separated values")
-    sweep.add_argument("--scenario", help="1, 2 or 3 (default 1)")
+    sweep.add_argument("--scenario", help=f"{_alternatives('scenario')} (default 1)")
     sweep.set_defaults(func=cmd_sweep)
     smoke = sub.add_parser("smoke", help="every controller, scenario and task briefly, with invariant checks")
     smoke.add_argument("--duration", type=float, default=0.5, metavar="SECONDS", help="per run (default 0.5)")
