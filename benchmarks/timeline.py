@@ -31,7 +31,7 @@ PARTS = [
     (loop.Experiment, "_references", "references"),
     (metrics.MetricsAccumulator, "update", "metrics"),
     (recorder.McapRecorder, "__init__", "mcap setup"),
-    (recorder.McapRecorder, "write_block", "mcap block"),
+    (recorder.McapRecorder, "__call__", "mcap block"),
     (recorder.McapRecorder, "close", "mcap close"),
     (rerun_log.RerunSink, "__init__", "rrd setup"),
     (rerun_log.RerunSink, "_log_static", "rrd static scene"),

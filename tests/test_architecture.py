@@ -126,3 +126,39 @@ def test_the_checks_see_an_upward_import(tmp_path, monkeypatch):
     source = tmp_path / "mod.py"
     source.write_text("def f():\n    from puma_contact.grid.compare import run_compare\n    import puma_contact.cli\n")
     assert imports(source) == {"puma_contact.grid.compare", "puma_contact.cli"}
+
+
+def module_edges() -> dict[str, set[str]]:
+    """Module -> the puma_contact modules it imports, `from package import module` resolved
+    to the module (a package's __init__ importing its children is not an edge back)."""
+    known = {module_name(p) for p in PACKAGE.rglob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        targets = graph.setdefault(module_name(path), set())
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names if a.name in known}
+            elif isinstance(node, ast.ImportFrom) and node.module in known:
+                for a in node.names:
+                    targets.add(f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in known else node.module)
+    return graph
+
+
+def test_no_cycles_inside_a_part():
+    graph = module_edges()
+
+    def cycle_from(start: str) -> list[str] | None:
+        stack = [(start, [start])]
+        seen = set()
+        while stack:
+            module, path = stack.pop()
+            for nxt in graph.get(module, ()):
+                if nxt == start:
+                    return path + [start]
+                if nxt not in seen and part_of(nxt) == part_of(start):
+                    seen.add(nxt)
+                    stack.append((nxt, path + [nxt]))
+        return None
+
+    cycles = [c for m in sorted(graph) if part_of(m) != "__init__" and (c := cycle_from(m))]
+    assert not cycles, cycles

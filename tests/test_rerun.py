@@ -483,6 +483,7 @@ def test_recording_cut_inside_a_message_index_is_still_read(background, work):
 def test_recording_killed_before_its_first_block(work):
     from puma_contact.experiment.loop import Experiment
     from puma_contact.experiment.runner import mjcf_files
+    from puma_contact.interfaces import RunStatus
     from puma_contact.recording.recorder import McapRecorder
     from puma_contact.settings import recording_settings, resolve
 
@@ -492,7 +493,7 @@ def test_recording_killed_before_its_first_block(work):
     recorder = McapRecorder(work / "early_src.mcap", exp.layout, exp.controller.internal_groups, config, mjcf_files())
     # what a SIGKILL right after the recorder was opened leaves on disk
     shutil.copyfile(work / "early_src.mcap", work / "early.mcap")
-    recorder.close("completed", "", 0.0, 0)
+    recorder.close(RunStatus("completed", "", 0.0, 0))
     proc = cli("replay", "early.mcap", "--save", "early.rrd", cwd=work)
     one_line_error(proc)
     assert "no complete control tick" in proc.stderr

@@ -11,7 +11,7 @@ from puma_contact.control.parts.force import integrate_error
 from puma_contact.control.parts.saturation import scale_to_limits
 from puma_contact.control.state import rbf_input_scale
 from puma_contact.experiment.loop import Experiment
-from puma_contact.settings import resolve
+from puma_contact.settings import control_settings, resolve
 
 LIMIT = np.array([50.0, 50.0, 30.0])
 
@@ -53,10 +53,10 @@ def test_normalised_rbf_inputs_wake_the_network_at_the_papers_disturbance():
 
 
 def test_rbf_input_scale_maps_the_stated_range_to_the_outer_centre():
-    p = resolve(overrides={"arhfpc.rbf_inputs": "normalised"})["arhfpc"]
+    p = control_settings(resolve(overrides={"arhfpc.rbf_inputs": "normalised"})).arhfpc
     scale = rbf_input_scale(p)
     np.testing.assert_allclose(scale, np.repeat(2.0 / np.array([3.0, 6.0, 200.0, 1000.0]), 3))
-    np.testing.assert_array_equal(rbf_input_scale(resolve()["arhfpc"]), np.ones(12))
+    np.testing.assert_array_equal(rbf_input_scale(control_settings(resolve()).arhfpc), np.ones(12))
 
 
 def test_integrate_error_by_hand():

@@ -18,7 +18,7 @@ import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, get_origin, get_type_hints
 
 from puma_contact.choices import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
 from puma_contact.robot.resources import experiments_dir
@@ -563,10 +563,76 @@ class PlantSettings:
     disturbance_seed: int
 
 
+# The gain tables, one section each: a field per key of the table (tests check both).
+
+
+@dataclass(frozen=True)
+class ForcePISettings:
+    """[force_pi]: the baselines' fixed-gain PI force loop (41), every controller's anti-windup."""
+
+    kp0: float
+    ki0: float
+    anti_windup: str  # none | clamp | conditional (D21)
+    integral_limit: float  # N s, for clamp
+
+
+@dataclass(frozen=True)
+class ARHFPCSettings:
+    """[arhfpc]: the paper's Table 1 (presets/NAME.toml)."""
+
+    k0: tuple[float, ...]  # ADS decay (26)
+    k1: tuple[float, ...]  # virtual control gain (16)
+    k2: tuple[float, ...]  # velocity error gain (24)
+    ka: tuple[float, ...]  # ADS output gain (27)
+    t0: float  # s: filter time constant (18)
+    omega: float  # ADS threshold (26)
+    observer: str  # mdo | standard
+    observer_gain: tuple[float, ...]  # L (31)
+    rbf_nodes: int
+    rbf_width: float
+    rbf_range: tuple[float, ...]  # low, high of the centres' diagonal
+    rbf_inputs: str  # raw | normalised (D20)
+    rbf_input_range: tuple[float, ...]
+    adaptation_gain: float  # P (25)
+    leakage: float  # sigma (25)
+    kp0: float  # (43)
+    ki0: float
+    fuzzy_error_scale: float  # N
+    fuzzy_rate_scale: float  # N/s
+    dkp_step: float
+    dki_step: float
+
+
+@dataclass(frozen=True)
+class PDSettings:
+    """[pd]: (61)."""
+
+    kp: float
+    kd: float
+
+
+@dataclass(frozen=True)
+class SMCSettings:
+    """[smc]: (62)."""
+
+    ks1: tuple[float, ...]
+    ks2: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class BacksteppingSettings:
+    """[backstepping]: (63)."""
+
+    kb1: tuple[float, ...]
+    kb2: tuple[float, ...]
+
+
 @dataclass(frozen=True)
 class ControlSettings:
     """What a built-in controller reads: its period, the hybrid mode, the task's kind and
-    direction, its nominal model's uncertainty (7) and the gain tables."""
+    direction, its nominal model's uncertainty (7) and the gain tables: [force_pi] and one
+    per controller kind, each field named as its kind (a test checks them against
+    `choices.ControllerKind`; `control_settings` builds them from the names)."""
 
     control_period: float  # s
     hybrid: str  # projected | literal
@@ -576,11 +642,14 @@ class ControlSettings:
     dC: float
     dG: float
     motor_inertia: bool
-    force_pi: dict[str, Any]
-    arhfpc: dict[str, Any]
-    pd: dict[str, Any]
-    smc: dict[str, Any]
-    backstepping: dict[str, Any]
+    force_pi: ForcePISettings
+    arhfpc: ARHFPCSettings
+    pd: PDSettings
+    smc: SMCSettings
+    backstepping: BacksteppingSettings
+
+
+GAIN_TABLES = ("force_pi", *names(ControllerKind))  # the tables ControlSettings types, by name
 
 
 @dataclass(frozen=True)
@@ -600,6 +669,24 @@ class RecordingSettings:
     def view_every(self) -> int:
         """Ticks between two samples of the 3D views (at view_rate)."""
         return max(1, round(1.0 / (self.view_rate * self.control_period)))
+
+
+S = TypeVar("S")
+
+
+def section(cls: type[S], table: dict[str, Any]) -> S:
+    """A table of validated settings as its typed section: each field from the key of its
+    name, with the field's type (a list becomes a tuple of floats)."""
+    hints = get_type_hints(cls)
+    if set(table) != set(hints):
+        raise ValueError(f"{cls.__name__} has fields {sorted(hints)}, the table keys {sorted(table)}")
+    return cls(**{key: _as_field(table[key], hint) for key, hint in hints.items()})
+
+
+def _as_field(value: Any, hint: Any) -> Any:
+    if get_origin(hint) is tuple:
+        return tuple(float(v) for v in value)
+    return hint(value)
 
 
 def metrics_settings(settings: Settings) -> MetricsSettings:
@@ -647,6 +734,7 @@ def plant_settings(settings: Settings) -> PlantSettings:
 
 def control_settings(settings: Settings) -> ControlSettings:
     u = settings["uncertainty"]
+    hints = get_type_hints(ControlSettings)
     return ControlSettings(
         float(settings["control_period"]),
         str(settings["hybrid"]),
@@ -656,7 +744,7 @@ def control_settings(settings: Settings) -> ControlSettings:
         float(u["dC"]),
         float(u["dG"]),
         bool(settings["robot"]["motor_inertia"]),
-        *(copy.deepcopy(settings[t]) for t in ("force_pi", "arhfpc", "pd", "smc", "backstepping")),
+        **{table: section(hints[table], settings[table]) for table in GAIN_TABLES},
     )
 
 
@@ -670,4 +758,26 @@ def recording_settings(settings: Settings) -> RecordingSettings:
         tuple(float(x) for x in settings["torque_limit"]),
         WallSettings.of(settings["wall"]),
         flatten(settings),
+    )
+
+
+@dataclass(frozen=True)
+class Sections:
+    """Every part's section of one run's settings, built once (`sections`) and handed down."""
+
+    plant: PlantSettings
+    control: ControlSettings
+    faults: FaultSettings
+    metrics: MetricsSettings
+    recording: RecordingSettings
+
+
+def sections(settings: Settings) -> Sections:
+    """The sections of validated settings (`Experiment` builds them once per run)."""
+    return Sections(
+        plant_settings(settings),
+        control_settings(settings),
+        fault_settings(settings),
+        metrics_settings(settings),
+        recording_settings(settings),
     )

@@ -51,4 +51,4 @@ def backstepping_law(
 def params(config: ControlSettings) -> dict[str, Any]:
     """Backstepping's own fields of `ControllerParams`: kb1, kb2 of (63)."""
     b = config.backstepping
-    return {"kb1": np.array(b["kb1"], dtype=float), "kb2": np.array(b["kb2"], dtype=float)}
+    return {"kb1": np.array(b.kb1), "kb2": np.array(b.kb2)}

@@ -63,8 +63,8 @@ class HybridController:
         self.cartesian = config.cartesian
         self.into = config.into
         f = config.force_pi
-        self.kp0, self.ki0 = f["kp0"], f["ki0"]
-        self.anti_windup, self.integral_limit = int(AntiWindup[f["anti_windup"]]), f["integral_limit"]
+        self.kp0, self.ki0 = f.kp0, f.ki0
+        self.anti_windup, self.integral_limit = int(AntiWindup[f.anti_windup]), f.integral_limit
         self.reset()
 
     def reset(self) -> None:

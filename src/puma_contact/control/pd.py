@@ -24,4 +24,4 @@ def pd_law(
 
 def params(config: ControlSettings) -> dict[str, Any]:
     """PD's own fields of `ControllerParams`: kp, kd of (61)."""
-    return {"pd_kp": float(config.pd["kp"]), "pd_kd": float(config.pd["kd"])}
+    return {"pd_kp": config.pd.kp, "pd_kd": config.pd.kd}

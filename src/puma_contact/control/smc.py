@@ -53,4 +53,4 @@ def smc_law(
 
 def params(config: ControlSettings) -> dict[str, Any]:
     """SMC's own fields of `ControllerParams`: ks1, ks2 of (62)."""
-    return {"ks1": np.array(config.smc["ks1"], dtype=float), "ks2": np.array(config.smc["ks2"], dtype=float)}
+    return {"ks1": np.array(config.smc.ks1), "ks2": np.array(config.smc.ks2)}

@@ -13,7 +13,7 @@ import numpy as np
 
 from puma_contact.choices import AntiWindup, Hybrid
 from puma_contact.robot.model import N_JOINTS
-from puma_contact.settings import ControlSettings
+from puma_contact.settings import ARHFPCSettings, ControlSettings
 
 # Rows of ControllerState.work: the tick's intermediate 3-vectors, one row each (no meaning
 # between ticks). The ARHFPC position law, then its advance, then the baselines' laws.
@@ -152,13 +152,13 @@ def reset_state(st: ControllerState, par: ControllerParams) -> None:
     st.force[KP], st.force[KI] = par.kp0, par.ki0
 
 
-def rbf_input_scale(p: dict) -> np.ndarray:
+def rbf_input_scale(p: ARHFPCSettings) -> np.ndarray:
     """Per input of Z = [q, q', v, v'] (3 each): 1 for raw inputs; for normalised ones, the
     stated range maps to the outermost centre, max |rbf_range| (D20)."""
-    if p["rbf_inputs"] == "raw":
+    if p.rbf_inputs == "raw":
         return np.ones(4 * N_JOINTS)
-    top = max(abs(v) for v in p["rbf_range"])
-    return np.repeat(top / np.array(p["rbf_input_range"], dtype=float), N_JOINTS)
+    top = max(abs(v) for v in p.rbf_range)
+    return np.repeat(top / np.array(p.rbf_input_range, dtype=float), N_JOINTS)
 
 
 def controller_params(config: ControlSettings, kind: int, own: dict[str, Any]) -> ControllerParams:
@@ -172,10 +172,10 @@ def controller_params(config: ControlSettings, kind: int, own: dict[str, Any]) -
         literal=Hybrid[config.hybrid] is Hybrid.literal,
         cartesian=config.cartesian,
         into=config.into,
-        anti_windup=int(AntiWindup[f["anti_windup"]]),
-        integral_limit=float(f["integral_limit"]),
-        kp0=float(f["kp0"]),
-        ki0=float(f["ki0"]),
+        anti_windup=int(AntiWindup[f.anti_windup]),
+        integral_limit=f.integral_limit,
+        kp0=f.kp0,
+        ki0=f.ki0,
     )
     zeros = {name: _ZEROS.get(type_, np.zeros(0)) for name, type_ in get_type_hints(ControllerParams).items()}
     return ControllerParams(**(zeros | shared | own))

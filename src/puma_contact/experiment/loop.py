@@ -76,7 +76,7 @@ from puma_contact.plant.plant import (
 from puma_contact.recording.signals import BASE_GROUPS, Layout, columns
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
-from puma_contact.settings import Settings, fault_settings, metrics_settings, plant_settings
+from puma_contact.settings import Settings, sections
 from puma_contact.tasks.tasks import Reference, ReferenceBlock, make_task
 
 CHUNK_TICKS = 1000  # ticks per compiled call (about 10 ms): a stop request waits at most this long
@@ -394,14 +394,15 @@ class Experiment:
     def __init__(self, settings: Settings, controller: HybridController | None = None) -> None:
         """`controller`: one built already (puma_contact.env's), instead of the settings' own."""
         self.settings = settings
-        self.plant = Plant(plant_settings(settings))
+        self.sections = sections(settings)  # each part's own, built once for the run
+        self.plant = Plant(self.sections.plant)
         self.task = make_task(settings)
-        self.controller = controller if controller is not None else make_controller(settings)
+        self.controller = controller if controller is not None else make_controller(settings, self.sections.control)
         self._run_ticks = ticks_for(run_ticks, self.controller)  # a compiled plugin's own
         self.layout = Layout(BASE_GROUPS + self.controller.internal_groups)
         self.substeps = round(settings["control_period"] / settings["dt"])
         self.ticks = round(settings["duration"] / settings["control_period"])
-        self._fault_settings = fault_settings(settings)
+        self._fault_settings = self.sections.faults
         self._faults = fault_checks(self._fault_settings, self.plant)
         self._columns = columns(self.layout)
         self._scaled = Saturation[settings["saturation"]] is Saturation.scaled
@@ -419,7 +420,7 @@ class Experiment:
         s, plant, L = self.settings, self.plant, self.layout
         self.start()
         block = np.empty((s["recording"]["block_ticks"], L.width))
-        metrics = MetricsAccumulator(L, metrics_settings(s))
+        metrics = MetricsAccumulator(L, self.sections.metrics)
         kept: list[np.ndarray] = []
         state = {"row": 0, "ticks": 0}
 

@@ -1,20 +1,23 @@
-"""One recorded run: experiment + MCAP recorder, closed with the run's final status."""
+"""One recorded run: experiment + MCAP recorder (and the viewers asked for), each output a
+`interfaces.Sink` closed with the run's final status."""
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from puma_contact.experiment.loop import Experiment, RunResult
+from puma_contact.experiment.sinks import BlockSink
+from puma_contact.interfaces import RunStatus, Sink
 from puma_contact.recording.outputs import check_new_file, existing_ancestor, free_bytes, open_exclusive
 from puma_contact.recording.recorder import McapRecorder
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.robot.resources import assets_dir
-from puma_contact.settings import Settings, SettingsError, recording_settings
+from puma_contact.settings import Settings, SettingsError
 from puma_contact.tasks.tasks import desired_path
 
 MJCF_FILES = ("scene.xml", "puma560.xml")
@@ -98,6 +101,68 @@ def _rrd_problem(path: str) -> str | None:
     return None if found else "it holds no recording"
 
 
+class _Closing:
+    """The status a run's outputs are closed with, as run_recorded's ExitStack closes them
+    (the last started first): until the run starts, the output that could not start; then
+    the run's own, which an output that could not be written turns into a fault."""
+
+    def __init__(self, experiment: Experiment) -> None:
+        self.experiment = experiment
+        self.status = RunStatus("error", "", 0.0, 0)
+        self.started = False
+        self.result: RunResult | None = None
+        self.output_failed = False
+
+    def starting(self, what: str) -> None:
+        """Before an output starts: if it cannot, the others close with this reason."""
+        self.status = RunStatus("error", f"{what} could not start", 0.0, 0)
+
+    def settle(self, recorder: McapRecorder) -> None:
+        """The run's status, before the first output closes."""
+        r, detail = self.result, self.experiment.failure_detail
+        if r is None:
+            reason = "the run stopped on an unexpected error"
+            self.status = RunStatus("error", reason, self.experiment.plant.time, recorder.ticks_written, detail)
+        else:
+            self.status = RunStatus(r.status, r.reason, r.sim_time, r.ticks, detail)
+        self.fail_with(recorder.write_error)  # the last block did not fit on the disk
+
+    def fail_with(self, error: str | None) -> None:
+        if error and self.status.status != "fault":
+            self.status = self.status._replace(status="fault", reason=error)
+
+    def note(self, warning: str | None) -> None:
+        if warning and self.result is not None:
+            self.result.warnings.append(warning)
+
+    def close_recording(self, recorder: McapRecorder) -> None:
+        """Close the MCAP file; a run that never started leaves none behind."""
+        error = recorder.close(self.status)
+        if not self.started:
+            recorder.path.unlink(missing_ok=True)
+        self.fail_with(error)  # the summary did not fit
+
+    def release(self, rrd: Path) -> None:
+        """A claimed .rrd of a run that never started is removed."""
+        if not self.started:
+            rrd.unlink(missing_ok=True)
+
+    def close_viewer(self, viewer: Sink, rrd: Path | None) -> None:
+        """Close the Rerun stream; never leave a cut .rrd behind a run that looks fine."""
+        warning = viewer.close(self.status)
+        problem = _rrd_problem(str(rrd)) if rrd is not None else None
+        if problem is not None and rrd is not None:
+            rrd.unlink(missing_ok=True)
+            warning = f"the Rerun recording {rrd} could not be written ({problem}); removed it"
+            if self.status.status == "completed":
+                self.status = self.status._replace(status="fault", reason=warning)
+                self.output_failed = True
+        self.note(warning)
+
+    def close(self, sink: Sink) -> None:
+        self.note(sink.close(self.status))
+
+
 def run_recorded(
     settings: Settings,
     path: Path,
@@ -113,76 +178,39 @@ def run_recorded(
     run is paced to wall time (Experiment.simulate); with rerun.foxglove_wait it starts when
     the first Foxglove client subscribes."""
     experiment = Experiment(settings)
-    ctrl = experiment.controller
-    mjcf = mjcf_files()
-    # The recording is claimed first (exclusively): a second writer stops here, before Rerun.
-    config = recording_settings(settings)
-    recorder = McapRecorder(path, experiment.layout, ctrl.internal_groups, config, mjcf, force)
-    viewer, claimed = None, False
+    layout, groups = experiment.layout, experiment.controller.internal_groups
+    config, mjcf = experiment.sections.recording, mjcf_files()
     rrd = Path(rerun.save) if rerun is not None and rerun.save else None
-    try:
+    closing = _Closing(experiment)
+    with contextlib.ExitStack() as outputs:
+        # The recording is claimed first (exclusively): a second writer stops here, before Rerun.
+        recorder = McapRecorder(path, layout, groups, config, mjcf, force)
+        outputs.callback(closing.close_recording, recorder)
         if rrd is not None:
+            closing.starting("Rerun")
             open_exclusive("--rerun-save", rrd, force).close()
-            claimed = True
+            outputs.callback(closing.release, rrd)
+        live, viewer = None, None
+        if rerun is not None and rerun.foxglove_port is not None:
+            from puma_contact.recording.foxglove import FoxgloveServer
+
+            closing.starting("Foxglove")
+            live = FoxgloveServer(rerun.foxglove_port, config, layout, groups, mjcf)
+            outputs.callback(closing.close, live)
         if rerun is not None and rerun.any:
             from puma_contact.recording.rerun_log import RerunSink
 
-            path_d = desired_path(experiment.task, settings["duration"])
-            viewer = RerunSink(rerun, config, experiment.layout, mjcf, path_d)
-    except BaseException:  # if Rerun cannot start, no recording is left behind
-        recorder.close("error", "Rerun could not start", 0.0, 0)
-        path.unlink(missing_ok=True)
-        if claimed and rrd is not None:
-            rrd.unlink(missing_ok=True)
-        raise
-    live = None
-    if rerun is not None and rerun.foxglove_port is not None:
-        from puma_contact.recording.foxglove import FoxgloveServer
-
-        try:
-            live = FoxgloveServer(rerun.foxglove_port, config, experiment.layout, ctrl.internal_groups, mjcf)
-        except BaseException:  # the port cannot be served: no recording is left behind
-            recorder.close("error", "Foxglove could not start", 0.0, 0)
-            path.unlink(missing_ok=True)
-            if viewer is not None:
-                viewer.close("error", "Foxglove could not start", 0.0)
-            if claimed and rrd is not None:
-                rrd.unlink(missing_ok=True)
-            raise
-    sinks = [recorder.write_block] + [s for s in (viewer, live) if s is not None]
-    result, output_failed = None, False
-    try:
+            closing.starting("Rerun")
+            viewer = RerunSink(rerun, config, layout, mjcf, desired_path(experiment.task, settings["duration"]))
+            outputs.callback(closing.close_viewer, viewer, rrd)
+        closing.started = True
+        outputs.callback(closing.settle, recorder)  # the first to run at the end
         if live is not None and rerun is not None and rerun.foxglove_wait:
             print(f"waiting for a Foxglove client at {live.url} (Ctrl-C to stop)", file=sys.stderr, flush=True)
             live.wait_for_client()  # a stop request while waiting stops the run at its first chunk
-        result = experiment.simulate(sinks=tuple(sinks), keep_rows=keep_rows, progress=progress, realtime=realtime)
-    finally:
-        status: list[Any]
-        if result is None:
-            status = ["error", "the run stopped on an unexpected error", experiment.plant.time, recorder.ticks_written]
-        else:
-            status = [result.status, result.reason, result.sim_time, result.ticks]
-        if recorder.write_error and status[0] != "fault":  # the last block did not fit on the disk
-            status[:2] = ["fault", recorder.write_error]
-        if viewer is not None:
-            warning = viewer.close(*status[:3])
-            problem = _rrd_problem(str(rrd)) if rrd is not None else None
-            if problem is not None and rrd is not None:  # never leave a cut .rrd behind a run that looks fine
-                rrd.unlink(missing_ok=True)
-                warning = f"the Rerun recording {rrd} could not be written ({problem}); removed it"
-                if status[0] == "completed":
-                    status[:2] = ["fault", warning]
-                    output_failed = True
-            if warning and result is not None:
-                result.warnings.append(warning)
-        recorder.close(status[0], status[1], status[2], status[3], detail=experiment.failure_detail)
-        if live is not None:
-            warning = live.close(*status)
-            if warning and result is not None:
-                result.warnings.append(warning)
-        if recorder.write_error and status[0] != "fault":  # the summary did not fit
-            status[:2] = ["fault", recorder.write_error]
-        if result is not None:
-            result.status, result.reason = status[0], status[1]
-            result.output_failed = output_failed or recorder.write_error is not None
+        sinks: tuple[BlockSink, ...] = tuple(s for s in (recorder, viewer, live) if s is not None)
+        result = experiment.simulate(sinks=sinks, keep_rows=keep_rows, progress=progress, realtime=realtime)
+        closing.result = result
+    result.status, result.reason = closing.status.status, closing.status.reason
+    result.output_failed = closing.output_failed or recorder.write_error is not None
     return result

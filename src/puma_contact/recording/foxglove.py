@@ -19,7 +19,16 @@ from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 
-from puma_contact.recording.signals import Layout
+from puma_contact.interfaces import RunStatus
+from puma_contact.recording.signals import (
+    SCENE_TOPIC,
+    STATUS_SCHEMA,
+    STATUS_TOPIC,
+    TF_TOPIC,
+    Layout,
+    every_nth_tick,
+    topic_groups,
+)
 from puma_contact.robot.geometry import Shape
 from puma_contact.settings import RecordingSettings
 
@@ -204,7 +213,6 @@ class FoxgloveServer:
         import foxglove
 
         from puma_contact.recording.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
-        from puma_contact.recording.recorder import SCENE_TOPIC, STATUS_SCHEMA, STATUS_TOPIC, TF_TOPIC, topic_groups
         from puma_contact.robot.geometry import BodyPoses, scene_from_files, shapes
 
         # A block (1 s of simulated time) arrives in one burst of ticks x topics messages; the
@@ -279,8 +287,7 @@ class FoxgloveServer:
         for channel, encoder in self._channels:
             for stamp, data in zip(stamps.tolist(), encoder.encode(t, values), strict=False):
                 channel.log(data, log_time=stamp)
-        ticks = np.round(t / self._period).astype(np.int64)
-        view = np.flatnonzero(ticks % self._view_every == 0)
+        view = every_nth_tick(t, self._period, self._view_every)
         if len(view):
             pos, quat = self._poses(values["q"][view], values["deflection"][view])
             for stamp, data in zip(
@@ -290,15 +297,16 @@ class FoxgloveServer:
         self._last = int(stamps[-1])
         self._scene.log(self._scene_data, log_time=self._last)
 
-    def close(self, status: str, reason: str, sim_time: float, ticks: int) -> str | None:
+    def close(self, status: RunStatus) -> str | None:
         """Send the final status (as on /run/status in the MCAP file) and stop the server;
         a warning if a client kept it from stopping (the process then exits without it)."""
         import time
 
         from puma_contact.recording.targets import close_within
 
-        stamp = max(self._last, round(sim_time * 1e9))
-        self._status.log({"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}, log_time=stamp)
+        stamp = max(self._last, round(status.sim_time * 1e9))
+        message = {"status": status.status, "reason": status.reason, "sim_time": status.sim_time, "ticks": status.ticks}
+        self._status.log(message, log_time=stamp)
         time.sleep(self.FINAL_GRACE)
         if close_within(self.server.stop, self.STOP_TIMEOUT, "foxglove"):
             return None

@@ -19,8 +19,7 @@ from numba import njit
 
 from puma_contact.recording.mcap_writer import MCAP0_MAGIC
 from puma_contact.recording.protobuf_schema import FixedEncoder
-from puma_contact.recording.recorder import CONTROLLER_TOPIC, STATUS_TOPIC, topic_groups
-from puma_contact.recording.signals import Layout
+from puma_contact.recording.signals import CONTROLLER_TOPIC, STATUS_TOPIC, Layout, topic_groups
 from puma_contact.settings import SettingsError
 
 _RECORD = struct.Struct("<BQ")  # opcode, record length

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from puma_contact import __version__
-from puma_contact.interfaces import RunFault
+from puma_contact.interfaces import RunFault, RunStatus
 from puma_contact.recording.foxglove import (
     FrameTransforms,
     FrameTransformsEncoder,
@@ -33,27 +33,21 @@ from puma_contact.recording.foxglove import (
 from puma_contact.recording.mcap_writer import McapWriter
 from puma_contact.recording.outputs import OutputError, describe, open_exclusive
 from puma_contact.recording.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
-from puma_contact.recording.signals import TOPICS, Layout
+from puma_contact.recording.signals import (
+    SCENE_TOPIC,
+    STATUS_SCHEMA,
+    STATUS_TOPIC,
+    TF_TOPIC,
+    Layout,
+    every_nth_tick,
+    topic_groups,
+)
 from puma_contact.robot.geometry import BodyPoses, scene_from_files, shapes
 from puma_contact.settings import RecordingSettings, Settings, flatten
 
-CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its internals differ
-STATUS_TOPIC = "/run/status"
-TF_TOPIC = "/tf"
-SCENE_TOPIC = "/scene"
 # lz4: zstd is 10 % smaller (0.60 against 0.67 MB per simulated second) but costs 1.43x against
 # 1.18x the unrecorded run with the compiled loop, over the 1.3x budget (README "Disk use").
 COMPRESSION = "lz4"
-STATUS_SCHEMA = {
-    "type": "object",
-    "properties": {
-        "status": {"type": "string"},
-        "reason": {"type": "string"},
-        "sim_time": {"type": "number"},
-        "ticks": {"type": "integer"},
-        "traceback": {"type": "string"},  # of a Python controller that raised, if one did
-    },
-}
 
 
 @functools.cache  # reading the packages' metadata costs about 10 ms
@@ -80,14 +74,6 @@ def settings_hash(settings: Settings) -> str:
 def flat_hash(flat: dict[str, Any]) -> str:
     """settings_hash of the flat (dotted) resolved settings."""
     return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def topic_groups(layout: Layout, controller: str, controller_groups: tuple[tuple[str, int], ...]) -> dict[str, tuple]:
-    """Topic -> ((group, size), ...) for every recorded topic of this layout."""
-    sizes = layout.sizes()
-    topics = {topic: tuple((g, sizes[g]) for g in groups) for topic, groups in TOPICS.items()}
-    topics[CONTROLLER_TOPIC.format(name=controller)] = tuple(controller_groups)
-    return topics
 
 
 class McapRecorder:
@@ -170,15 +156,14 @@ class McapRecorder:
         return self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=schema)
 
     def _write_transforms(self, values: dict[str, np.ndarray], stamps: np.ndarray) -> None:
-        ticks = np.round(values["t"] / self._period).astype(np.int64)
-        view = np.flatnonzero(ticks % self._view_every == 0)
+        view = every_nth_tick(values["t"], self._period, self._view_every)
         if len(view) == 0:
             return
         pos, quat = self._poses(values["q"][view], values["deflection"][view])
         for stamp, data in zip(stamps[view].tolist(), self._transforms.encode(pos, quat, stamps[view]), strict=False):
             self._writer.add_message(self._tf_channel, stamp, data, stamp)
 
-    def write_block(self, rows: np.ndarray) -> None:
+    def __call__(self, rows: np.ndarray) -> None:
         """Write and flush a block; a failed write (full disk) ends the run as a fault.
 
         Full blocks come from inside the loop, where a RunFault ends the run as a fault; the
@@ -205,17 +190,23 @@ class McapRecorder:
         self.ticks_written += len(rows)
         self._writer.flush()
 
-    def close(self, status: str, reason: str, sim_time: float, ticks: int, detail: str = "") -> None:
-        """Write the final status, finish the file (summary and index) and close it.
+    def close(self, status: RunStatus) -> str | None:
+        """Write the final status, finish the file (summary and index) and close it; returns
+        `write_error`, why the recording is incomplete, or None.
 
         After a failed write this is tried too (the disk may have room again); if it fails,
         the file is only closed and holds what was flushed before."""
         failed_before = self.write_error is not None
         try:
-            message = {"status": status, "reason": reason, "sim_time": sim_time, "ticks": ticks}
-            if detail:
-                message["traceback"] = detail
-            stamp = max(self._last_time, round(sim_time * 1e9))
+            message: dict[str, Any] = {
+                "status": status.status,
+                "reason": status.reason,
+                "sim_time": status.sim_time,
+                "ticks": status.ticks,
+            }
+            if status.detail:
+                message["traceback"] = status.detail
+            stamp = max(self._last_time, round(status.sim_time * 1e9))
             self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
             self._writer.finish()
         except OSError as exc:
@@ -228,3 +219,4 @@ class McapRecorder:
                 self._file.close()
             except OSError as exc:  # the buffered tail of a full disk
                 self.write_error = self.write_error or f"closing the recording failed ({describe(exc)})"
+        return self.write_error

@@ -12,6 +12,7 @@ import os
 import subprocess
 from pathlib import Path
 
+from puma_contact.interfaces import RunStatus
 from puma_contact.recording.outputs import describe, link_into_place, temporary_file
 from puma_contact.recording.readback import RecordingError, read_recording
 from puma_contact.recording.targets import RerunTargets
@@ -73,10 +74,10 @@ def _log(path: Path, rec, settings: dict, targets: RerunTargets) -> tuple[str, s
         sink(rec.rows[start : start + REPLAY_BLOCK])
     if rec.status is not None:
         t_end = float(rec.status["sim_time"])
-        warning = sink.close(str(rec.status["status"]), str(rec.status["reason"]), t_end)
+        warning = sink.close(RunStatus(str(rec.status["status"]), str(rec.status["reason"]), t_end, len(rec.rows)))
         return f"replayed {len(rec.rows)} ticks ({t_end:.3f} s), run {rec.status['status']}", warning
     t_end = float(rec.rows[-1, rec.layout["t"]][0]) + settings["control_period"]
-    warning = sink.close("truncated", "the recording was cut short (killed run?)", t_end)
+    warning = sink.close(RunStatus("truncated", "the recording was cut short (killed run?)", t_end, len(rec.rows)))
     return f"recovered {len(rec.rows)} ticks ({t_end:.3f} s simulated) from a truncated recording", warning
 
 

@@ -21,8 +21,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from puma_contact.interfaces import StopRequest
-from puma_contact.recording.signals import Layout
+from puma_contact.interfaces import RunStatus, StopRequest
+from puma_contact.recording.signals import Layout, every_nth_tick
 from puma_contact.recording.targets import RerunTargets, close_within
 from puma_contact.robot.geometry import BodyPoses, Shape, scene_from_files, shapes, wxyz_to_xyzw
 from puma_contact.settings import RecordingSettings
@@ -263,9 +263,8 @@ class RerunSink:
 
     def _log_scene(self, a: dict[str, np.ndarray]) -> None:
         rec = self.rec
-        ticks = np.round(a["t"] / self._period).astype(np.int64)
-        view = ticks % self._view_every == 0
-        if view.any():
+        view = every_nth_tick(a["t"], self._period, self._view_every)
+        if len(view):
             t = a["t"][view]
             index = [rr.TimeColumn(TIMELINE, duration=_ns(t))]
             pos, quat = self._poses(a["q"][view], a["deflection"][view])
@@ -293,17 +292,17 @@ class RerunSink:
                 columns=rr.Arrows3D.columns(origins=a["tcp"][view], vectors=vectors).partition([1] * len(t)),
             )
         # The trail grows once per block of ticks, in a batch as in a live stream.
-        for start in range(0, len(ticks), self._trail_ticks):
+        for start in range(0, len(a["t"]), self._trail_ticks):
             part = slice(start, start + self._trail_ticks)
-            trail = ticks[part] % TRAIL_EVERY == 0
-            if trail.any():
+            trail = every_nth_tick(a["t"][part], self._period, TRAIL_EVERY)
+            if len(trail):
                 self._trail.extend(a["tcp"][part][trail])
                 rec.set_time(TIMELINE, duration=_ns(a["t"][part][-1]))
                 rec.log(
                     "world/tcp_trail", rr.LineStrips3D([np.array(self._trail)], radii=0.003, colors=[[220, 40, 40]])
                 )
 
-    def close(self, status: str, reason: str, sim_time: float) -> str | None:
+    def close(self, status: RunStatus) -> str | None:
         """Log the final status and close the stream; returns a warning if it could not be delivered.
 
         With serve_wait the stream stays open (the server keeps its buffer for viewers that
@@ -311,9 +310,10 @@ class RerunSink:
         if not self._static_logged:  # the run ended before its first block
             self._log_static()
         self._send()
-        self.rec.set_time(TIMELINE, duration=_ns(sim_time))
-        level = rr.TextLogLevel.INFO if status == "completed" else rr.TextLogLevel.ERROR
-        self.rec.log("signals/status", rr.TextLog(f"run {status}" + (f": {reason}" if reason else ""), level=level))
+        self.rec.set_time(TIMELINE, duration=_ns(status.sim_time))
+        level = rr.TextLogLevel.INFO if status.status == "completed" else rr.TextLogLevel.ERROR
+        text = f"run {status.status}" + (f": {status.reason}" if status.reason else "")
+        self.rec.log("signals/status", rr.TextLog(text, level=level))
         try:
             self.rec.flush(timeout_sec=10.0)
             return None

@@ -1,7 +1,9 @@
-"""The per-tick record: named column groups of one float64 row per control tick.
+"""The per-tick record: named column groups of one float64 row per control tick, and the
+topics that carry them.
 
-The same layout feeds the recorder (one MCAP channel per topic), the metrics and the
-in-memory result, so every number is computed from what is recorded.
+The same layout feeds the recorder (one MCAP channel per topic), the live Foxglove stream
+(the same topics), the metrics and the in-memory result, so every number is computed from
+what is recorded.
 """
 
 from __future__ import annotations
@@ -49,6 +51,22 @@ TOPICS: dict[str, tuple[str, ...]] = {
 }
 
 
+CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its internals differ
+STATUS_TOPIC = "/run/status"
+TF_TOPIC = "/tf"
+SCENE_TOPIC = "/scene"
+STATUS_SCHEMA = {  # of the /run/status message: interfaces.RunStatus as JSON
+    "type": "object",
+    "properties": {
+        "status": {"type": "string"},
+        "reason": {"type": "string"},
+        "sim_time": {"type": "number"},
+        "ticks": {"type": "integer"},
+        "traceback": {"type": "string"},  # of a Python controller that raised, if one did
+    },
+}
+
+
 class Layout:
     """Column slices of the groups of one record row."""
 
@@ -81,3 +99,17 @@ def columns(layout: Layout) -> Any:
     base = Layout(BASE_GROUPS)
     assert layout.groups[: len(base.groups)] == base.groups
     return Columns._make([*(layout[name].start for name, _ in base.groups), base.width])
+
+
+def topic_groups(layout: Layout, controller: str, controller_groups: tuple[tuple[str, int], ...]) -> dict[str, tuple]:
+    """Topic -> ((group, size), ...) for every recorded topic of this layout."""
+    sizes = layout.sizes()
+    topics = {topic: tuple((g, sizes[g]) for g in groups) for topic, groups in TOPICS.items()}
+    topics[CONTROLLER_TOPIC.format(name=controller)] = tuple(controller_groups)
+    return topics
+
+
+def every_nth_tick(t: np.ndarray, period: float, n: int) -> np.ndarray:
+    """Indices of the rows at times `t` whose tick number (t / period) is a multiple of n:
+    the rows a view samples (every sink samples the same ticks, whatever its blocks)."""
+    return np.flatnonzero(np.round(t / period).astype(np.int64) % n == 0)
