@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar, get_origin, get_type_hints
 
-from puma_contact.choices import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
+from puma_contact.interfaces import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
 from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]
@@ -632,7 +632,7 @@ class ControlSettings:
     """What a built-in controller reads: its period, the hybrid mode, the task's kind and
     direction, its nominal model's uncertainty (7) and the gain tables: [force_pi] and one
     per controller kind, each field named as its kind (a test checks them against
-    `choices.ControllerKind`; `control_settings` builds them from the names)."""
+    `interfaces.ControllerKind`; `control_settings` builds them from the names)."""
 
     control_period: float  # s
     hybrid: str  # projected | literal

@@ -1,5 +1,5 @@
 """The typed sections of settings.py: every gain table a section of its own (one per
-controller kind, derived from choices.ControllerKind), all of a run's built once."""
+controller kind, derived from interfaces.ControllerKind), all of a run's built once."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import get_origin, get_type_hints
 
 import pytest
 
-from puma_contact.choices import ControllerKind, names
 from puma_contact.experiment.loop import Experiment
+from puma_contact.interfaces import ControllerKind, names
 from puma_contact.settings import GAIN_TABLES, ControlSettings, PDSettings, control_settings, resolve, section
 
 SECTIONS = get_type_hints(ControlSettings)
