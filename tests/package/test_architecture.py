@@ -165,13 +165,9 @@ def module_name_in(package: Path, path: Path) -> str:
     return ".".join(names)
 
 
-# The one circle left: the topic constants in recorder.py, which foxglove.py imports in a
-# function. Issue 23 item 4 moves them to signals.py; with that merged, this list is empty.
-KNOWN_CYCLES = [["puma_contact.recording.foxglove", "puma_contact.recording.recorder"]]
-
-
 def test_no_cycles_inside_a_part():
-    assert cycles_inside_parts(PACKAGE) == KNOWN_CYCLES
+    # The last one, recording/foxglove <-> recorder, opened when the topics moved to signals.py.
+    assert cycles_inside_parts(PACKAGE) == []
 
 
 def test_the_cycle_check_sees_a_circle_inside_a_part(tmp_path):
