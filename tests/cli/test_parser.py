@@ -27,3 +27,11 @@ def test_a_grid_runs_every_built_in_kind_and_scenario_by_default():
     assert compare["--controllers"].default.split(",") == list(BUILT_IN)
     assert compare["--scenarios"].default.split(",") == [str(s) for s in settings.CHOICES["scenario"]]
     assert options("sweep")["--controllers"].default.split(",") == list(BUILT_IN)
+
+
+def test_a_grid_s_backends_and_figure_formats_come_from_grid():
+    from puma_contact.grid import BACKENDS, FORMATS
+
+    for command in ("compare", "sweep", "tune"):
+        assert options(command)["--backend"].help.startswith(" | ".join(BACKENDS))
+    assert options("compare")["--figure-format"].metavar == "|".join(FORMATS)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from puma_contact import settings as settings_mod
+from puma_contact.grid import BACKENDS, FORMATS
 from puma_contact.grid.folders import default_folder, grid_folder, open_folder, tune_folder
 from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handlers
 from puma_contact.plugins import controller_names
@@ -373,8 +374,6 @@ def _list(text: str, setting: str, allowed: tuple) -> list:
 
 def _check_backend(args: argparse.Namespace) -> None:
     """--backend, --scheduler and --jobs of a grid or a tune."""
-    from puma_contact.grid.backends import BACKENDS
-
     if args.backend not in BACKENDS:
         raise SettingsError(f"--backend {args.backend}: allowed values are {', '.join(BACKENDS)}")
     if args.scheduler is not None and args.backend != "dask":
@@ -389,7 +388,6 @@ def _check_backend(args: argparse.Namespace) -> None:
 
 def _grid_options(args: argparse.Namespace):
     from puma_contact.grid.compare import GridOptions
-    from puma_contact.grid.figures import FORMATS
 
     _check_backend(args)
     if args.repeat < 1:

@@ -23,7 +23,7 @@ from puma_contact.cli.commands import (
     cmd_tune,
     cmd_wall_mjcf,
 )
-from puma_contact.grid import default_jobs
+from puma_contact.grid import BACKENDS, FORMATS, default_jobs
 from puma_contact.plugins import BUILT_IN
 
 
@@ -86,7 +86,7 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: all cores)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     _add_config_option(p)
-    p.add_argument("--backend", default="local", help="local (process pool, default) | dask")
+    p.add_argument("--backend", default="local", help=f"{' | '.join(BACKENDS)}: a process pool here, or Dask")
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a scheduler address, or local:N")
     p.add_argument("--resume", action="store_true", help="skip runs already in the folder with the same settings")
     p.add_argument("--rerun-save", action="store_true", help="also save every run's Rerun stream (.rrd)")
@@ -98,7 +98,7 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
         help="N runs per cell with seeded disturbance phases (disturbance_seed 1..N)",
     )
     p.add_argument("--strict", action="store_true", help="exit 3 when a run ended in a fault")
-    p.add_argument("--figure-format", default="png", metavar="png|svg|pdf", help="file format of the figures")
+    p.add_argument("--figure-format", default="png", metavar="|".join(FORMATS), help="file format of the figures")
 
 
 def _add_tune_options(p: argparse.ArgumentParser) -> None:
@@ -118,7 +118,7 @@ def _add_tune_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time of every trial")
     p.add_argument("--jobs", type=int, default=default_jobs(), help="trials at a time (default: all cores)")
-    p.add_argument("--backend", default="local", help="local (process pool, default) | dask")
+    p.add_argument("--backend", default="local", help=f"{' | '.join(BACKENDS)}: a process pool here, or Dask")
     p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: a scheduler address, or local:N")
     p.add_argument("--out", metavar="FOLDER", help="output folder (default: recordings/tune_<controller>_<time>)")
     p.add_argument("--resume", action="store_true", help="continue the study in --out")

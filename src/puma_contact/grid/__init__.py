@@ -25,3 +25,6 @@ OBJECTIVES = (
     "contact_lost_time",
 )
 RECORD = ("none", "metrics", "full")  # no recording | the best trial's | every trial's
+# A grid's option lists, here for the same reason: backends.py and figures.py import numpy.
+BACKENDS = ("local", "dask")  # a process pool on this machine | a Dask cluster
+FORMATS = ("png", "svg", "pdf")  # of the figures

@@ -60,7 +60,6 @@ METRIC_KEYS = (
 )
 NO_RESULT = ("lost", "failed")  # row statuses without metrics: a dead worker, an unwritable recording
 FINISHED = ("completed", "fault")  # row statuses of a run that ended by itself: --resume keeps them
-BACKENDS = ("local", "dask")
 DASK_CONNECT_TIMEOUT = "5s"
 PR_SET_PDEATHSIG = 1
 ORPHAN_GRACE = 3.0  # s an orphaned worker gets to close its recording before it exits

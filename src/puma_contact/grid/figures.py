@@ -32,7 +32,6 @@ from matplotlib.patches import Patch
 from puma_contact.grid.backends import NO_RESULT
 from puma_contact.recording.readback import read_recording
 
-FORMATS = ("png", "svg", "pdf")
 DPI = 110  # the figures are drawn at the resolution they are saved at: text extents depend on it
 BINS = 600  # time bins per panel: above this many samples a panel draws min-max band + mean
 JOINTS = (1, 2, 3)
