@@ -29,7 +29,8 @@ from puma_contact.control.compiled import controller_advance, controller_compute
 from puma_contact.control.parts.linalg import matvec
 from puma_contact.control.parts.rbf import rbf_features
 from puma_contact.experiment.loop import Experiment
-from puma_contact.robot.model import load_scene_model, nominal_bias, nominal_coriolis, nominal_update
+from puma_contact.robot.model import load_scene_model
+from puma_contact.robot.nominal import nominal_bias, nominal_coriolis, nominal_update
 from puma_contact.settings import resolve
 from puma_contact.tasks.tasks import make_task
 

@@ -378,7 +378,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     import mujoco
     import numpy as np
 
-    from puma_contact.robot.model import NominalModel, load_scene_model
+    from puma_contact.robot.model import NominalTerms, load_scene_model
     from puma_contact.tasks.tasks import make_task
 
     s = settings_mod.resolve(overrides=_overrides(args))
@@ -400,7 +400,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     print("torque limits (9): " + ", ".join(f"+-{x:g}" for x in s["torque_limit"]) + " N m")
     task = make_task(s)
     q0 = task.initial_q()
-    nominal = NominalModel()
+    nominal = NominalTerms()
     nominal.update(q0, np.zeros(3))
     with np.printoptions(precision=4, suppress=True):
         print(f"start pose ({s['task']}): q0 = {q0} rad, TCP = {nominal.tcp} m")
@@ -412,7 +412,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     if isinstance(task, PlateSweep):
         for label, reach in (("nearest", task.min_reach), ("farthest", task.max_reach)):
-            torque = static_holding_torque(task, NominalModel(), reach)
+            torque = static_holding_torque(task, NominalTerms(), reach)
             print(
                 f"holding {s['lambda_d']:g} N at the {label} reach ({reach:.4f} m) takes "
                 + ", ".join(f"{x:.2f}" for x in torque)

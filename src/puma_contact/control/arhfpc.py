@@ -31,7 +31,8 @@ from puma_contact.control.state import (
     rbf_input_scale,
 )
 from puma_contact.robot.mjc import MjFunctions
-from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd
+from puma_contact.robot.model import NominalArrays
+from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
 
 INTERNALS = (

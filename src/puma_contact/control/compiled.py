@@ -38,7 +38,8 @@ from puma_contact.control.state import (
     internal_offsets,
 )
 from puma_contact.robot.mjc import MjFunctions
-from puma_contact.robot.model import NominalArrays, nominal_coriolis, nominal_coriolis_qd, nominal_update
+from puma_contact.robot.model import NominalArrays
+from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd, nominal_update
 
 # Where each internal group starts in a kind's internals row, from its declared groups.
 ARHFPC_AT = internal_offsets(arhfpc.INTERNALS)

@@ -4,9 +4,11 @@ The nominal model is its own MuJoCo model of the robot alone (no wall), evaluate
 *measured* state. It never touches the plant's MjData. Scenario 3's uncertainty (7) is a
 scaling of the true terms: M0 = (1 - dM) M, C0 = (1 - dC) C, G0 = (1 - dG) G.
 
-The terms are computed by compiled functions (`nominal_update`, `nominal_coriolis`, ...)
-that call MuJoCo's C functions on the nominal model's own MjData; the compiled loop calls
-them directly, and `NominalModel` calls the same functions from Python.
+The terms are computed by compiled functions (nominal.py's `nominal_update`,
+`nominal_coriolis`, ...) that call MuJoCo's C functions on the nominal model's own MjData;
+the compiled loop calls them directly, and `NominalModel` calls the same functions from
+Python. This module itself imports no numba: `NominalTerms` gives the unscaled terms at rest
+through MuJoCo's Python functions, for commands that only print them (`info`).
 """
 
 from __future__ import annotations
@@ -17,9 +19,7 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
-from numba import njit
 
-from puma_contact.robot.mjc import MjFunctions, ccall, mj_functions
 from puma_contact.robot.resources import assets_dir
 
 N_JOINTS = 3
@@ -80,68 +80,6 @@ class NominalArrays(NamedTuple):
     jac: np.ndarray  # translational TCP Jacobian J(q)
 
 
-@njit(cache=True, inline="always")
-def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.ndarray) -> None:
-    """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
-    nom.qpos[:] = q
-    nom.qvel[:] = 0.0
-    nom.qd[:] = qd
-    ccall(fns.kinematics, (nom.m, nom.d))
-    ccall(fns.com_pos, (nom.m, nom.d))
-    ccall(fns.crb, (nom.m, nom.d))
-    ccall(fns.full_m, (nom.m, nom.d, nom.full_m.ctypes.data))
-    # With q' = 0 the bias force is gravity alone.
-    ccall(fns.com_vel, (nom.m, nom.d))
-    ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
-    ccall(fns.jac_site, (nom.m, nom.d, nom.jacp.ctypes.data, np.int64(0), nom.tcp_site))
-    for i in range(N_JOINTS):
-        for j in range(N_JOINTS):
-            nom.M[i, j] = nom.scales[0] * nom.full_m[i, j]
-            nom.jac[i, j] = nom.jacp[i, j]
-        nom.gravity[i] = nom.bias[i]
-        nom.G[i] = nom.scales[2] * nom.bias[i]
-        nom.tcp[i] = nom.site_xpos[nom.tcp_site, i]
-
-
-@njit(cache=True, inline="always")
-def nominal_bias(fns: MjFunctions, nom: NominalArrays) -> None:
-    """MuJoCo's bias force (C(q, x) x + G) at the velocity in nom.qvel, unscaled, into nom.bias."""
-    ccall(fns.com_vel, (nom.m, nom.d))
-    ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
-
-
-@njit(cache=True)
-def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """C0(q, q') v in Christoffel form: [h(q' + v) - h(q' - v)] / 4.
-
-    h(x) = C(q, x) x is quadratic in x, so the difference is exact; gravity cancels in it.
-    """
-    if out is None:
-        out = np.empty(N_JOINTS)
-    for i in range(N_JOINTS):
-        nom.qvel[i] = nom.qd[i] + v[i]
-    nominal_bias(fns, nom)
-    nom.plus[:] = nom.bias
-    for i in range(N_JOINTS):
-        nom.qvel[i] = nom.qd[i] - v[i]
-    nominal_bias(fns, nom)
-    for i in range(N_JOINTS):
-        out[i] = nom.scales[1] * 0.25 * (nom.plus[i] - nom.bias[i])
-    return out
-
-
-@njit(cache=True)
-def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays, out: np.ndarray | None = None) -> np.ndarray:
-    """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
-    if out is None:
-        out = np.empty(N_JOINTS)
-    nom.qvel[:] = nom.qd
-    nominal_bias(fns, nom)
-    for i in range(N_JOINTS):
-        out[i] = nom.scales[1] * (nom.bias[i] - nom.gravity[i])
-    return out
-
-
 class NominalModel:
     """Rigid-body terms of joints 1-3 at a given (q, q'), with the uncertainty scaling of (7).
 
@@ -155,6 +93,10 @@ class NominalModel:
         if not motor_inertia:
             self._m.dof_armature[:] = 0.0
         self._d = mujoco.MjData(self._m)
+        from puma_contact.robot import nominal  # numba: only where the compiled terms run
+        from puma_contact.robot.mjc import mj_functions
+
+        self._compiled = nominal
         self.fns = mj_functions()
         nv = self._m.nv
         self.arrays = NominalArrays(
@@ -195,12 +137,44 @@ class NominalModel:
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
-        nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        self._compiled.nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
 
     def coriolis(self, v: np.ndarray) -> np.ndarray:
         """C0(q, q') v (see `nominal_coriolis`)."""
-        return nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
+        return self._compiled.nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
 
     def coriolis_qd(self) -> np.ndarray:
         """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
-        return nominal_coriolis_qd(self.fns, self.arrays)
+        return self._compiled.nominal_coriolis_qd(self.fns, self.arrays)
+
+
+class NominalTerms:
+    """The unscaled M(q), G(q), TCP and translational Jacobian at rest, as `NominalModel.update`
+    gives them (the same C functions in the same order, through MuJoCo's Python functions),
+    without numba: for commands that print them (`info`). A test holds the two equal."""
+
+    def __init__(self) -> None:
+        self._m = load_robot_model()
+        self._d = mujoco.MjData(self._m)
+        nv = self._m.nv
+        self._full_m = np.zeros((nv, nv))
+        self._bias = np.zeros(nv)
+        self._jacp = np.zeros((3, nv))
+        self._tcp_site = self._m.site("tcp").id
+
+    def update(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Evaluate at q (the terms do not depend on q'; `qd` keeps NominalModel's call)."""
+        m, d = self._m, self._d
+        d.qpos[:] = q
+        d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_fullM(m, d, self._full_m)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 0, self._bias)
+        mujoco.mj_jacSite(m, d, self._jacp, None, self._tcp_site)
+        self.M = self._full_m[:N_JOINTS, :N_JOINTS].copy()
+        self.G = self._bias[:N_JOINTS].copy()
+        self.tcp = d.site_xpos[self._tcp_site].copy()
+        self.jac = self._jacp[:, :N_JOINTS].copy()
