@@ -10,6 +10,9 @@ cache and the compiled loop's cache.
 
     python benchmarks/bench_startup.py [--rounds N] [--json PATH] [--only=--version,--help]
 
+`info` and `run` are also divided by the same round's import floor (numpy, MuJoCo, numba and
+its CPU target, which any simulating command loads first).
+
 The commands run the puma_contact that this interpreter imports; with PYTHONPATH=OTHER/src
 they run another checkout's (`--only` then spares its compile of the loop).
 """
@@ -27,6 +30,14 @@ from pathlib import Path
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results" / "bench_startup.json"
 BASELINE = "python -c pass"
+# What any simulating command imports before its own code: numpy, MuJoCo, numba and numba's
+# CPU target (its first use loads its registries; numba.np.arraymath's BLAS check imports
+# scipy.linalg). `run` and `info` are also given over it.
+IMPORT_FLOOR = "import floor"
+FLOOR_CODE = (
+    "import numpy, mujoco, numba\nfrom numba.core.registry import cpu_target\ncpu_target.target_context.refresh()"
+)
+OVER_FLOOR = ("info", "run --duration 0.1")
 CLI = [sys.executable, "-m", "puma_contact"]
 TARGETS = {"--version": 0.3, "--help": 0.3, "settings": 0.3, "run --duration 0.1": 1.0}
 
@@ -34,6 +45,7 @@ TARGETS = {"--version": 0.3, "--help": 0.3, "settings": 0.3, "run --duration 0.1
 def commands(tmp: Path) -> dict[str, list[str]]:
     return {
         BASELINE: [sys.executable, "-c", "pass"],
+        IMPORT_FLOOR: [sys.executable, "-c", FLOOR_CODE],
         "--version": [*CLI, "--version"],
         "--help": [*CLI, "--help"],
         "settings": [*CLI, "settings"],
@@ -58,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(name)
         cmds = commands(tmp)
         if args.only:
-            cmds = {k: v for k, v in cmds.items() if k == BASELINE or k in args.only.split(",")}
+            keep = (BASELINE, IMPORT_FLOOR, *args.only.split(","))
+            cmds = {k: v for k, v in cmds.items() if k in keep}
         for cmd in cmds.values():  # untimed: caches
             wall(cmd, tmp)
         times: dict[str, list[float]] = {k: [] for k in cmds}
@@ -84,6 +97,13 @@ def main(argv: list[str] | None = None) -> int:
             f"| `{key}` | {row['wall_median']:.3f} | {row['ratio_median']:.1f} | {row['ratio_min']:.1f} "
             f"| {row['ratio_max']:.1f} | {target} |"
         )
+    floor = times[IMPORT_FLOOR]
+    print(f"\n| command | x `{IMPORT_FLOOR}` median | min | max |\n|---|---|---|---|")
+    for key in OVER_FLOOR:
+        if key in times:
+            ratios = [t / f for t, f in zip(times[key], floor, strict=True)]
+            rows[key] |= {"floor_median": statistics.median(ratios), "floor_min": min(ratios), "floor_max": max(ratios)}
+            print(f"| `{key}` | {statistics.median(ratios):.2f} | {min(ratios):.2f} | {max(ratios):.2f} |")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"rounds": args.rounds, "commands": rows}, indent=2) + "\n")
     print(f"wrote {args.json}")
