@@ -1,10 +1,10 @@
 """`tune`: equal-effort tuning of one controller's gains, on Optuna (seeded TPE).
 
 The study lives in an SQLite file in the output folder, so `--resume` continues it. The
-client asks the sampler for the trials, one round of `jobs` at a time, and tells their
-results in trial order once the whole round is back: the trials then depend on the seed and
-`jobs` alone, not on which worker finished first, and the local pool and a Dask cluster give
-the same study. Workers run each trial in-process through the library (one worker keeps its
+client asks the sampler for the trials, one round of `jobs` at a time (each trial runs as
+soon as it is asked), and tells their results in trial order, every ask after the previous
+round's tells: the trials then depend on the seed and `jobs` alone, not on which worker
+finished first, and the local pool and a Dask cluster give the same study. Workers run each trial in-process through the library (one worker keeps its
 compiled loop and MuJoCo across trials). The sampler is saved before each round, so a study
 stopped by a signal resumes as if it had never stopped: the trials the stop cut short are
 kept as `interrupted` (not counted in the budget) and their round is asked again.
@@ -276,8 +276,7 @@ def run_tune(
             check_stop()
             # Saved before the round's asks: a resumed study asks a stopped round again.
             write_new(folder / SAMPLER_FILE, pickle.dumps(study.sampler), replace=True)
-            asked = [study.ask(distributions) for _ in range(min(options.jobs, options.trials - done))]
-            _run_round(study, asked, options, folder, pool, report)
+            _run_round(study, distributions, min(options.jobs, options.trials - done), options, folder, pool, report)
     except GridInterrupted:
         _write_trials(study, options, folder)
         raise
@@ -286,38 +285,57 @@ def run_tune(
     return _finish(study, options, folder, command, report)
 
 
-def _run_round(study, asked: list, options: TuneOptions, folder: Path, pool, report: Callable[[str], None]) -> None:
-    import optuna
-
-    futures = []
-    for trial in asked:
-        settings = options.trial_settings(trial.params)
-        path = folder / "trials" / f"trial_{trial.number:04d}.mcap" if options.record == "full" else None
-        trial.set_user_attr("settings", {g.key: settings_mod.flatten(settings)[g.key] for g in options.space})
-        futures.append(pool.submit(run_trial, settings, path))
+def _run_round(
+    study, distributions: dict, size: int, options: TuneOptions, folder: Path, pool, report: Callable[[str], None]
+) -> None:
+    """Ask `size` trials, each submitted as soon as it is asked (a worker runs it while the
+    sampler asks the next), and tell them in trial order, each as soon as it and those before
+    it are back. The asks and tells keep their order (every ask after the previous round's
+    tells), so the trials are those of asking the whole round first."""
+    asked: list = []
+    futures: list = []
+    told = 0
     try:
-        while not all(f.done() for f in futures):
+        for _ in range(size):
+            trial = study.ask(distributions)
+            settings = options.trial_settings(trial.params)
+            path = folder / "trials" / f"trial_{trial.number:04d}.mcap" if options.record == "full" else None
+            trial.set_user_attr("settings", {g.key: settings_mod.flatten(settings)[g.key] for g in options.space})
+            future = pool.submit(run_trial, settings, path)
+            asked.append(trial)
+            futures.append(future)
+        while told < size:
+            if futures[told].done():
+                _tell(study, asked[told], futures[told], options, report)
+                told += 1
+                continue
             time.sleep(POLL)
             check_stop()
     except GridInterrupted:
         pool.stop()
         raise
     finally:
-        # Told in trial order, once the round is back (or stopped): a stopped trial is interrupted.
-        for trial, future in zip(asked, futures, strict=True):
-            row = _outcome(future) if future.done() else None
-            if row is None or row["status"] == INTERRUPTED or (StopRequest.signal_name and row["status"] == "lost"):
-                trial.set_user_attr("status", INTERRUPTED)
-                study.tell(trial, state=optuna.trial.TrialState.FAIL)
-                continue
-            row["status"], row["reason"] = _verdict(row, options.objective)
-            trial.set_user_attr("status", row["status"])
-            trial.set_user_attr("result", row)  # one commit for the metrics
-            if row["status"] == "completed":
-                study.tell(trial, float(row[options.objective]))
-            else:
-                study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            report(_progress_line(study, trial.number, row, options))
+        # A stop: the trials not yet told are told now (a stopped trial is interrupted).
+        for trial, future in list(zip(asked, futures, strict=True))[told:]:
+            _tell(study, trial, future, options, report)
+
+
+def _tell(study, trial, future: Any, options: TuneOptions, report: Callable[[str], None]) -> None:
+    import optuna
+
+    row = _outcome(future) if future.done() else None
+    if row is None or row["status"] == INTERRUPTED or (StopRequest.signal_name and row["status"] == "lost"):
+        trial.set_user_attr("status", INTERRUPTED)
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        return
+    row["status"], row["reason"] = _verdict(row, options.objective)
+    trial.set_user_attr("status", row["status"])
+    trial.set_user_attr("result", row)  # one commit for the metrics
+    if row["status"] == "completed":
+        study.tell(trial, float(row[options.objective]))
+    else:
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+    report(_progress_line(study, trial.number, row, options))
 
 
 def _progress_line(study, number: int, row: dict[str, Any], options: TuneOptions) -> str:
