@@ -4,8 +4,9 @@ The study lives in an SQLite file in the output folder, so `--resume` continues 
 client asks the sampler for the trials, one round of `jobs` at a time (each trial runs as
 soon as it is asked), and tells their results in trial order, every ask after the previous
 round's tells: the trials then depend on the seed and `jobs` alone, not on which worker
-finished first, and the local pool and a Dask cluster give the same study. Workers run each trial in-process through the library (one worker keeps its
-compiled loop and MuJoCo across trials). The sampler is saved before each round, so a study
+finished first, and the local pool and a Dask cluster give the same study. Workers run
+each trial in-process through the library (one worker keeps its compiled loop and MuJoCo
+across trials). The sampler is saved before each round, so a study
 stopped by a signal resumes as if it had never stopped: the trials the stop cut short are
 kept as `interrupted` (not counted in the budget) and their round is asked again.
 """
