@@ -679,7 +679,10 @@ def controller_sources() -> list[Path]:
 
 
 def test_controller_sources_do_not_touch_the_plant():
-    files = controller_sources() + [Path(nominal_module.__file__)]
+    files = controller_sources() + [
+        Path(nominal_module.__file__),
+        Path(nominal_module.__file__).with_name("nominal.py"),
+    ]
     assert len(files) >= 14
     for path in files:
         text = path.read_text()

@@ -93,10 +93,8 @@ class NominalModel:
         if not motor_inertia:
             self._m.dof_armature[:] = 0.0
         self._d = mujoco.MjData(self._m)
-        from puma_contact.robot import nominal  # numba: only where the compiled terms run
-        from puma_contact.robot.mjc import mj_functions
+        from puma_contact.robot.mjc import mj_functions  # numba: only where the compiled terms run
 
-        self._compiled = nominal
         self.fns = mj_functions()
         nv = self._m.nv
         self.arrays = NominalArrays(
@@ -137,15 +135,21 @@ class NominalModel:
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
-        self._compiled.nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+        from puma_contact.robot.nominal import nominal_update
+
+        nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
 
     def coriolis(self, v: np.ndarray) -> np.ndarray:
         """C0(q, q') v (see `nominal_coriolis`)."""
-        return self._compiled.nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
+        from puma_contact.robot.nominal import nominal_coriolis
+
+        return nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
 
     def coriolis_qd(self) -> np.ndarray:
         """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
-        return self._compiled.nominal_coriolis_qd(self.fns, self.arrays)
+        from puma_contact.robot.nominal import nominal_coriolis_qd
+
+        return nominal_coriolis_qd(self.fns, self.arrays)
 
 
 class NominalTerms:
