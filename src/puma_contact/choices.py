@@ -43,6 +43,14 @@ class AntiWindup(IntEnum):
     conditional = 2
 
 
+class Nominal(IntEnum):
+    """`nominal`: how the nominal model computes M0, C0, G0, the TCP and J: MuJoCo's passes, or
+    the closed form of robot/closed_form.py (equal to rounding, in fewer operations)."""
+
+    rne = 0
+    closed_form = 1
+
+
 class Saturation(IntEnum):
     """`saturation`: each joint clipped to its limit, or the torque vector scaled (D23)."""
 

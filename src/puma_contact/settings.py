@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from puma_contact.choices import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
+from puma_contact.choices import AntiWindup, ControllerKind, Hybrid, Nominal, Observer, Saturation, names
 from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]
@@ -30,6 +30,7 @@ CHOICES: dict[str, tuple] = {
     "controller": names(ControllerKind),  # the built-in ones; plugins are looked up when named
     "task": ("plate_sweep", "paper_joint"),
     "hybrid": names(Hybrid),
+    "nominal": names(Nominal),
     "wall.model": ("plate", "spring"),
     "wall.side": ("above", "below"),
     "saturation": names(Saturation),
@@ -576,6 +577,7 @@ class ControlSettings:
     dC: float
     dG: float
     motor_inertia: bool
+    nominal: str  # rne | closed_form
     force_pi: dict[str, Any]
     arhfpc: dict[str, Any]
     pd: dict[str, Any]
@@ -656,6 +658,7 @@ def control_settings(settings: Settings) -> ControlSettings:
         float(u["dC"]),
         float(u["dG"]),
         bool(settings["robot"]["motor_inertia"]),
+        str(settings["nominal"]),
         *(copy.deepcopy(settings[t]) for t in ("force_pi", "arhfpc", "pd", "smc", "backstepping")),
     )
 

@@ -33,7 +33,7 @@ from puma_contact.tasks.tasks import Reference
 
 def nominal_model(config: ControlSettings) -> NominalModel:
     """The controller's own model of the robot, with scenario 3's uncertainty (7)."""
-    return NominalModel(config.dM, config.dC, config.dG, motor_inertia=config.motor_inertia)
+    return NominalModel(config.dM, config.dC, config.dG, motor_inertia=config.motor_inertia, method=config.nominal)
 
 
 class HybridController:

@@ -5,8 +5,9 @@ The nominal model is its own MuJoCo model of the robot alone (no wall), evaluate
 scaling of the true terms: M0 = (1 - dM) M, C0 = (1 - dC) C, G0 = (1 - dG) G.
 
 The terms are computed by compiled functions (`nominal_update`, `nominal_coriolis`, ...)
-that call MuJoCo's C functions on the nominal model's own MjData; the compiled loop calls
-them directly, and `NominalModel` calls the same functions from Python.
+that call MuJoCo's C functions on the nominal model's own MjData or, with the setting
+`nominal = "closed_form"`, evaluate the closed form of robot/closed_form.py; the compiled
+loop calls them directly, and `NominalModel` calls the same functions from Python.
 """
 
 from __future__ import annotations
@@ -19,6 +20,13 @@ import mujoco
 import numpy as np
 from numba import njit
 
+from puma_contact.choices import Nominal
+from puma_contact.robot.closed_form import (
+    ClosedForm,
+    closed_form_constants,
+    closed_form_update,
+    closed_form_velocity_product,
+)
 from puma_contact.robot.mjc import MjFunctions, ccall, mj_functions
 from puma_contact.robot.resources import assets_dir
 
@@ -78,14 +86,23 @@ class NominalArrays(NamedTuple):
     G: np.ndarray  # G0(q)
     tcp: np.ndarray  # TCP position p(q)
     jac: np.ndarray  # translational TCP Jacobian J(q)
+    method: int  # a Nominal code: MuJoCo's passes or the closed form
+    closed_form: ClosedForm
 
 
 @njit(cache=True, inline="always")
 def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.ndarray) -> None:
     """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
+    nom.qd[:] = qd
+    if nom.method == Nominal.closed_form:
+        closed_form_update(nom.closed_form, q, nom.full_m, nom.gravity, nom.tcp, nom.jac)
+        for i in range(N_JOINTS):
+            for j in range(N_JOINTS):
+                nom.M[i, j] = nom.scales[0] * nom.full_m[i, j]
+            nom.G[i] = nom.scales[2] * nom.gravity[i]
+        return
     nom.qpos[:] = q
     nom.qvel[:] = 0.0
-    nom.qd[:] = qd
     ccall(fns.kinematics, (nom.m, nom.d))
     ccall(fns.com_pos, (nom.m, nom.d))
     ccall(fns.crb, (nom.m, nom.d))
@@ -106,6 +123,11 @@ def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.n
 @njit(cache=True, inline="always")
 def nominal_bias(fns: MjFunctions, nom: NominalArrays) -> None:
     """MuJoCo's bias force (C(q, x) x + G) at the velocity in nom.qvel, unscaled, into nom.bias."""
+    if nom.method == Nominal.closed_form:
+        closed_form_velocity_product(nom.closed_form, nom.qvel, nom.bias)
+        for i in range(N_JOINTS):
+            nom.bias[i] += nom.gravity[i]
+        return
     ccall(fns.com_vel, (nom.m, nom.d))
     ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
 
@@ -120,11 +142,17 @@ def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray, out: n
         out = np.empty(N_JOINTS)
     for i in range(N_JOINTS):
         nom.qvel[i] = nom.qd[i] + v[i]
-    nominal_bias(fns, nom)
-    nom.plus[:] = nom.bias
-    for i in range(N_JOINTS):
-        nom.qvel[i] = nom.qd[i] - v[i]
-    nominal_bias(fns, nom)
+    if nom.method == Nominal.closed_form:  # h alone: no gravity to cancel
+        closed_form_velocity_product(nom.closed_form, nom.qvel, nom.plus)
+        for i in range(N_JOINTS):
+            nom.qvel[i] = nom.qd[i] - v[i]
+        closed_form_velocity_product(nom.closed_form, nom.qvel, nom.bias)
+    else:
+        nominal_bias(fns, nom)
+        nom.plus[:] = nom.bias
+        for i in range(N_JOINTS):
+            nom.qvel[i] = nom.qd[i] - v[i]
+        nominal_bias(fns, nom)
     for i in range(N_JOINTS):
         out[i] = nom.scales[1] * 0.25 * (nom.plus[i] - nom.bias[i])
     return out
@@ -135,6 +163,11 @@ def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays, out: np.ndarray | 
     """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
     if out is None:
         out = np.empty(N_JOINTS)
+    if nom.method == Nominal.closed_form:
+        closed_form_velocity_product(nom.closed_form, nom.qd, nom.bias)
+        for i in range(N_JOINTS):
+            out[i] = nom.scales[1] * nom.bias[i]
+        return out
     nom.qvel[:] = nom.qd
     nominal_bias(fns, nom)
     for i in range(N_JOINTS):
@@ -147,23 +180,27 @@ class NominalModel:
 
     Call `update(q, qd)` once per control tick, then read `M`, `G`, `tcp`, `jac` and call
     `coriolis(v)` for C0(q, q') v. `motor_inertia=False` removes the armature Jm G^2 from
-    the model (EXPERIMENT.md section 11).
+    the model (EXPERIMENT.md section 11). `method` is a `Nominal` name: MuJoCo's passes
+    (the reference) or the closed form.
     """
 
-    def __init__(self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True) -> None:
+    def __init__(
+        self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True, method: str = "rne"
+    ) -> None:
         self._m = load_robot_model()
         if not motor_inertia:
             self._m.dof_armature[:] = 0.0
         self._d = mujoco.MjData(self._m)
         self.fns = mj_functions()
         nv = self._m.nv
+        tcp_site = self._m.site("tcp").id
         self.arrays = NominalArrays(
             self._m._address,
             self._d._address,
             self._d.qpos,
             self._d.qvel,
             self._d.site_xpos,
-            np.int32(self._m.site("tcp").id),
+            np.int32(tcp_site),
             np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
             np.zeros((nv, nv)),
             np.zeros((3, nv)),
@@ -175,6 +212,8 @@ class NominalModel:
             np.zeros(N_JOINTS),
             np.zeros(3),
             np.zeros((3, N_JOINTS)),
+            int(Nominal[method]),
+            closed_form_constants(self._m, tcp_site),
         )
 
     @property
