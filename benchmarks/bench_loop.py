@@ -13,6 +13,7 @@ Variants, each over the same simulated duration (--duration, default 5 s; 1 ms s
   arhfpc no rec (incl setup) Experiment(settings) + simulate(), timed together
   arhfpc MCAP                runner.run_recorded(settings, x.mcap), the whole call timed
   arhfpc MCAP + rrd          run_recorded(..., rerun=RerunTargets(save=x.rrd)), whole call timed
+  ..., nominal closed_form   ARHFPC unrecorded and with MCAP again, with `nominal = "closed_form"`
   gravity_pd compiled plugin examples/my_compiled_controller.py, as "<controller> no recording";
                              also against "pd no recording", the built-in of the same work
 
@@ -71,9 +72,14 @@ MCAP_RRD = "arhfpc MCAP + rrd"
 PYTHON_PD = "pd, Python callback path"
 COMPILED_PLUGIN = "gravity_pd compiled plugin"  # examples/my_compiled_controller.py
 PLUGIN_TARGET = 1.10  # issue 23: the compiled plugin's wall time within 10 % of the built-in pd's
+CLOSED_FORM = {"nominal": "closed_form"}  # robot/closed_form.py instead of MuJoCo's passes
+NOREC_CF = "arhfpc no recording, nominal closed_form"
+MCAP_CF = "arhfpc MCAP, nominal closed_form"
 BUDGETS = {MCAP: 1.3, MCAP_RRD: 1.6}  # the issue's budgets, wall time against no recording
 # Targets of the compiled loop (issue 12), wall time per simulated second over the floor's.
 TARGETS = {**{f"{c} no recording": 2.5 for c in CONTROLLERS}, MCAP: 3.0, MCAP_RRD: 4.0}
+# Issue 24's targets, the same measure.
+TARGETS_24 = {"arhfpc no recording": 1.5, NOREC_CF: 1.5, MCAP: 1.8, MCAP_CF: 1.8, MCAP_RRD: 2.5}
 
 
 def norec(controller: str) -> str:
@@ -139,8 +145,8 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
             mujoco.set_mjcb_control(None)
         return Sample(wall, n_steps * dt)
 
-    def closed_loop(controller: str) -> Callable[[int], Sample]:
-        settings = resolve(overrides=dict(overrides, controller=controller))
+    def closed_loop(controller: str, extra: dict | None = None) -> Callable[[int], Sample]:
+        settings = resolve(overrides=dict(overrides, controller=controller, **(extra or {})))
 
         def run(_: int) -> Sample:
             experiment = Experiment(settings)  # outside the timed region
@@ -163,6 +169,7 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
         return Sample(wall, result.sim_time, note=note(result))
 
     arhfpc = resolve(overrides=dict(overrides, controller="arhfpc"))
+    arhfpc_cf = resolve(overrides=dict(overrides, controller="arhfpc", **CLOSED_FORM))
 
     def norec_with_setup(_: int) -> Sample:
         gc.collect()
@@ -173,14 +180,14 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
         wall = time.perf_counter() - t0
         return Sample(wall, result.sim_time, parts={"setup": t1 - t0, "simulate": wall - (t1 - t0)}, note=note(result))
 
-    def recorded(rrd: bool) -> Callable[[int], Sample]:
+    def recorded(rrd: bool, settings: dict = arhfpc) -> Callable[[int], Sample]:
         def run(i: int) -> Sample:
             path = tmp / f"x_{i}_{'rrd' if rrd else 'mcap'}.mcap"
             rrd_path = tmp / f"x_{i}.rrd"
             rerun = RerunTargets(save=str(rrd_path)) if rrd else None
             gc.collect()
             t0 = time.perf_counter()
-            result = run_recorded(arhfpc, path, keep_rows=False, rerun=rerun)
+            result = run_recorded(settings, path, keep_rows=False, rerun=rerun)
             wall = time.perf_counter() - t0
             # result.wall_time is simulate()'s own clock (the loop and the sinks' writes);
             # the rest of the call is construction of the experiment, recorder and Rerun
@@ -208,6 +215,8 @@ def make_variants(duration: float, tmp: Path, overrides: dict | None = None) -> 
         Variant(NOREC_SETUP, norec_with_setup),
         Variant(MCAP, recorded(False)),
         Variant(MCAP_RRD, recorded(True)),
+        Variant(NOREC_CF, closed_loop("arhfpc", CLOSED_FORM)),
+        Variant(MCAP_CF, recorded(False, arhfpc_cf)),
     ]
     return variants
 
@@ -285,6 +294,14 @@ def analyse(variants: list[Variant], dt: float) -> dict:
     out[COMPILED_PLUGIN]["x_built_in"] = summary(
         [w / b for w, b in zip(per_sim(by_name[COMPILED_PLUGIN]), built_in, strict=False)]
     )
+    # What ARHFPC's law and model cost over PD's, per tick, in floor steps (the rest of a tick
+    # is the same in both), and the closed form's loop against the RNE's, paired per round.
+    arhfpc = per_sim(by_name[norec("arhfpc")])
+    for name in (norec("arhfpc"), NOREC_CF):
+        out[name]["over_pd_floor_steps"] = summary(
+            [(w - b) / f for w, b, f in zip(per_sim(by_name[name]), built_in, floor, strict=True)]
+        )
+    out[NOREC_CF]["x_rne"] = summary([w / a for w, a in zip(per_sim(by_name[NOREC_CF]), arhfpc, strict=True)])
     return out
 
 
@@ -338,6 +355,18 @@ def loop_table(stats: dict, duration: float, rounds: int) -> str:
         f"  {COMPILED_PLUGIN} / {norec('pd')}: median {x['median']:.3f}x (min {x['min']:.3f}, max {x['max']:.3f})"
         f"  target {PLUGIN_TARGET}x: {'met' if x['median'] <= PLUGIN_TARGET else 'NOT MET'}"
     )
+    out += ["", "targets (issue 24): x floor, median"]
+    for name, target in TARGETS_24.items():
+        xf = stats[name]["x_floor"]["median"]
+        out.append(f"  {name:<40} {xf:6.2f}x  target {target}x: {'met' if xf <= target else 'NOT MET'}")
+    for name in (norec("arhfpc"), NOREC_CF):
+        x = stats[name]["over_pd_floor_steps"]
+        out.append(
+            f"  {name}: ARHFPC's cost over PD's per tick, in floor steps: median {x['median']:.3f}"
+            f" (min {x['min']:.3f}, max {x['max']:.3f})"
+        )
+    x = stats[NOREC_CF]["x_rne"]
+    out.append(f"  {NOREC_CF} / {norec('arhfpc')}: median {x['median']:.3f}x (min {x['min']:.3f}, max {x['max']:.3f})")
     out += [
         "",
         "recording overhead: wall time of the whole call / 'arhfpc no recording (incl. setup)', paired per round",
