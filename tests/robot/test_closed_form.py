@@ -16,7 +16,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from puma_contact.choices import Nominal
+from puma_contact.experiment.loop import Experiment
 from puma_contact.robot.model import NominalModel
+from puma_contact.settings import resolve
 
 K = 64
 EPS = np.finfo(float).eps
@@ -82,3 +85,17 @@ def test_the_check_fails_when_a_constant_changes_by_1e_9(field):
     ratio = worst_ratio(reference, closed)
     print(f"{field} * (1 + 1e-9): worst ratio {ratio:.3g}")
     assert ratio > 10.0
+
+
+@pytest.mark.parametrize("controller", ["arhfpc", "smc", "backstepping"])
+def test_the_setting_runs_the_loop_on_the_closed_form(controller):
+    """`nominal = "closed_form"` reaches the compiled loop, and its first 0.2 s agree with the
+    RNE's to 1e-6 rad (tests/test_fast_path.py's bound for a changed float order)."""
+    runs = {}
+    for method in ("rne", "closed_form"):
+        experiment = Experiment(resolve(overrides={"controller": controller, "duration": 0.2, "nominal": method}))
+        assert experiment.controller.nominal.arrays.method == Nominal[method]
+        runs[method] = experiment.simulate().arrays()
+    assert np.abs(runs["closed_form"]["q"] - runs["rne"]["q"]).max() < 1e-6
+    assert np.abs(runs["closed_form"]["tau"] - runs["rne"]["tau"]).max() < 1e-6 * 50
+    assert not np.array_equal(runs["closed_form"]["tau_cmd"], runs["rne"]["tau_cmd"])  # not the RNE again
