@@ -137,19 +137,13 @@ def main(argv: list[str] | None = None) -> int:
     par = arh.params
     zs = rng.uniform(-1.0, 1.0, (n, 12))
 
-    def plant(stages: bool) -> Callable[[], None]:
+    def on_plant(harness, arg) -> Callable[[], None]:  # type: ignore[no-untyped-def]
+        """harness(fns, arrays, n, arg) on a fresh plant at q0 (construction included)."""
+
         def run() -> None:
             p = Experiment(s).plant
             p.reset(q0)
-            _plant(p.fns, p.arrays, n, stages)
-
-        return run
-
-    def stage(which: int) -> Callable[[], None]:
-        def run() -> None:
-            p = Experiment(s).plant
-            p.reset(q0)
-            _stage(p.fns, p.arrays, n, which)
+            harness(p.fns, p.arrays, n, arg)
 
         return run
 
@@ -164,10 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     parts: dict[str, Callable[[], None]] = {
         **{f"{k} closed loop, per tick": loop(k) for k in kinds},
         **{f"{k} tick (compute + advance)": tick(k) for k in kinds},
-        "plant step: mj_step1 + mj_step2 alone": plant(False),
-        "plant step: with disturbances, slip, wall, sensor": plant(True),
-        "plant's apply_disturbances (tau_d, F_f, d, slip integral)": stage(0),
-        "plant's apply_slip (mul_m, 2 com_vel, RNE)": stage(1),
+        "plant step: mj_step1 + mj_step2 alone": on_plant(_plant, False),
+        "plant step: with disturbances, slip, wall, sensor": on_plant(_plant, True),
+        "plant's apply_disturbances (tau_d, F_f, d, slip integral)": on_plant(_stage, 0),
+        "plant's apply_slip (mul_m, 2 com_vel, RNE)": on_plant(_stage, 1),
         "nominal_update (M, G, TCP, J: 1 RNE)": lambda: _update(fns, nom, qs, qds),
         "nominal_coriolis C(q, q')v (2 RNE)": lambda: _coriolis(fns, nom, qs, qds),
         "one bias pass (com_vel + RNE)": lambda: _bias(fns, nom, qs, qds),
