@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar, get_origin, get_type_hints
 
-from puma_contact.interfaces import AntiWindup, ControllerKind, Hybrid, Observer, Saturation, names
+from puma_contact.interfaces import AntiWindup, ControllerKind, Hybrid, Nominal, Observer, Saturation, names
 from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]
@@ -30,6 +30,7 @@ CHOICES: dict[str, tuple] = {
     "controller": names(ControllerKind),  # the built-in ones; plugins are looked up when named
     "task": ("plate_sweep", "paper_joint"),
     "hybrid": names(Hybrid),
+    "nominal": names(Nominal),
     "wall.model": ("plate", "spring"),
     "wall.side": ("above", "below"),
     "saturation": names(Saturation),
@@ -642,6 +643,7 @@ class ControlSettings:
     dC: float
     dG: float
     motor_inertia: bool
+    nominal: str  # rne | closed_form
     force_pi: ForcePISettings
     arhfpc: ARHFPCSettings
     pd: PDSettings
@@ -744,6 +746,7 @@ def control_settings(settings: Settings) -> ControlSettings:
         float(u["dC"]),
         float(u["dG"]),
         bool(settings["robot"]["motor_inertia"]),
+        str(settings["nominal"]),
         **{table: section(hints[table], settings[table]) for table in GAIN_TABLES},
     )
 

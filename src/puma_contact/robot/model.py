@@ -6,21 +6,27 @@ scaling of the true terms: M0 = (1 - dM) M, C0 = (1 - dC) C, G0 = (1 - dG) G.
 
 The terms are computed by compiled functions (nominal.py's `nominal_update`,
 `nominal_coriolis`, ...) that call MuJoCo's C functions on the nominal model's own MjData;
-the compiled loop calls them directly, and `NominalModel` calls the same functions from
-Python. This module itself imports no numba: `NominalTerms` gives the unscaled terms at rest
-through MuJoCo's Python functions, for commands that only print them (`info`).
+with the setting `nominal = "closed_form"` they evaluate the closed form of
+robot/closed_form.py instead. The compiled loop calls them directly, and `NominalModel`
+calls the same functions from Python. This module itself imports no numba: `NominalTerms`
+gives the unscaled terms at rest through MuJoCo's Python functions, for commands that only
+print them (`info`).
 """
 
 from __future__ import annotations
 
 import copy
 import functools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 import numpy as np
 
+from puma_contact.interfaces import Nominal
 from puma_contact.robot.resources import assets_dir
+
+if TYPE_CHECKING:  # the closed form's module compiles with numba, which `info` never loads
+    from puma_contact.robot.closed_form import ClosedForm
 
 N_JOINTS = 3
 
@@ -78,6 +84,8 @@ class NominalArrays(NamedTuple):
     G: np.ndarray  # G0(q)
     tcp: np.ndarray  # TCP position p(q)
     jac: np.ndarray  # translational TCP Jacobian J(q)
+    method: int  # a Nominal code: MuJoCo's passes or the closed form
+    closed_form: ClosedForm
 
 
 class NominalModel:
@@ -85,25 +93,31 @@ class NominalModel:
 
     Call `update(q, qd)` once per control tick, then read `M`, `G`, `tcp`, `jac` and call
     `coriolis(v)` for C0(q, q') v. `motor_inertia=False` removes the armature Jm G^2 from
-    the model (EXPERIMENT.md section 11).
+    the model (EXPERIMENT.md section 11). `method` is a `Nominal` name: MuJoCo's passes
+    (the reference) or the closed form.
     """
 
-    def __init__(self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True) -> None:
+    def __init__(
+        self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True, method: str = "rne"
+    ) -> None:
         self._m = load_robot_model()
         if not motor_inertia:
             self._m.dof_armature[:] = 0.0
         self._d = mujoco.MjData(self._m)
-        from puma_contact.robot.mjc import mj_functions  # numba: only where the compiled terms run
+        # numba: only where the compiled terms run
+        from puma_contact.robot.closed_form import closed_form_constants
+        from puma_contact.robot.mjc import mj_functions
 
         self.fns = mj_functions()
         nv = self._m.nv
+        tcp_site = self._m.site("tcp").id
         self.arrays = NominalArrays(
             self._m._address,
             self._d._address,
             self._d.qpos,
             self._d.qvel,
             self._d.site_xpos,
-            np.int32(self._m.site("tcp").id),
+            np.int32(tcp_site),
             np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
             np.zeros((nv, nv)),
             np.zeros((3, nv)),
@@ -115,6 +129,8 @@ class NominalModel:
             np.zeros(N_JOINTS),
             np.zeros(3),
             np.zeros((3, N_JOINTS)),
+            int(Nominal[method]),
+            closed_form_constants(self._m, tcp_site),
         )
 
     @property

@@ -1,8 +1,9 @@
 """The nominal model's compiled terms: M0, G0, TCP and J (`nominal_update`), C0(q, q')v.
 
 Functions compiled by numba that call MuJoCo's C functions on the nominal model's own MjData
-(model.py's `NominalArrays`); the compiled loop calls them directly, and `NominalModel` calls
-the same functions from Python. Apart from model.py so that commands which only load the
+(model.py's `NominalArrays`) or, with the setting `nominal = "closed_form"`, evaluate the
+closed form of robot/closed_form.py; the compiled loop calls them directly, and
+`NominalModel` calls the same functions from Python. Apart from model.py so that commands which only load the
 model (`info`, the tasks' geometry) do not import numba.
 """
 
@@ -11,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from puma_contact.interfaces import Nominal
+from puma_contact.robot.closed_form import closed_form_update, closed_form_velocity_product
 from puma_contact.robot.mjc import MjFunctions, ccall
 from puma_contact.robot.model import N_JOINTS, NominalArrays
 
@@ -18,9 +21,16 @@ from puma_contact.robot.model import N_JOINTS, NominalArrays
 @njit(cache=True, inline="always")
 def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.ndarray) -> None:
     """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
+    nom.qd[:] = qd
+    if nom.method == Nominal.closed_form:
+        closed_form_update(nom.closed_form, q, nom.full_m, nom.gravity, nom.tcp, nom.jac)
+        for i in range(N_JOINTS):
+            for j in range(N_JOINTS):
+                nom.M[i, j] = nom.scales[0] * nom.full_m[i, j]
+            nom.G[i] = nom.scales[2] * nom.gravity[i]
+        return
     nom.qpos[:] = q
     nom.qvel[:] = 0.0
-    nom.qd[:] = qd
     ccall(fns.kinematics, (nom.m, nom.d))
     ccall(fns.com_pos, (nom.m, nom.d))
     ccall(fns.crb, (nom.m, nom.d))
@@ -41,6 +51,11 @@ def nominal_update(fns: MjFunctions, nom: NominalArrays, q: np.ndarray, qd: np.n
 @njit(cache=True, inline="always")
 def nominal_bias(fns: MjFunctions, nom: NominalArrays) -> None:
     """MuJoCo's bias force (C(q, x) x + G) at the velocity in nom.qvel, unscaled, into nom.bias."""
+    if nom.method == Nominal.closed_form:
+        closed_form_velocity_product(nom.closed_form, nom.qvel, nom.bias)
+        for i in range(N_JOINTS):
+            nom.bias[i] += nom.gravity[i]
+        return
     ccall(fns.com_vel, (nom.m, nom.d))
     ccall(fns.rne, (nom.m, nom.d, np.int32(0), nom.bias.ctypes.data))
 
@@ -55,11 +70,17 @@ def nominal_coriolis(fns: MjFunctions, nom: NominalArrays, v: np.ndarray, out: n
         out = np.empty(N_JOINTS)
     for i in range(N_JOINTS):
         nom.qvel[i] = nom.qd[i] + v[i]
-    nominal_bias(fns, nom)
-    nom.plus[:] = nom.bias
-    for i in range(N_JOINTS):
-        nom.qvel[i] = nom.qd[i] - v[i]
-    nominal_bias(fns, nom)
+    if nom.method == Nominal.closed_form:  # h alone: no gravity to cancel
+        closed_form_velocity_product(nom.closed_form, nom.qvel, nom.plus)
+        for i in range(N_JOINTS):
+            nom.qvel[i] = nom.qd[i] - v[i]
+        closed_form_velocity_product(nom.closed_form, nom.qvel, nom.bias)
+    else:
+        nominal_bias(fns, nom)
+        nom.plus[:] = nom.bias
+        for i in range(N_JOINTS):
+            nom.qvel[i] = nom.qd[i] - v[i]
+        nominal_bias(fns, nom)
     for i in range(N_JOINTS):
         out[i] = nom.scales[1] * 0.25 * (nom.plus[i] - nom.bias[i])
     return out
@@ -70,6 +91,11 @@ def nominal_coriolis_qd(fns: MjFunctions, nom: NominalArrays, out: np.ndarray | 
     """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
     if out is None:
         out = np.empty(N_JOINTS)
+    if nom.method == Nominal.closed_form:
+        closed_form_velocity_product(nom.closed_form, nom.qd, nom.bias)
+        for i in range(N_JOINTS):
+            out[i] = nom.scales[1] * nom.bias[i]
+        return out
     nom.qvel[:] = nom.qd
     nominal_bias(fns, nom)
     for i in range(N_JOINTS):
