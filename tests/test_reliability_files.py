@@ -352,8 +352,7 @@ def test_a_disk_filling_during_a_run_ends_it_as_a_fault(tmpfs, rrd_too):
     done = finish(proc)
     assert "Traceback" not in done.stderr, done.stderr
     assert done.returncode == EXIT_FAULT, (done.stdout, done.stderr)
-    assert "status: fault (writing the recording failed at t=" in done.stdout
-    assert "No space left on device" in done.stdout
+    assert "status: fault (writing the recording failed (No space left on device): recorded to t=" in done.stdout
     assert "recording: x.mcap (partial)" in done.stdout
     rec = read_recording(disk / "x.mcap")  # what was flushed stays readable
     assert 1000 <= len(rec.rows) < 20_000

@@ -162,8 +162,9 @@ def run_recorded(
             status = ["error", "the run stopped on an unexpected error", experiment.plant.time, recorder.ticks_written]
         else:
             status = [result.status, result.reason, result.sim_time, result.ticks]
-        if recorder.write_error and status[0] != "fault":  # the last block did not fit on the disk
-            status[:2] = ["fault", recorder.write_error]
+        if recorder.write_error and (status[0] != "fault" or status[1] == recorder.write_error):
+            # a block did not fit on the disk (the last one, if the loop did not stop for it)
+            status[:2] = ["fault", f"{recorder.write_error}, simulated to t={status[2]:.3f} s"]
         if viewer is not None:
             warning = viewer.close(*status[:3])
             problem = _rrd_problem(str(rrd)) if rrd is not None else None

@@ -161,7 +161,8 @@ class McapRecorder:
             self._writer.add_attachment(now, now, name, "application/xml", text.encode())
         self._writer.flush()
         self._last_time = 0
-        self.ticks_written = 0
+        self._last_row_time = 0.0
+        self.ticks_written = 0  # in blocks flushed whole
 
     def _foxglove_channel(self, topic: str, message_class) -> int:
         schema = self._writer.register_schema(
@@ -188,8 +189,10 @@ class McapRecorder:
         try:
             self._write_block(rows)
         except OSError as exc:
-            t = float(rows[0, self._layout["t"]][0])
-            self.write_error = f"writing the recording failed at t={t:.3f} s ({describe(exc)})"
+            # The time of the last row on disk: the loop has simulated further by then
+            # (the sinks run behind it), and the runner adds how far.
+            kept = f"recorded to t={self._last_row_time:.3f} s" if self.ticks_written else "no row recorded"
+            self.write_error = f"writing the recording failed ({describe(exc)}): {kept}"
             if len(rows) == self._block_ticks:
                 raise RunFault(self.write_error) from None
 
@@ -201,9 +204,10 @@ class McapRecorder:
         blocks = [encoder.encode_block(t, values) for _, encoder in self._channels.values()]
         self._writer.add_fixed_messages(stamps_ns, channels, blocks)
         self._write_transforms(values, stamps_ns)
-        self._last_time = int(stamps_ns[-1])
-        self.ticks_written += len(rows)
         self._writer.flush()
+        self._last_time = int(stamps_ns[-1])
+        self._last_row_time = float(t[-1])
+        self.ticks_written += len(rows)
 
     def close(self, status: str, reason: str, sim_time: float, ticks: int, detail: str = "") -> None:
         """Write the final status, finish the file (summary and index) and close it.
