@@ -25,6 +25,7 @@ from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handle
 from puma_contact.plugins import BUILT_IN, controller_names
 from puma_contact.recording.outputs import LOCK_NAME, FolderLock, check_new_file, check_path, make_folder
 from puma_contact.recording.targets import (
+    SERVE_MEMORY_MIB,
     STUCK_OUTPUTS,
     RerunTargets,
     require_display,
@@ -149,6 +150,11 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
         raise SettingsError(f"--rerun-serve {port}: a port is 1 to 65535")
     if port is not None:
         require_free_port("--rerun-serve", port)
+    memory = getattr(args, "rerun_serve_memory", None)
+    if memory is not None and port is None:
+        raise SettingsError("--rerun-serve-memory: only with --rerun-serve")
+    if memory is not None and memory < 1:
+        raise SettingsError(f"--rerun-serve-memory {memory}: a whole number of MiB, at least 1")
     spawn = getattr(args, "rerun_spawn", False)
     if spawn:
         require_display("--rerun-spawn")
@@ -164,6 +170,7 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
         serve_port=port,
         spawn=spawn,
         serve_wait=wait,
+        serve_memory_mib=SERVE_MEMORY_MIB if memory is None else memory,
         foxglove_port=foxglove_port,
         foxglove_wait=foxglove_wait,
     )
@@ -875,6 +882,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--rerun-serve-wait", action="store_true", help="with --rerun-serve: keep serving after the run until Ctrl-C"
+    )
+    run.add_argument(
+        "--rerun-serve-memory",
+        type=int,
+        metavar="MIB",
+        help=f"with --rerun-serve: MiB of the stream the server keeps for late viewers, the oldest dropped first "
+        f"(default {SERVE_MEMORY_MIB})",
     )
     run.add_argument("--rerun-save", metavar="PATH.rrd", help="save the Rerun stream to an .rrd file")
     run.add_argument(

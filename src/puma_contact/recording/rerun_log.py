@@ -69,11 +69,6 @@ def _disconnect(rec: rr.RecordingStream, timeout: float = 10.0) -> None:
     close_within(rec.disconnect, timeout, "rerun")  # rerun's own exit handler would wait on it forever too
 
 
-# What the gRPC server keeps for viewers that join late (Rerun's default is 1 GiB, about
-# 1 MB per simulated second): beyond it, the oldest data goes first.
-SERVE_MEMORY_LIMIT = "256MiB"
-
-
 def _ns(t: Any) -> Any:
     """Seconds (an array or a number) -> whole nanoseconds as timedelta64 (rounded, like the
     MCAP log times)."""
@@ -173,7 +168,7 @@ class RerunSink:
             sinks.append(rr.GrpcSink(targets.connect))
         if targets.serve_port is not None:
             self.server = rr.GrpcServerSink(
-                bind_ip="127.0.0.1", port=targets.serve_port, server_memory_limit=SERVE_MEMORY_LIMIT
+                bind_ip="127.0.0.1", port=targets.serve_port, server_memory_limit=f"{targets.serve_memory_mib}MiB"
             )
             sinks.append(self.server)
         # A viewer gets its layout when it connects. A file gets it with the static scene,

@@ -14,6 +14,10 @@ from urllib.parse import urlsplit
 from puma_contact.settings import SettingsError
 
 CONNECT_TIMEOUT = 3.0  # s: a viewer on a reachable host accepts within milliseconds
+# What the gRPC server of --rerun-serve keeps for viewers that join late, in MiB
+# (--rerun-serve-memory): beyond it, the oldest data goes first. Rerun's default is 1 GiB,
+# which a run fills at about 1 MB per simulated second.
+SERVE_MEMORY_MIB = 256
 
 # Live outputs whose closing did not return (see `close_within`): the CLI then exits
 # without running the interpreter's exit handlers, once its own files are closed.
@@ -43,6 +47,7 @@ class RerunTargets:
     serve_port: int | None = None
     spawn: bool = False
     serve_wait: bool = False  # keep serving after the run until Ctrl-C
+    serve_memory_mib: int = SERVE_MEMORY_MIB  # kept by the server for late joiners
     foxglove_port: int | None = None
     foxglove_wait: bool = False  # start the run when the first Foxglove client subscribes
 
