@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
 import struct
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from io import BytesIO
@@ -53,8 +55,24 @@ class Segment:
         return list(zip(self.times.tolist(), payloads, strict=True))
 
 
+class _RunRecord:
+    """What a recording says about its run, read from its metadata and attachments."""
+
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+
+    @property
+    def settings(self) -> dict:
+        """The run's resolved settings, flat with dotted keys ({'wall.k_e': 100.0, ...})."""
+        return {k: json.loads(v) for k, v in self.metadata["settings"].items()}
+
+    def attachments_text(self) -> dict[str, str]:
+        """The attached files as text: the exact MJCF of the run ({'scene.xml': ..., 'puma560.xml': ...})."""
+        return {name: data.decode() for name, data in self.attachments.items()}
+
+
 @dataclass
-class Recording:
+class Recording(_RunRecord):
     """A recording's rows (one per control tick), layout, metadata and final status."""
 
     layout: Layout
@@ -69,15 +87,6 @@ class Recording:
     def messages(self) -> dict[str, list[tuple[int, bytes]]]:
         """{topic: [(log time ns, payload), ...]} in file order."""
         return {topic: [m for segment in parts for m in segment.pairs()] for topic, parts in self.segments.items()}
-
-    @property
-    def settings(self) -> dict:
-        """The run's resolved settings, flat with dotted keys ({'wall.k_e': 100.0, ...})."""
-        return {k: json.loads(v) for k, v in self.metadata["settings"].items()}
-
-    def attachments_text(self) -> dict[str, str]:
-        """The attached files as text: the exact MJCF of the run ({'scene.xml': ..., 'puma560.xml': ...})."""
-        return {name: data.decode() for name, data in self.attachments.items()}
 
     def arrays(self) -> dict[str, np.ndarray]:
         """{group: array} with one row per control tick: (n,) for one-value groups such as
@@ -165,67 +174,74 @@ def _chunk_messages(data: bytes, channels: dict[int, str]) -> dict[str, Segment]
     return segments
 
 
-def _read_file(
-    path: Path,
-    metadata: dict[str, dict[str, str]],
-    attachments: dict[str, bytes],
-    segments: dict[str, list[Segment]],
-) -> bool:
-    """One pass over the file's records; False if it ended in a damaged record.
+class _Walk:
+    """One pass over a file's records: iterating gives the (topic, Segment) of each chunk's
+    messages (and of each message outside a chunk) in file order, and fills `metadata` and
+    `attachments` on the way; afterwards `complete` is False if the file ended in a damaged
+    record. A chunk whose CRC fails raises _DamagedChunk.
 
     A killed run leaves a file cut anywhere: everything before the first record that is cut
     or cannot be parsed is kept. Message index and summary records are skipped unread (the
     `mcap` package's stream reader parses every index entry, which costs more than the data).
     """
-    channels: dict[int, str] = {}
-    with Path(path).open("rb") as f:
-        if f.read(len(MCAP0_MAGIC)) != MCAP0_MAGIC:
-            return False
-        try:
-            while True:
-                head = f.read(_RECORD.size)
-                if len(head) < _RECORD.size:
-                    return False  # cut before the footer
-                opcode, length = _RECORD.unpack(head)
-                if opcode in _SKIPPED:
-                    f.seek(length, 1)
-                    continue
-                body = f.read(length)
-                if len(body) < length:
-                    return False
-                if opcode == Opcode.FOOTER:
-                    return f.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
-                stream = ReadDataStream(BytesIO(body))
-                if opcode == Opcode.CHUNK:
-                    # parsed whole before it is kept: a chunk whose CRC fails is damage; one that
-                    # does not decompress or parse is where the file was cut or overwritten (a
-                    # full disk leaves a partly written chunk and whatever came after it)
-                    try:
-                        chunk = _chunk_messages(_chunk_data(Chunk.read(stream)), channels)
-                    except _DamagedChunk:
-                        raise
-                    except Exception:
-                        return False
-                    for topic, segment in chunk.items():
-                        segments.setdefault(topic, []).append(segment)
-                elif opcode == Opcode.CHANNEL:
-                    channel = Channel.read(stream)
-                    channels[channel.id] = channel.topic
-                elif opcode == Opcode.MESSAGE:
-                    message = Message.read(stream, length)
-                    segments.setdefault(channels[message.channel_id], []).append(
-                        Segment(np.array([message.log_time], dtype=np.uint64), [message.data])
-                    )
-                elif opcode == Opcode.METADATA:
-                    record = Metadata.read(stream)
-                    metadata[record.name] = dict(record.metadata)
-                elif opcode == Opcode.ATTACHMENT:
-                    attachment = Attachment.read(stream)
-                    attachments[attachment.name] = attachment.data
-        except _DamagedChunk:
-            raise
-        except Exception:
-            return False
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: dict[str, bytes] = {}
+        self.complete = False
+
+    def __iter__(self) -> Iterator[tuple[str, Segment]]:
+        channels: dict[int, str] = {}
+        with Path(self.path).open("rb") as f:
+            if f.read(len(MCAP0_MAGIC)) != MCAP0_MAGIC:
+                return
+            try:
+                while True:
+                    head = f.read(_RECORD.size)
+                    if len(head) < _RECORD.size:
+                        return  # cut before the footer
+                    opcode, length = _RECORD.unpack(head)
+                    if opcode in _SKIPPED:
+                        f.seek(length, 1)
+                        continue
+                    body = f.read(length)
+                    if len(body) < length:
+                        return
+                    if opcode == Opcode.FOOTER:
+                        self.complete = f.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
+                        return
+                    stream = ReadDataStream(BytesIO(body))
+                    if opcode == Opcode.CHUNK:
+                        # parsed whole before it is kept: a chunk whose CRC fails is damage; one that
+                        # does not decompress or parse is where the file was cut or overwritten (a
+                        # full disk leaves a partly written chunk and whatever came after it)
+                        try:
+                            chunk = _chunk_messages(_chunk_data(Chunk.read(stream)), channels)
+                        except _DamagedChunk:
+                            raise
+                        except Exception:
+                            return
+                        yield from chunk.items()
+                    elif opcode == Opcode.CHANNEL:
+                        channel = Channel.read(stream)
+                        channels[channel.id] = channel.topic
+                    elif opcode == Opcode.MESSAGE:
+                        message = Message.read(stream, length)
+                        yield (
+                            channels[message.channel_id],
+                            Segment(np.array([message.log_time], dtype=np.uint64), [message.data]),
+                        )
+                    elif opcode == Opcode.METADATA:
+                        record = Metadata.read(stream)
+                        self.metadata[record.name] = dict(record.metadata)
+                    elif opcode == Opcode.ATTACHMENT:
+                        attachment = Attachment.read(stream)
+                        self.attachments[attachment.name] = attachment.data
+            except _DamagedChunk:
+                raise
+            except Exception:
+                return
 
 
 def _layout(metadata: dict[str, dict[str, str]]) -> tuple[Layout, dict[str, tuple]]:
@@ -247,11 +263,10 @@ def _layout(metadata: dict[str, dict[str, str]]) -> tuple[Layout, dict[str, tupl
     return layout, topic_groups(layout, controller, tuple(tuple(g) for g in controller_groups))
 
 
-def _fixed_payloads(topic: str, segments: list[Segment], n: int, size: int) -> np.ndarray:
-    """The first n payloads of a fixed-layout topic as one (n, size) byte array."""
+def _fixed_payloads(topic: str, parts: list[np.ndarray | list[bytes]], size: int) -> np.ndarray:
+    """The payloads of a fixed-layout topic as one (n, size) byte array."""
     blocks = []
-    for segment in segments:
-        block = segment.payloads
+    for block in parts:
         if isinstance(block, list):
             sizes = {len(m) for m in block}
             if sizes != {size}:
@@ -260,7 +275,7 @@ def _fixed_payloads(topic: str, segments: list[Segment], n: int, size: int) -> n
         elif block.shape[1] != size:
             raise ValueError(f"a message on {topic} has {block.shape[1]} bytes, expected {size}")
         blocks.append(block)
-    return np.concatenate(blocks)[:n]
+    return np.concatenate(blocks)
 
 
 def _decode(topic: str, encoder: FixedEncoder, payloads: np.ndarray) -> np.ndarray:
@@ -274,46 +289,156 @@ def _decode(topic: str, encoder: FixedEncoder, payloads: np.ndarray) -> np.ndarr
     return decoded
 
 
-def read_recording(path: Path) -> Recording:
-    """Decode every channel; stop at the first damaged record of a truncated file."""
-    metadata: dict[str, dict[str, str]] = {}
-    attachments: dict[str, bytes] = {}
-    segments: dict[str, list[Segment]] = {}
-    try:
-        complete = _read_file(path, metadata, attachments, segments)
-    except _DamagedChunk as exc:
-        raise RecordingError(f"{path}: a damaged recording ({exc})") from None
+class _Rows:
+    """Rows from the messages of every topic, as far as every topic has them: a cut-short
+    block may be partial, and the rest of a topic waits for the next chunk."""
+
+    def __init__(self, layout: Layout, topics: dict[str, tuple]) -> None:
+        self._layout, self._topics = layout, topics
+        self._encoders = {topic: FixedEncoder(fields) for topic, fields in topics.items()}
+        self._pending: dict[str, list[np.ndarray | list[bytes]]] = {topic: [] for topic in topics}
+        self.counts = dict.fromkeys(topics, 0)  # messages waiting, per topic
+
+    def add(self, topic: str, segment: Segment) -> None:
+        if topic in self._pending:
+            self._pending[topic].append(segment.payloads)
+            self.counts[topic] += len(segment.times)
+
+    def take(self) -> np.ndarray:
+        """The rows of the ticks every topic has now (maybe none)."""
+        n = min(self.counts.values(), default=0)
+        rows = np.empty((n, self._layout.width))
+        if not n:
+            return rows
+        for topic, fields in self._topics.items():
+            encoder = self._encoders[topic]
+            payloads = _fixed_payloads(topic, self._pending[topic], encoder.dtype.itemsize)
+            decoded = _decode(topic, encoder, payloads[:n])
+            rows[:, self._layout["t"]] = decoded["t"][:, None]
+            for name, _size in fields:
+                rows[:, self._layout[name]] = decoded[name].reshape(n, -1)
+            self._pending[topic] = [payloads[n:]] if len(payloads) > n else []
+            self.counts[topic] -= n
+        return rows
+
+
+def _header(path: Path, metadata: dict[str, dict[str, str]]) -> tuple[Layout, dict[str, tuple]]:
+    """The layout and topics of a recording's metadata, or a RecordingError."""
     run = metadata.get("run")
     if run is None or "layout" not in run or "settings" not in metadata:
         raise RecordingError(f"{path}: not a puma_contact recording (no run metadata)")
     try:
-        layout, topics = _layout(metadata)
-        status = None
-        if STATUS_TOPIC in segments:
-            last = segments[STATUS_TOPIC][-1].payloads[-1]
-            status = json.loads(last if isinstance(last, bytes) else last.tobytes())
-        if status is not None and not (isinstance(status, dict) and {"status", "reason", "sim_time"} <= set(status)):
-            raise ValueError("the /run/status message is not a status")
-        # Only ticks present on every topic make a row (a cut-short block may be partial).
-        counts = {topic: sum(len(seg.times) for seg in segments.get(topic, [])) for topic in topics}
-        n = min(counts.values(), default=0)
-        rows = np.empty((n, layout.width))
-        if n:
-            for topic, fields in topics.items():
-                encoder = FixedEncoder(fields)
-                payloads = _fixed_payloads(topic, segments[topic], n, encoder.dtype.itemsize)
-                decoded = _decode(topic, encoder, payloads)
-                rows[:, layout["t"]] = decoded["t"][:, None]
-                for name, _size in fields:
-                    rows[:, layout[name]] = decoded[name].reshape(n, -1)
+        return _layout(metadata)
+    except Exception as exc:
+        raise _damaged(path, exc) from None
+
+
+def _damaged(path: Path, exc: Exception) -> RecordingError:
+    return RecordingError(f"{path}: a damaged puma_contact recording ({type(exc).__name__}: {exc})".splitlines()[0])
+
+
+def _status(payload: bytes | np.ndarray) -> dict:
+    status = json.loads(payload if isinstance(payload, bytes) else payload.tobytes())
+    if not (isinstance(status, dict) and {"status", "reason", "sim_time"} <= set(status)):
+        raise ValueError("the /run/status message is not a status")
+    return status
+
+
+def read_recording(path: Path) -> Recording:
+    """Decode every channel; stop at the first damaged record of a truncated file."""
+    walk = _Walk(path)
+    segments: dict[str, list[Segment]] = {}
+    try:
+        for topic, segment in walk:
+            segments.setdefault(topic, []).append(segment)
+    except _DamagedChunk as exc:
+        raise RecordingError(f"{path}: a damaged recording ({exc})") from None
+    layout, topics = _header(path, walk.metadata)
+    try:
+        status = _status(segments[STATUS_TOPIC][-1].payloads[-1]) if STATUS_TOPIC in segments else None
+        rows = _Rows(layout, topics)
+        for topic in topics:
+            for segment in segments.get(topic, []):
+                rows.add(topic, segment)
+        table = rows.take()
+    except Exception as exc:
+        raise _damaged(path, exc) from None
+    complete = walk.complete and status is not None
+    return Recording(layout, table, walk.metadata, walk.attachments, status, complete, segments)
+
+
+def _row_blocks(path: Path, walk: _Walk, last_status: list[bytes | np.ndarray]) -> Iterator[np.ndarray]:
+    """The rows of a walk over the file, a chunk at a time; the final status's payload
+    goes into last_status. The segments before the run's metadata wait for it (a
+    puma_contact recording writes its metadata first)."""
+    early: list[tuple[str, Segment]] = []
+    rows: _Rows | None = None
+    try:
+        for topic, segment in walk:
+            if topic == STATUS_TOPIC:
+                last_status[:] = [segment.payloads[-1]]
+            if rows is None:
+                early.append((topic, segment))
+                if "run" not in walk.metadata or "settings" not in walk.metadata:
+                    continue
+                rows = _Rows(*_header(path, walk.metadata))
+                for item in early:
+                    rows.add(*item)
+                early.clear()
+            else:
+                rows.add(topic, segment)
+            block = rows.take()
+            if len(block):
+                yield block
+    except _DamagedChunk as exc:
+        raise RecordingError(f"{path}: a damaged recording ({exc})") from None
     except RecordingError:
         raise
+    except Exception as exc:  # garbled messages
+        raise _damaged(path, exc) from None
+
+
+@dataclass
+class StreamedRecording(_RunRecord):
+    """A recording read chunk by chunk, in memory that does not grow with the file: once when
+    it is opened (metadata, final status, number of ticks and last time; every chunk checked
+    and decoded, so damage is found before anything is shown) and again by `blocks()`."""
+
+    path: Path
+    layout: Layout
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+    status: dict | None
+    complete: bool
+    ticks: int  # rows, as in read_recording
+    t_last: float  # s: the time of the last row (nan without rows)
+
+    def blocks(self) -> Iterator[np.ndarray]:
+        """The rows (read_recording's, in pieces), as far as they were when it was opened."""
+        left = self.ticks
+        for block in _row_blocks(self.path, _Walk(self.path), []):
+            yield block[:left]
+            left -= len(block[:left])
+            if not left:
+                return
+
+
+def stream_recording(path: Path) -> StreamedRecording:
+    """Open a recording for reading chunk by chunk (StreamedRecording); a damaged one is a
+    RecordingError here, as with read_recording."""
+    walk = _Walk(path)
+    last_status: list[bytes | np.ndarray] = []
+    ticks, last_row = 0, None
+    for block in _row_blocks(path, walk, last_status):
+        ticks, last_row = ticks + len(block), block[-1]
+    layout, _ = _header(path, walk.metadata)
+    t_last = math.nan if last_row is None else float(last_row[layout["t"]][0])
+    try:
+        status = _status(last_status[0]) if last_status else None
     except Exception as exc:
-        raise RecordingError(
-            f"{path}: a damaged puma_contact recording ({type(exc).__name__}: {exc})".splitlines()[0]
-        ) from None
-    complete &= status is not None
-    return Recording(layout, rows, metadata, attachments, status, complete, segments)
+        raise _damaged(path, exc) from None
+    complete = walk.complete and status is not None
+    return StreamedRecording(Path(path), layout, walk.metadata, walk.attachments, status, complete, ticks, t_last)
 
 
-__all__ = ["CONTROLLER_TOPIC", "Recording", "RecordingError", "read_recording"]
+__all__ = ["CONTROLLER_TOPIC", "Recording", "RecordingError", "StreamedRecording", "read_recording", "stream_recording"]

@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 from puma_contact.recording.outputs import describe, link_into_place, temporary_file
-from puma_contact.recording.readback import RecordingError, read_recording
+from puma_contact.recording.readback import RecordingError, StreamedRecording, stream_recording
 from puma_contact.recording.targets import RerunTargets
 from puma_contact.settings import SettingsError, recording_settings, unflatten, validate
 from puma_contact.tasks.tasks import desired_path, make_task
@@ -25,9 +25,10 @@ def replay_mcap(path: Path, targets: RerunTargets, force: bool = False) -> str:
     """Log an MCAP recording to Rerun; returns a line saying how much was recovered.
 
     A damaged recording is a RecordingError (one line) and leaves no .rrd: the file is
-    written under a temporary name and linked into place (renamed with force) at the end."""
-    rec = read_recording(path)
-    if len(rec.rows) == 0:
+    written under a temporary name and linked into place (renamed with force) at the end. The
+    recording is read chunk by chunk (twice: checked, then logged), never whole in memory."""
+    rec = stream_recording(path)
+    if rec.ticks == 0:
         raise SettingsError(f"{path}: no complete control tick could be read from this recording")
     try:
         settings = validate(unflatten(rec.settings))
@@ -35,7 +36,7 @@ def replay_mcap(path: Path, targets: RerunTargets, force: bool = False) -> str:
         raise RecordingError(f"{path}: the recorded settings are damaged ({exc})") from None
     period = settings["control_period"]
     # Bounded by the data present, whatever the recorded settings claim.
-    settings["duration"] = min(settings["duration"], float(rec.rows[-1, rec.layout["t"]][0]) + period)
+    settings["duration"] = min(settings["duration"], rec.t_last + period)
     save = Path(targets.save) if targets.save else None
     tmp = None
     if save is not None:
@@ -58,7 +59,7 @@ def replay_mcap(path: Path, targets: RerunTargets, force: bool = False) -> str:
     return line + (f"\nwarning: {warning}" if warning else "")
 
 
-def _log(path: Path, rec, settings: dict, targets: RerunTargets) -> tuple[str, str | None]:
+def _log(path: Path, rec: StreamedRecording, settings: dict, targets: RerunTargets) -> tuple[str, str | None]:
     from puma_contact.recording.rerun_log import RerunSink
 
     try:
@@ -69,15 +70,16 @@ def _log(path: Path, rec, settings: dict, targets: RerunTargets) -> tuple[str, s
         raise RecordingError(
             f"{path}: the recording's MJCF or layout cannot be shown ({type(exc).__name__}: {exc})".splitlines()[0]
         ) from None
-    for start in range(0, len(rec.rows), REPLAY_BLOCK):
-        sink(rec.rows[start : start + REPLAY_BLOCK])
+    for rows in rec.blocks():
+        for start in range(0, len(rows), REPLAY_BLOCK):
+            sink(rows[start : start + REPLAY_BLOCK])
     if rec.status is not None:
         t_end = float(rec.status["sim_time"])
         warning = sink.close(str(rec.status["status"]), str(rec.status["reason"]), t_end)
-        return f"replayed {len(rec.rows)} ticks ({t_end:.3f} s), run {rec.status['status']}", warning
-    t_end = float(rec.rows[-1, rec.layout["t"]][0]) + settings["control_period"]
+        return f"replayed {rec.ticks} ticks ({t_end:.3f} s), run {rec.status['status']}", warning
+    t_end = rec.t_last + settings["control_period"]
     warning = sink.close("truncated", "the recording was cut short (killed run?)", t_end)
-    return f"recovered {len(rec.rows)} ticks ({t_end:.3f} s simulated) from a truncated recording", warning
+    return f"recovered {rec.ticks} ticks ({t_end:.3f} s simulated) from a truncated recording", warning
 
 
 def replay_rrd(path: Path, connect: str | None) -> str:
