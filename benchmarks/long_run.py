@@ -10,6 +10,7 @@ simulated time) and the growth between the first and the last.
     python -m pip install ".[test]"                  # once, in any environment
     python benchmarks/long_run.py                    # about 2 min on one core
     python benchmarks/long_run.py --duration 120 --checkpoints 10,60,120 --controller arhfpc
+    python benchmarks/long_run.py --serve-memory 256  # also served as --rerun-serve with that bound (MiB), no viewer
 
 Linux only (/proc/self/status; ru_maxrss is in KiB there).
 """
@@ -18,12 +19,14 @@ from __future__ import annotations
 
 import argparse
 import resource
+import socket
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from puma_contact.experiment.runner import check_disk_space, run_recorded
+from puma_contact.recording.targets import RerunTargets
 from puma_contact.settings import parse_override, resolve
 
 
@@ -46,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoints", default="60,600", help="simulated seconds to report at (default 60,600)")
     parser.add_argument("--controller", default="pd", help="controller (default pd)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="another setting")
+    parser.add_argument(
+        "--serve-memory", type=int, metavar="MIB", help="also serve the run to Rerun (a free port), with this bound"
+    )
     args = parser.parse_args(argv)
 
     overrides = dict(parse_override(text) for text in args.set)
@@ -83,11 +89,18 @@ def main(argv: list[str] | None = None) -> int:
                 pending.pop(0)
                 sample(sim_time)
 
+        served = "" if args.serve_memory is None else f", served to Rerun with --rerun-serve-memory {args.serve_memory}"
         print(
-            f"{args.controller} run of {args.duration:g} s simulated, keep_rows=False, recording to {path}",
+            f"{args.controller} run of {args.duration:g} s simulated, keep_rows=False, recording to {path}{served}",
             file=sys.stderr,
         )
-        result = run_recorded(settings, path, keep_rows=False, progress=progress)
+        rerun = None
+        if args.serve_memory is not None:
+            with socket.socket() as free:
+                free.bind(("127.0.0.1", 0))
+                port = free.getsockname()[1]
+            rerun = RerunTargets(serve_port=port, serve_memory_mib=args.serve_memory)
+        result = run_recorded(settings, path, keep_rows=False, progress=progress, rerun=rerun)
         if pending:  # a checkpoint not reached by a block boundary (e.g. a fault): sample at the end
             sample(result.sim_time)
 
