@@ -19,7 +19,13 @@ from puma_contact.grid.folders import default_folder, grid_folder, open_folder, 
 from puma_contact.interfaces import EXIT_CODES, StopRequest, install_stop_handlers
 from puma_contact.plugins import controller_names
 from puma_contact.recording.outputs import check_new_file, check_path, make_folder
-from puma_contact.recording.targets import RerunTargets, require_display, require_free_port, require_reachable
+from puma_contact.recording.targets import (
+    SERVE_MEMORY_MIB,
+    RerunTargets,
+    require_display,
+    require_free_port,
+    require_reachable,
+)
 from puma_contact.robot.resources import experiments_dir
 from puma_contact.settings import SettingsError
 
@@ -89,6 +95,11 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
         raise SettingsError(f"--rerun-serve {port}: a port is 1 to 65535")
     if port is not None:
         require_free_port("--rerun-serve", port)
+    memory = getattr(args, "rerun_serve_memory", None)
+    if memory is not None and port is None:
+        raise SettingsError("--rerun-serve-memory: only with --rerun-serve")
+    if memory is not None and memory < 1:
+        raise SettingsError(f"--rerun-serve-memory {memory}: a whole number of MiB, at least 1")
     spawn = getattr(args, "rerun_spawn", False)
     if spawn:
         require_display("--rerun-spawn")
@@ -104,6 +115,7 @@ def _rerun_targets(args: argparse.Namespace) -> RerunTargets:
         serve_port=port,
         spawn=spawn,
         serve_wait=wait,
+        serve_memory_mib=SERVE_MEMORY_MIB if memory is None else memory,
         foxglove_port=foxglove_port,
         foxglove_wait=foxglove_wait,
     )

@@ -25,6 +25,7 @@ from puma_contact.cli.commands import (
 )
 from puma_contact.grid import BACKENDS, FORMATS, default_jobs
 from puma_contact.plugins import BUILT_IN
+from puma_contact.recording.targets import SERVE_MEMORY_MIB
 
 
 class _Formatter(argparse.HelpFormatter):
@@ -168,6 +169,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--rerun-serve-wait", action="store_true", help="with --rerun-serve: keep serving after the run until Ctrl-C"
+    )
+    run.add_argument(
+        "--rerun-serve-memory",
+        type=int,
+        metavar="MIB",
+        help=f"with --rerun-serve: MiB of the stream the server keeps for late viewers, the oldest dropped first "
+        f"(default {SERVE_MEMORY_MIB})",
     )
     run.add_argument("--rerun-save", metavar="PATH.rrd", help="save the Rerun stream to an .rrd file")
     run.add_argument(

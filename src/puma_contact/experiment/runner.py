@@ -125,7 +125,11 @@ class _Closing:
             self.status = RunStatus("error", reason, self.experiment.plant.time, recorder.ticks_written, detail)
         else:
             self.status = RunStatus(r.status, r.reason, r.sim_time, r.ticks, detail)
-        self.fail_with(recorder.write_error)  # the last block did not fit on the disk
+        error = recorder.write_error
+        if error and (self.status.status != "fault" or self.status.reason == error):
+            # a block did not fit on the disk (the last one, if the loop did not stop for it)
+            reason = f"{error}, simulated to t={self.status.sim_time:.3f} s"
+            self.status = self.status._replace(status="fault", reason=reason)
 
     def fail_with(self, error: str | None) -> None:
         if error and self.status.status != "fault":
