@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from puma_contact.experiment.loop import Experiment
-from puma_contact.robot.model import NominalModel
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import resolve
 from puma_contact.tasks.tasks import make_task
 

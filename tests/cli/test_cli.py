@@ -14,7 +14,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
 from puma_contact.recording.readback import read_recording
-from puma_contact.robot.model import NominalModel
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.robot.resources import assets_dir
 from puma_contact.settings import flatten, resolve
 from puma_contact.tasks.tasks import make_task

@@ -10,7 +10,8 @@ import sys
 
 import numpy as np
 
-from puma_contact.robot.model import NominalModel, NominalTerms
+from puma_contact.robot.model import NominalTerms
+from puma_contact.robot.nominal import NominalModel
 
 PROBE = """
 import json, sys

@@ -35,7 +35,7 @@ from puma_contact.control.state import INTEGRAL, KI, KP
 from puma_contact.interfaces import Measurement
 from puma_contact.interfaces import Observer as ObserverKind
 from puma_contact.plant import plant as plant_module
-from puma_contact.robot.model import NominalModel
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import resolve
 from puma_contact.tasks.tasks import Reference
 

@@ -11,7 +11,7 @@ from puma_contact.control.parts.force import pi_force
 from puma_contact.control.parts.hybrid import position_error
 from puma_contact.experiment.loop import Experiment
 from puma_contact.interfaces import Measurement
-from puma_contact.robot.model import NominalModel
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import control_settings, resolve
 from puma_contact.tasks.tasks import Reference
 

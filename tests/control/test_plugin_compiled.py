@@ -22,7 +22,7 @@ from puma_contact.experiment.loop import Experiment
 from puma_contact.experiment.ticks import run_ticks
 from puma_contact.plugins import register_controller
 from puma_contact.recording.readback import read_recording
-from puma_contact.robot.model import NominalModel
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import resolve
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

@@ -51,7 +51,7 @@ def test_the_example_runs_through_run_as_a_plugin(tmp_path, plugin_env):
     assert "/controller/gravity_pd" in rec.messages
     a = rec.arrays()
     # The recorded gravity term is the nominal G(q) at the recorded q: the plugin really ran.
-    from puma_contact.robot.model import NominalModel
+    from puma_contact.robot.nominal import NominalModel
 
     nominal = NominalModel()
     nominal.update(a["q"][100], a["qd"][100])

@@ -15,7 +15,8 @@ import pytest
 from kinematics import Kinematics
 
 from puma_contact.plant.plant import Plant
-from puma_contact.robot.model import NominalModel, load_robot_model
+from puma_contact.robot.model import load_robot_model
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import plant_settings, resolve
 from puma_contact.tasks.tasks import ArmGeometry
 

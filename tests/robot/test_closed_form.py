@@ -18,7 +18,7 @@ import pytest
 
 from puma_contact.experiment.loop import Experiment
 from puma_contact.interfaces import Nominal
-from puma_contact.robot.model import NominalModel
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import resolve
 
 K = 64

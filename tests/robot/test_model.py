@@ -17,7 +17,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from puma_contact.robot.model import NominalModel, load_robot_model, load_scene_model
+from puma_contact.robot.model import load_robot_model, load_scene_model
+from puma_contact.robot.nominal import NominalModel
 
 N_CONFIGS = 60
 SEED = 20240560

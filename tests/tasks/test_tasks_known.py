@@ -7,7 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from puma_contact.robot.model import NominalModel, load_robot_model
+from puma_contact.robot.model import load_robot_model
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import SettingsError, resolve
 from puma_contact.tasks.tasks import make_task, static_holding_torque
 

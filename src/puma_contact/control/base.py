@@ -25,7 +25,8 @@ from puma_contact.control.parts.force import integrate_error, pi_force
 from puma_contact.control.parts.hybrid import force_torque, position_error
 from puma_contact.control.state import SHARED_INTERNALS, controller_params, new_state, reset_state
 from puma_contact.interfaces import AntiWindup, Hybrid, Measurement
-from puma_contact.robot.model import N_JOINTS, NominalModel
+from puma_contact.robot.model import N_JOINTS
+from puma_contact.robot.nominal import NominalModel
 from puma_contact.settings import ControlSettings, Settings, control_settings
 from puma_contact.tasks.tasks import Reference
 

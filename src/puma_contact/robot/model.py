@@ -5,12 +5,12 @@ The nominal model is its own MuJoCo model of the robot alone (no wall), evaluate
 scaling of the true terms: M0 = (1 - dM) M, C0 = (1 - dC) C, G0 = (1 - dG) G.
 
 The terms are computed by compiled functions (nominal.py's `nominal_update`,
-`nominal_coriolis`, ...) that call MuJoCo's C functions on the nominal model's own MjData;
-with the setting `nominal = "closed_form"` they evaluate the closed form of
-robot/closed_form.py instead. The compiled loop calls them directly, and `NominalModel`
-calls the same functions from Python. This module itself imports no numba: `NominalTerms`
-gives the unscaled terms at rest through MuJoCo's Python functions, for commands that only
-print them (`info`).
+`nominal_coriolis`, ...) that call MuJoCo's C functions on the nominal model's own MjData,
+or, with the setting `nominal = "closed_form"`, evaluate the closed form of
+robot/closed_form.py. The compiled loop calls them directly, and nominal.py's `NominalModel`
+calls the same functions from Python. This module holds the model's loading and arrays and
+imports no numba: `NominalTerms` gives the unscaled terms at rest through MuJoCo's Python
+functions, for commands that only print them (`info`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from typing import TYPE_CHECKING, NamedTuple
 import mujoco
 import numpy as np
 
-from puma_contact.interfaces import Nominal
 from puma_contact.robot.resources import assets_dir
 
 if TYPE_CHECKING:  # the closed form's module compiles with numba, which `info` never loads
@@ -86,86 +85,6 @@ class NominalArrays(NamedTuple):
     jac: np.ndarray  # translational TCP Jacobian J(q)
     method: int  # a Nominal code: MuJoCo's passes or the closed form
     closed_form: ClosedForm
-
-
-class NominalModel:
-    """Rigid-body terms of joints 1-3 at a given (q, q'), with the uncertainty scaling of (7).
-
-    Call `update(q, qd)` once per control tick, then read `M`, `G`, `tcp`, `jac` and call
-    `coriolis(v)` for C0(q, q') v. `motor_inertia=False` removes the armature Jm G^2 from
-    the model (EXPERIMENT.md section 11). `method` is a `Nominal` name: MuJoCo's passes
-    (the reference) or the closed form.
-    """
-
-    def __init__(
-        self, dM: float = 0.0, dC: float = 0.0, dG: float = 0.0, motor_inertia: bool = True, method: str = "rne"
-    ) -> None:
-        self._m = load_robot_model()
-        if not motor_inertia:
-            self._m.dof_armature[:] = 0.0
-        self._d = mujoco.MjData(self._m)
-        # numba: only where the compiled terms run
-        from puma_contact.robot.closed_form import closed_form_constants
-        from puma_contact.robot.mjc import mj_functions
-
-        self.fns = mj_functions()
-        nv = self._m.nv
-        tcp_site = self._m.site("tcp").id
-        self.arrays = NominalArrays(
-            self._m._address,
-            self._d._address,
-            self._d.qpos,
-            self._d.qvel,
-            self._d.site_xpos,
-            np.int32(tcp_site),
-            np.array([1.0 - dM, 1.0 - dC, 1.0 - dG]),
-            np.zeros((nv, nv)),
-            np.zeros((3, nv)),
-            np.zeros(nv),
-            np.zeros(nv),
-            np.zeros(N_JOINTS),
-            np.zeros(N_JOINTS),
-            np.zeros((N_JOINTS, N_JOINTS)),
-            np.zeros(N_JOINTS),
-            np.zeros(3),
-            np.zeros((3, N_JOINTS)),
-            int(Nominal[method]),
-            closed_form_constants(self._m, tcp_site),
-        )
-
-    @property
-    def M(self) -> np.ndarray:
-        return self.arrays.M
-
-    @property
-    def G(self) -> np.ndarray:
-        return self.arrays.G
-
-    @property
-    def tcp(self) -> np.ndarray:
-        return self.arrays.tcp
-
-    @property
-    def jac(self) -> np.ndarray:
-        return self.arrays.jac
-
-    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """Evaluate M0, G0, the TCP position and its translational Jacobian at (q, q')."""
-        from puma_contact.robot.nominal import nominal_update
-
-        nominal_update(self.fns, self.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-
-    def coriolis(self, v: np.ndarray) -> np.ndarray:
-        """C0(q, q') v (see `nominal_coriolis`)."""
-        from puma_contact.robot.nominal import nominal_coriolis
-
-        return nominal_coriolis(self.fns, self.arrays, np.asarray(v, dtype=float))
-
-    def coriolis_qd(self) -> np.ndarray:
-        """C0(q, q') q', the Coriolis and centrifugal torque at the measured velocity."""
-        from puma_contact.robot.nominal import nominal_coriolis_qd
-
-        return nominal_coriolis_qd(self.fns, self.arrays)
 
 
 class NominalTerms:
