@@ -267,6 +267,8 @@ def test_the_tick_check_fails_when_any_gain_changes_by_1e_6(controller):
                 got, _ = compared(fast, result.layout, result.rows, tau, internals)
                 margins.append(float((column_errors(got, expected) / tolerance).max()))
                 fast.params = original
+                if margins[-1] > 1.0:
+                    break  # seen: the other runs cannot change the verdict
             assert max(margins) > 1.0, (name, joint, margins)
 
 
