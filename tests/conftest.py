@@ -26,6 +26,18 @@ def pytest_configure(config: pytest.Config) -> None:
     Experiment(resolve(overrides={"duration": 0.001})).simulate()
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """A module's tests that use one of its module-scoped fixtures (a real compare, a grid, a
+    recording) run in one pytest-xdist worker (--dist loadgroup), so that the fixture is made
+    once rather than once in each worker. A test that names a group of its own keeps it."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None or item.get_closest_marker("xdist_group"):
+            continue
+        if any(defs[-1].scope == "module" for defs in info.name2fixturedefs.values() if defs):
+            item.add_marker(pytest.mark.xdist_group(f"module-{item.nodeid.split('::')[0]}"))
+
+
 # ------------------------------------------------------------------ the command line, for tests
 # Tests import these two (`from conftest import cli, cli_process`): `cli` runs the command
 # in this process, which saves the second of imports and cache loading that each subprocess
