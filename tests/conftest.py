@@ -20,10 +20,24 @@ import pytest
 def pytest_configure(config: pytest.Config) -> None:
     if hasattr(config, "workerinput"):  # an xdist worker: the controller compiled it already
         return
+    compile_once()
+
+
+def compile_once() -> None:
+    """The compiled loop, then the Python path (a Python controller's ticks, experiment/loop.py
+    `TickByTick`) with a built-in controller called from Python, at one and at two physics
+    steps per tick: on a cold cache each of the last two compiled for about a minute in the
+    first test that needed it, in both workers at once (the env, the plugins, the reference
+    checks)."""
+    from puma_contact.env import ContactEnv
     from puma_contact.experiment.loop import Experiment
     from puma_contact.settings import resolve
 
     Experiment(resolve(overrides={"duration": 0.001})).simulate()
+    for extra in ({}, {"dt": 0.0005, "scenario": 3}):
+        env = ContactEnv(controller="pd", overrides={"duration": 0.002, **extra})
+        env.reset()
+        env.step(None)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
