@@ -20,10 +20,36 @@ import pytest
 def pytest_configure(config: pytest.Config) -> None:
     if hasattr(config, "workerinput"):  # an xdist worker: the controller compiled it already
         return
+    compile_once()
+
+
+def compile_once() -> None:
+    """The compiled loop, then the Python path (a Python controller's ticks, experiment/loop.py
+    `TickByTick`) with a built-in controller called from Python, at one and at two physics
+    steps per tick: on a cold cache each of the last two compiled for about a minute in the
+    first test that needed it, in both workers at once (the env, the plugins, the reference
+    checks)."""
+    from puma_contact.env import ContactEnv
     from puma_contact.experiment.loop import Experiment
     from puma_contact.settings import resolve
 
     Experiment(resolve(overrides={"duration": 0.001})).simulate()
+    for extra in ({}, {"dt": 0.0005, "scenario": 3}):
+        env = ContactEnv(controller="pd", overrides={"duration": 0.002, **extra})
+        env.reset()
+        env.step(None)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """A module's tests that use one of its module-scoped fixtures (a real compare, a grid, a
+    recording) run in one pytest-xdist worker (--dist loadgroup), so that the fixture is made
+    once rather than once in each worker. A test that names a group of its own keeps it."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None or item.get_closest_marker("xdist_group"):
+            continue
+        if any(defs[-1].scope == "module" for defs in info.name2fixturedefs.values() if defs):
+            item.add_marker(pytest.mark.xdist_group(f"module-{item.nodeid.split('::')[0]}"))
 
 
 # ------------------------------------------------------------------ the command line, for tests
