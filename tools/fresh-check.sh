@@ -3,6 +3,7 @@
 # verbatim (its test line), with two CPU-bound processes running beside them the whole time.
 # Prints what failed, pytest's summary line and the wall time; exits with the test command's status.
 # Usage: bash tools/fresh-check.sh [PYTHON]   (default python3; it must be Python 3.11+)
+#        BURNERS=0 bash tools/fresh-check.sh   (the idle check: no CPU-bound processes beside it)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 python="${1:-python3}"
@@ -16,7 +17,7 @@ cleanup() {
 trap cleanup EXIT
 trap "exit 130" INT
 trap "exit 143" TERM
-for _ in 1 2; do  # two CPU-bound processes, as two other engineers' work
+for _ in $(seq 1 "${BURNERS:-2}"); do  # two CPU-bound processes by default, as two other engineers' work
   "$python" -c "while True: pass" &
   burners+=("$!")
 done
@@ -37,6 +38,6 @@ else
 fi
 set -e
 end=$(date +%s)
-echo "fresh-check: exit ${status}; wall: install $(( ${installed:-$end} - start )) s, tests $(( end - ${installed:-$end} )) s;" \
+echo "fresh-check: exit ${status}; ${#burners[@]} CPU-bound processes beside it; wall: install $(( ${installed:-$end} - start )) s, tests $(( end - ${installed:-$end} )) s;" \
   "load average at the end: $(uptime | sed 's/.*load average: //')"
 exit "$status"
