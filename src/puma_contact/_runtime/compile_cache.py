@@ -152,11 +152,11 @@ def _patch(caching: ModuleType) -> None:
             self._lineno = py_func.__code__.co_firstlineno
             self.uncached = root is None  # no folder could be written: nothing is cached
             self.notice = ""  # said at the first compile, so that --version stays quiet
-            sub = Path(py_file).resolve().parent.relative_to(_PACKAGE)
-            # The loop specialised for a compiled plugin (experiment/plugin_loop.py) runs code
-            # from outside the package too: a folder of its own, keyed by that code as well.
+            # The loop specialised for a compiled plugin (experiment/plugin_loop.py) and the
+            # plugin's own functions (control/plugin_compiled.py) run code from outside the
+            # package: a folder of their own, keyed by that code as well.
             plugin = getattr(py_func, PLUGIN_KEY, None)
-            sub = Path("plugins", plugin) if plugin else sub
+            sub = Path("plugins", plugin) if plugin else Path(py_file).resolve().parent.relative_to(_PACKAGE)
             self._cache_path = str(_folder(root or Path(tempfile.gettempdir())) / sub)
 
         def get_cache_path(self) -> str:
@@ -164,9 +164,7 @@ def _patch(caching: ModuleType) -> None:
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
-            try:
-                Path(py_file).resolve().relative_to(_PACKAGE)
-            except ValueError:
+            if not (hasattr(py_func, PLUGIN_KEY) or Path(py_file).resolve().is_relative_to(_PACKAGE)):
                 return None  # not ours: numba's own locators
             for root, temporary in cache_roots():
                 self = cls(py_func, py_file, root)

@@ -17,16 +17,24 @@ A compiled plugin subclasses `CompiledPlugin` and declares, like a built-in kind
 The compiled loop is specialised for the plugin (experiment/plugin_loop.py). Each function
 is compiled for the loop's argument types when the controller is built, so a function that
 does not compile, or takes other arguments, is one line (a SettingsError) before the run.
+The functions are cached beside that loop, keyed by the plugin's sources (`plugin_key`), not
+by where its files are: a plugin installed again or elsewhere loads them instead of
+compiling them again (about 12 s of CPU for the example).
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numba import typeof
 from numba.core.dispatcher import Dispatcher
 
+from puma_contact._runtime.compile_cache import PLUGIN_KEY
 from puma_contact.control.base import CompiledController, nominal_model
 from puma_contact.interfaces import Measurement
 from puma_contact.robot.model import N_JOINTS
@@ -41,6 +49,21 @@ def _first_line(exc: BaseException) -> str:
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     useful = [line for line in lines if not line.startswith(("Failed in", "During:", "File ", "^"))]
     return f"{type(exc).__name__}: {(useful or lines or [''])[0]}"
+
+
+def plugin_sources(cls: type[CompiledPlugin]) -> list[Path]:
+    """The files of the modules that define the plugin's class and its three functions."""
+    modules = {cls.__module__} | {getattr(cls, name).py_func.__module__ for name in FUNCTIONS}
+    files = {Path(inspect.getfile(sys.modules[m])).resolve() for m in modules}
+    return sorted(files)
+
+
+def plugin_key(cls: type[CompiledPlugin]) -> str:
+    """The plugin's name and the hash of its sources: a folder name of the compile cache."""
+    digest = hashlib.sha256(f"{cls.__module__}.{cls.__qualname__}".encode())
+    for path in plugin_sources(cls):  # their contents, not where they are: a copy loads
+        digest.update(path.read_bytes())
+    return f"{cls.name}-{digest.hexdigest()[:16]}"
 
 
 class CompiledPlugin(CompiledController):
@@ -82,12 +105,21 @@ class CompiledPlugin(CompiledController):
             "advance_fn": (nom.fns, nom.arrays, self.params, self.state, vector),
             "internals_fn": (self.params, self.state, np.zeros(self.internals_size)),
         }
-        for name, arguments in args.items():
+        functions: dict[str, Dispatcher] = {}
+        for name in args:
             fn = getattr(type(self), name, None)
             if not isinstance(fn, Dispatcher):
                 raise SettingsError(f"{name} must be a numba njit function, not a {type(fn).__name__}")
+            functions[name] = fn
+        key = plugin_key(type(self))
+        for name, fn in functions.items():
+            if getattr(fn.py_func, PLUGIN_KEY, None) != key:
+                # numba would cache a file outside the package in that file's own folder: in
+                # a new install or a copy of the plugin, they would compile again
+                setattr(fn.py_func, PLUGIN_KEY, key)  # read by the cache's locator, so set first
+                fn.enable_caching()
             try:
-                fn.compile(tuple(typeof(a) for a in arguments))
+                fn.compile(tuple(typeof(a) for a in args[name]))
             except Exception as exc:  # numba's typing and lowering errors
                 raise SettingsError(f"{name} does not compile for the loop's arguments ({_first_line(exc)})") from None
 

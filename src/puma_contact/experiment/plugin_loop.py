@@ -4,41 +4,22 @@
 name; for a plugin, a copy of it whose globals name the plugin's functions instead is
 compiled, so numba inlines or calls them directly, as it does the built-ins' (no function
 pointer between them). The copy is cached on disk in a folder keyed by the package's
-sources and by the sources of the plugin's modules (_runtime/compile_cache.py): an edited plugin
-compiles again, an unchanged one loads.
+sources and by the sources of the plugin's modules (`plugin_key`, _runtime/compile_cache.py):
+an edited plugin compiles again, an unchanged one loads.
 """
 
 from __future__ import annotations
 
-import hashlib
-import inspect
-import sys
 import types
-from pathlib import Path
 from typing import Any
 
 from numba import njit
 
 from puma_contact._runtime.compile_cache import PLUGIN_KEY
 from puma_contact.control.base import HybridController
-from puma_contact.control.plugin_compiled import FUNCTIONS, CompiledPlugin
+from puma_contact.control.plugin_compiled import FUNCTIONS, CompiledPlugin, plugin_key
 
 NAMES = dict(zip(FUNCTIONS, ("controller_compute", "controller_advance", "controller_internals"), strict=True))
-
-
-def plugin_sources(cls: type[CompiledPlugin]) -> list[Path]:
-    """The files of the modules that define the plugin's class and its three functions."""
-    modules = {cls.__module__} | {getattr(cls, name).py_func.__module__ for name in FUNCTIONS}
-    files = {Path(inspect.getfile(sys.modules[m])).resolve() for m in modules}
-    return sorted(files)
-
-
-def plugin_key(cls: type[CompiledPlugin]) -> str:
-    """The plugin's name and the hash of its sources: a folder name of the compile cache."""
-    digest = hashlib.sha256(f"{cls.__module__}.{cls.__qualname__}".encode())
-    for path in plugin_sources(cls):  # their contents, not where they are: a copy loads
-        digest.update(path.read_bytes())
-    return f"{cls.name}-{digest.hexdigest()[:16]}"
 
 
 def ticks_for(run_ticks: Any, controller: HybridController) -> Any:
