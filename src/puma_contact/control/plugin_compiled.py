@@ -19,7 +19,7 @@ is compiled for the loop's argument types when the controller is built, so a fun
 does not compile, or takes other arguments, is one line (a SettingsError) before the run.
 The functions are cached beside that loop, keyed by the plugin's sources (`plugin_key`), not
 by where its files are: a plugin installed again or elsewhere loads them instead of
-compiling them again (about 12 s of CPU for the example).
+compiling them again.
 """
 
 from __future__ import annotations
