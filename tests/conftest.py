@@ -29,7 +29,7 @@ def compile_once() -> None:
     steps per tick: on a cold cache each of the last two compiled for about a minute in the
     first test that needed it, in both workers at once (the env, the plugins, the reference
     checks)."""
-    from puma_contact.env import ContactEnv
+    from puma_contact.experiment.env import ContactEnv
     from puma_contact.experiment.loop import Experiment
     from puma_contact.settings import resolve
 
