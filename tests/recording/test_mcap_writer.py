@@ -61,7 +61,7 @@ def write_file(blocks: int = 3, n: int = 50) -> tuple[bytes, list]:
         stamps = np.round(t * 1e9).astype(np.int64)
         q = np.column_stack([t, -t, 2 * t])
         writer.add_message(v, int(stamps[n // 2]), b'{"block": %d}' % block, int(stamps[n // 2]))
-        writer.add_fixed_messages(stamps, [a, b], [enc_a.encode_block(t, {"q": q}), enc_b.encode_block(t, {"f": t})])
+        writer.add_fixed_messages(stamps, [a, b], [enc_a, enc_b], t, {"q": q, "f": t})
         writer.flush()
         expected += [(int(s), "/a", r) for s, r in zip(stamps, enc_a.encode(t, {"q": q}), strict=False)]
         expected += [(int(s), "/b", r) for s, r in zip(stamps, enc_b.encode(t, {"f": t}), strict=False)]

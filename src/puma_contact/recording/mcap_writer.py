@@ -16,7 +16,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
-from typing import BinaryIO
+from typing import BinaryIO, Protocol
 
 import lz4.frame
 import numpy as np
@@ -52,9 +52,21 @@ _MESSAGE = struct.Struct("<BQHIQQ")  # the same header, for one message
 _INDEX_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("records_length", "<u4")])
 
 
+class FixedLayout(Protocol):
+    """A fixed-size message layout (protobuf_schema.FixedEncoder): a template message and
+    how to fill copies of it with a block's values."""
+
+    @property
+    def template(self) -> np.ndarray: ...
+
+    def fill(self, block: np.ndarray, t: np.ndarray, values: dict[str, np.ndarray]) -> None: ...
+
+
 def _compress(data: bytes, compression: str) -> bytes:
     if compression == "lz4":
-        return lz4.frame.compress(data)
+        # LZ4F's "fast acceleration" 1: on a block of recorded ticks 0.84 ms against the
+        # default level's 1.13, and 2 % smaller (issue 24); any LZ4 frame reader reads it.
+        return lz4.frame.compress(data, compression_level=-1)
     if compression == "zstd":
         import zstandard
 
@@ -79,6 +91,7 @@ class McapWriter:
         self._end_time = 0
         self._pending: list[tuple[int, int, bytes]] = []  # variable messages of the open chunk
         self._fixed: list[tuple[np.ndarray, list[int]]] = []
+        self._templates: dict[tuple[int, ...], np.ndarray] = {}  # per set of channels
 
     # ---------------------------------------------------------------- outside chunks
 
@@ -137,23 +150,39 @@ class McapWriter:
         self._pending.append((channel_id, log_time, data))
         del publish_time  # always the log time here
 
-    def add_fixed_messages(self, stamps: np.ndarray, channels: list[int], blocks: list[np.ndarray]) -> None:
-        """One message per channel and tick: blocks[i] is a structured array of n payloads of
-        channel i (one fixed size each), stamps the n log times (ns)."""
-        n = len(stamps)
-        fields = []
-        for i, block in enumerate(blocks):
-            fields.append((f"m{i}", np.dtype(_HEADER + [("data", block.dtype)])))
-        records = np.zeros(n, dtype=np.dtype(fields))
-        for i, (channel, block) in enumerate(zip(channels, blocks, strict=False)):
+    def add_fixed_messages(
+        self,
+        stamps: np.ndarray,
+        channels: list[int],
+        encoders: list[FixedLayout],
+        t: np.ndarray,
+        values: dict[str, np.ndarray],
+    ) -> None:
+        """One message per channel and tick: encoders[i] fills channel i's n payloads (one
+        fixed size each) from t and values, straight into the chunk's records (no copy of
+        the messages); stamps are the n log times (ns)."""
+        template = self._record_template(tuple(channels), encoders)
+        records = np.repeat(template, len(stamps))
+        for i, encoder in enumerate(encoders):
             r = records[f"m{i}"]
-            r["op"] = int(Opcode.MESSAGE)
-            r["length"] = _HEADER_SIZE - 9 + block.dtype.itemsize
-            r["channel"] = channel
             r["log_time"] = stamps
             r["publish_time"] = stamps
-            r["data"] = block
+            encoder.fill(r["data"], t, values)
         self._fixed.append((records, channels))
+
+    def _record_template(self, channels: tuple[int, ...], encoders: list[FixedLayout]) -> np.ndarray:
+        """The records of one tick, one message per channel, with every constant byte set."""
+        if channels not in self._templates:
+            fields = [(f"m{i}", np.dtype(_HEADER + [("data", e.template.dtype)])) for i, e in enumerate(encoders)]
+            template = np.zeros(1, dtype=np.dtype(fields))
+            for i, (channel, encoder) in enumerate(zip(channels, encoders, strict=True)):
+                r = template[f"m{i}"]
+                r["op"] = int(Opcode.MESSAGE)
+                r["length"] = _HEADER_SIZE - 9 + encoder.template.dtype.itemsize
+                r["channel"] = channel
+                r["data"] = encoder.template
+            self._templates[channels] = template
+        return self._templates[channels]
 
     def _messages_bytes(self) -> tuple[bytes, dict[int, list[np.ndarray]]]:
         """The open chunk's records, and per channel the (log time, offset) pairs."""

@@ -63,12 +63,22 @@ class FixedEncoder:
                 self._template[f"tag_{name}"] = (number << 3) | _WIRE_LENGTH
                 self._template[f"len_{name}"] = 8 * size
 
-    def encode_block(self, t: np.ndarray, values: dict[str, np.ndarray]) -> np.ndarray:
-        """The messages of a block of rows as one structured array (a message per element)."""
-        block = np.repeat(self._template, len(t))
+    @property
+    def template(self) -> np.ndarray:
+        """One message with its constant bytes (tags, lengths) set, as a 1-element array."""
+        return self._template
+
+    def fill(self, block: np.ndarray, t: np.ndarray, values: dict[str, np.ndarray]) -> None:
+        """Writes the values of a block of rows into `block`, copies of `template` (a
+        structured array or a field view of one, as the MCAP writer's records are)."""
         block["t"] = t
         for name, _ in self.fields:
             block[name] = values[name]
+
+    def encode_block(self, t: np.ndarray, values: dict[str, np.ndarray]) -> np.ndarray:
+        """The messages of a block of rows as one structured array (a message per element)."""
+        block = np.repeat(self._template, len(t))
+        self.fill(block, t, values)
         return block
 
     def encode(self, t: np.ndarray, values: dict[str, np.ndarray]) -> list[bytes]:

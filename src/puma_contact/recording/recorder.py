@@ -186,8 +186,8 @@ class McapRecorder:
         stamps_ns = np.round(t * 1e9).astype(np.int64)
         values = self._layout.split(rows)
         channels = [channel for channel, _ in self._channels.values()]
-        blocks = [encoder.encode_block(t, values) for _, encoder in self._channels.values()]
-        self._writer.add_fixed_messages(stamps_ns, channels, blocks)
+        encoders = [encoder for _, encoder in self._channels.values()]
+        self._writer.add_fixed_messages(stamps_ns, channels, encoders, t, values)
         self._write_transforms(values, stamps_ns)
         self._writer.flush()
         self._last_time = int(stamps_ns[-1])
