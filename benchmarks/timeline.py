@@ -65,6 +65,19 @@ def timed(events: list, start: list, label: str, fn):
     return wrapper
 
 
+def task_cpu() -> dict[int, tuple[str, float]]:
+    """CPU seconds of each of this process's threads (Rerun's own included), by thread id,
+    from Linux's /proc (schedstat: nanoseconds on a CPU); {} elsewhere."""
+    out = {}
+    for task in Path("/proc/self/task").glob("*") if Path("/proc/self/task").exists() else []:
+        try:
+            name = (task / "comm").read_text().strip()
+            out[int(task.name)] = (name, int((task / "schedstat").read_text().split()[0]) * 1e-9)
+        except OSError:  # the thread ended
+            continue
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
@@ -94,6 +107,19 @@ def main() -> None:
             events.append((threading.current_thread().name, "(thread's CPU)", 0.0, 0.0, time.thread_time() - c0))
 
     sinks.BackgroundSinks._work = work  # type: ignore[method-assign]
+    before_call: list[dict] = [{}]
+    disconnect = rerun_log._disconnect
+
+    def rerun_threads(rec, *args):  # Rerun's threads' CPU, before the stream closes and they end
+        python = {t.native_id for t in threading.enumerate()}
+        for tid, (name, cpu) in task_cpu().items():
+            if tid not in python:
+                events.append(
+                    (f"rerun: {name}", "(thread's CPU)", 0.0, 0.0, cpu - before_call[0].get(tid, ("", 0.0))[1])
+                )
+        return disconnect(rec, *args)
+
+    rerun_log._disconnect = rerun_threads
     settings = resolve(overrides={"duration": args.duration, "controller": "arhfpc"})
     calls: list[list] = []
     totals: dict[str, list[tuple[float, float]]] = defaultdict(list)
@@ -107,6 +133,7 @@ def main() -> None:
             rerun = RerunTargets(save=str(Path(tmp) / f"{i}.rrd")) if args.rrd else None
             events.clear()
             gc.collect()
+            before_call[0] = task_cpu()
             start[0], c0 = time.perf_counter(), time.process_time()
             runner.run_recorded(settings, Path(tmp) / f"{i}.mcap", rerun=rerun)
             totals["recorded"].append((time.perf_counter() - start[0], time.process_time() - c0))
@@ -131,13 +158,13 @@ def main() -> None:
             sums[key].append((s[0], s[1], s[2]))
     mode = "MCAP + rrd" if args.rrd else "MCAP"
     print(f"ARHFPC, {args.duration:g} s simulated, {mode}; median over {args.calls} calls, per call:")
-    print(f"{'thread':20s} {'part':24s} {'count':>5s} {'wall ms':>8s} {'cpu ms':>8s}")
+    print(f"{'thread':28s} {'part':24s} {'count':>5s} {'wall ms':>8s} {'cpu ms':>8s}")
     for (thread, label), values in sorted(sums.items()):
         count, wall, cpu = (statistics.median(v[k] for v in values) for k in range(3))
-        print(f"{thread:20s} {label:24s} {count:5.0f} {wall * 1e3:8.1f} {cpu * 1e3:8.1f}")
+        print(f"{thread:28s} {label:24s} {count:5.0f} {wall * 1e3:8.1f} {cpu * 1e3:8.1f}")
     for kind, values in totals.items():
         wall, cpu = (statistics.median(v[k] for v in values) for k in range(2))
-        print(f"{kind + ' call, whole':45s} {wall * 1e3:8.1f} {cpu * 1e3:8.1f}  (cpu: the process's)")
+        print(f"{kind + ' call, whole':59s} {wall * 1e3:8.1f} {cpu * 1e3:8.1f}  (cpu: the process's)")
     ratio = [r[0] / u[0] for r, u in zip(totals["recorded"], totals["unrecorded"], strict=True)]
     cpu_ratio = [r[1] / u[1] for r, u in zip(totals["recorded"], totals["unrecorded"], strict=True)]
     print(
