@@ -27,7 +27,6 @@ import tempfile
 import threading
 import time
 from collections import defaultdict
-from concurrent.futures import Future
 from pathlib import Path
 
 from puma_contact.experiment import loop, metrics, runner, sinks
@@ -93,10 +92,8 @@ def main() -> None:
     for owner, name, label in PARTS:
         setattr(owner, name, timed(events, start, label, getattr(owner, name)))
 
-    class TimedFuture(Future):  # the loop's wait for the references computed in the sinks' thread
-        result = timed(events, start, "wait: next references", Future.result)
-
-    sinks.Future = TimedFuture  # type: ignore[misc]
+    # the loop's wait for the references computed in the sinks' thread (or by itself)
+    sinks.Ahead.result = timed(events, start, "wait: next references", sinks.Ahead.result)  # type: ignore[method-assign]
     worker = sinks.BackgroundSinks._work
 
     def work(self):  # the sinks' thread's whole CPU time

@@ -5,7 +5,10 @@ Encoding, compressing and writing a block of ticks costs about as much as simula
 and the references and metrics of a chunk cost a fifth of it. The compiled loop releases
 the GIL, so a second thread does that work for block k while the loop simulates block
 k + 1. The jobs run in the order they were given: every block reaches the tally (the
-metrics) and then every sink, in order. A block handed over must not change afterwards
+metrics) and then every sink, in order. References asked for ahead that the thread has not
+started when the loop needs them are computed by the loop itself: behind a slow block
+(Rerun's static scene, a 5 s batch) the loop waited for them up to tens of ms on a busy
+machine (benchmarks/timeline.py, "wait: next references"). A block handed over must not change afterwards
 (the loop hands over a copy of its buffer). A sink's exception is kept and raised in the
 loop's thread at the next block or at the end, so a full disk still ends the run as a
 fault, one block later than the write that failed; the tally still sees every block.
@@ -23,6 +26,21 @@ import numpy as np
 
 BlockSink = Callable[[np.ndarray], None]
 DEPTH = 2  # jobs waiting for the thread before the loop waits for it
+
+
+class Ahead(Future):
+    """The result of fn(*args), queued for the sinks' thread; `result()` computes it in the
+    caller's thread instead if that thread has not started it (same function, same numbers)."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple) -> None:
+        super().__init__()
+        self.call = fn, args
+
+    def result(self, timeout: float | None = None) -> Any:
+        if self.cancel():  # still queued: the job will skip it
+            fn, args = self.call
+            return fn(*args)
+        return super().result(timeout)
 
 
 class BackgroundSinks:
@@ -62,12 +80,14 @@ class BackgroundSinks:
             error, self._error = self._error, None
             raise error
 
-    def prefetch(self, fn: Callable[..., Any], *args: Any) -> Future:
+    def prefetch(self, fn: Callable[..., Any], *args: Any) -> Ahead:
         """Queue fn(*args) after the jobs queued before; its result (or exception) comes in
-        the future. The thread holds the GIL while fn runs, so fn should be short."""
-        future: Future = Future()
+        the future (`Ahead`). The thread holds the GIL while fn runs, so fn should be short."""
+        future = Ahead(fn, args)
 
         def job() -> None:
+            if not future.set_running_or_notify_cancel():  # the loop computed it already
+                return
             try:
                 future.set_result(fn(*args))
             except BaseException as exc:  # for the loop's thread, when it takes the result
