@@ -16,6 +16,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
+from collections.abc import Sequence
 from typing import BinaryIO, Protocol
 
 import lz4.frame
@@ -154,7 +155,7 @@ class McapWriter:
         self,
         stamps: np.ndarray,
         channels: list[int],
-        encoders: list[FixedLayout],
+        encoders: Sequence[FixedLayout],
         t: np.ndarray,
         values: dict[str, np.ndarray],
     ) -> None:
@@ -170,7 +171,7 @@ class McapWriter:
             encoder.fill(r["data"], t, values)
         self._fixed.append((records, channels))
 
-    def _record_template(self, channels: tuple[int, ...], encoders: list[FixedLayout]) -> np.ndarray:
+    def _record_template(self, channels: tuple[int, ...], encoders: Sequence[FixedLayout]) -> np.ndarray:
         """The records of one tick, one message per channel, with every constant byte set."""
         if channels not in self._templates:
             fields = [(f"m{i}", np.dtype(_HEADER + [("data", e.template.dtype)])) for i, e in enumerate(encoders)]
