@@ -359,17 +359,7 @@ def _chunk_data_span(data: bytes) -> tuple[int, int]:
         at = body + length
 
 
-# A flip that leaves the chunk undecompressable reads as a file cut there (no status,
-# "recovered ... from a truncated recording", exit 0), because a full disk can leave a partly
-# written chunk before a finished summary (tests/recording/test_output_files.py). At lz4's fast
-# level the flips at 0.6 and 0.8 are such flips; at the default level 39 of 104 flips sampled
-# every 7th byte of this chunk were. A known gap of issue 25 item 7: strict, so a fix shows.
-_UNDECOMPRESSABLE = pytest.mark.xfail(strict=True, reason="an undecompressable chunk reads as a cut file")
-
-
-@pytest.mark.parametrize(
-    "where", [0.2, 0.4, pytest.param(0.6, marks=_UNDECOMPRESSABLE), pytest.param(0.8, marks=_UNDECOMPRESSABLE)]
-)
+@pytest.mark.parametrize("where", [0.2, 0.4, 0.6, 0.8])
 def test_a_flipped_bit_in_a_chunk_is_one_line_and_exit_2(short_recording, tmp_path, where):
     """Item 7: 3 of 4 single-bit flips replayed as 'run completed', exit 0, changed values."""
     from puma_contact.recording.readback import RecordingError, read_recording

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from io import BytesIO
 from pathlib import Path
+from typing import BinaryIO
 
 import lz4.frame
 import numpy as np
@@ -21,7 +22,7 @@ from numba import njit
 
 from puma_contact.recording.mcap_writer import MCAP0_MAGIC
 from puma_contact.recording.protobuf_schema import FixedEncoder
-from puma_contact.recording.signals import CONTROLLER_TOPIC, STATUS_TOPIC, Layout, topic_groups
+from puma_contact.recording.signals import CONTROLLER_TOPIC, CUT_METADATA, STATUS_TOPIC, Layout, topic_groups
 from puma_contact.settings import SettingsError
 
 _RECORD = struct.Struct("<BQ")  # opcode, record length
@@ -197,6 +198,7 @@ class _Walk:
                 return
             try:
                 while True:
+                    at = f.tell()
                     head = f.read(_RECORD.size)
                     if len(head) < _RECORD.size:
                         return  # cut before the footer
@@ -214,12 +216,17 @@ class _Walk:
                     if opcode == Opcode.CHUNK:
                         # parsed whole before it is kept: a chunk whose CRC fails is damage; one that
                         # does not decompress or parse is where the file was cut or overwritten (a
-                        # full disk leaves a partly written chunk and whatever came after it)
+                        # full disk leaves a partly written chunk and whatever came after it) if
+                        # the file is not finished, or if it begins where the recorder said a
+                        # write failed; otherwise it is damage too
                         try:
                             chunk = _chunk_messages(_chunk_data(Chunk.read(stream)), channels)
                         except _DamagedChunk:
                             raise
-                        except Exception:
+                        except Exception as exc:
+                            cut = _cut_at(f)
+                            if cut is not None and at < cut:
+                                raise _DamagedChunk(f"a chunk does not decompress ({type(exc).__name__})") from None
                             return
                         yield from chunk.items()
                     elif opcode == Opcode.CHANNEL:
@@ -241,6 +248,32 @@ class _Walk:
                 raise
             except Exception:
                 return
+
+
+def _cut_at(f: BinaryIO) -> int | None:
+    """Where a finished file may hold a partly written chunk: the offset its recorder wrote in
+    the CUT_METADATA record after a failed write, or the file's end if it wrote none (every
+    chunk is whole). None for a file that was not finished (no summary): it may be cut anywhere.
+    The file position is kept."""
+    from mcap.exceptions import McapError
+    from mcap.reader import SeekingReader
+
+    at = f.tell()
+    try:
+        f.seek(0)
+        summary = SeekingReader(f).get_summary()
+        if summary is None:
+            return None
+        for index in summary.metadata_indexes:
+            if index.name == CUT_METADATA:
+                f.seek(index.offset + _RECORD.size)
+                body = ReadDataStream(BytesIO(f.read(index.length - _RECORD.size)))
+                return int(Metadata.read(body).metadata["at"])
+        return f.seek(0, 2)
+    except (McapError, OSError, ValueError, KeyError, struct.error):
+        return None
+    finally:
+        f.seek(at)
 
 
 def _layout(metadata: dict[str, dict[str, str]]) -> tuple[Layout, dict[str, tuple]]:

@@ -34,6 +34,7 @@ from puma_contact.recording.mcap_writer import McapWriter
 from puma_contact.recording.outputs import OutputError, describe, open_exclusive
 from puma_contact.recording.protobuf_schema import FixedEncoder, file_descriptor_set, message_name
 from puma_contact.recording.signals import (
+    CUT_METADATA,
     SCENE_TOPIC,
     STATUS_SCHEMA,
     STATUS_TOPIC,
@@ -93,6 +94,7 @@ class McapRecorder:
         self.write_error: str | None = None
         try:
             self._start(layout, controller_groups, config, mjcf)
+            self._flushed_end = self._file.tell()  # the file's length when all was written
         except OSError as exc:  # a full disk before the run: nothing worth keeping
             self._file.close()
             self.path.unlink(missing_ok=True)
@@ -190,6 +192,7 @@ class McapRecorder:
         self._writer.add_fixed_messages(stamps_ns, channels, encoders, t, values)
         self._write_transforms(values, stamps_ns)
         self._writer.flush()
+        self._flushed_end = self._file.tell()
         self._last_time = int(stamps_ns[-1])
         self._last_row_time = float(t[-1])
         self.ticks_written += len(rows)
@@ -210,6 +213,8 @@ class McapRecorder:
             }
             if status.detail:
                 message["traceback"] = status.detail
+            if failed_before:  # where a partly written chunk may begin, for readback
+                self._writer.add_metadata(CUT_METADATA, {"at": str(self._flushed_end)})
             stamp = max(self._last_time, round(status.sim_time * 1e9))
             self._writer.add_message(self._status_channel, stamp, json.dumps(message).encode(), stamp)
             self._writer.finish()

@@ -53,6 +53,10 @@ TOPICS: dict[str, tuple[str, ...]] = {
 
 CONTROLLER_TOPIC = "/controller/{name}"  # one topic per controller: its internals differ
 STATUS_TOPIC = "/run/status"
+# Metadata a recorder writes when it finishes a file after a failed write: {"at": the offset
+# where the first unflushed chunk began}. A chunk from there on may be partly written (a cut);
+# one before it that does not decompress is damage.
+CUT_METADATA = "cut"
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/scene"
 STATUS_SCHEMA = {  # of the /run/status message: interfaces.RunStatus as JSON

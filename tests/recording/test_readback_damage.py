@@ -1,0 +1,61 @@
+"""Readback tells damage from a cut: a finished recording's chunk that does not decompress is
+damage, whatever byte was hit; only where its recorder said a write failed may a chunk be cut."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import pytest
+from conftest import cli
+
+from puma_contact.recording.readback import RecordingError, read_recording
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("flips")
+    proc = cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder / "run.mcap"
+
+
+def chunk_data_span(data: bytes) -> tuple[int, int]:
+    """(offset, length) of the first chunk's compressed records."""
+    at = 8  # the magic
+    while True:
+        opcode, length = struct.unpack_from("<BQ", data, at)
+        body = at + 9
+        if opcode == 0x06:  # CHUNK: start, end, uncompressed size, crc, compression, records
+            (name_length,) = struct.unpack_from("<I", data, body + 28)
+            records = body + 32 + name_length
+            (size,) = struct.unpack_from("<Q", data, records)
+            return records + 8, size
+        at = body + length
+
+
+def test_every_flipped_bit_in_a_finished_recording_is_damage(recording, tmp_path):
+    """Before, a flip that left the chunk undecompressable read as a file cut there (no status,
+    'recovered ... from a truncated recording', exit 0): 31 of these 117 flips."""
+    data = recording.read_bytes()
+    start, size = chunk_data_span(data)
+    damaged, missed = tmp_path / "damaged.mcap", []
+    for k in range(0, size, 7):
+        flipped = bytearray(data)
+        flipped[start + k] ^= 0x10
+        damaged.write_bytes(bytes(flipped))
+        try:
+            read_recording(damaged)
+        except RecordingError as exc:
+            assert "damaged" in str(exc)
+        else:
+            missed.append(k)
+    assert missed == [], f"{len(missed)} of {len(range(0, size, 7))} flips read as no damage"
+
+
+def test_a_recording_cut_short_still_reads_up_to_the_cut(recording, tmp_path):
+    data = recording.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) - 100])  # the summary and footer gone: a killed run
+    rec = read_recording(cut)
+    assert rec.status is not None and len(rec.rows) == 300  # the last chunk (the status) is whole
