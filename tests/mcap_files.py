@@ -48,3 +48,17 @@ def records(data: bytes) -> Iterator[tuple[int, int, int]]:
         opcode, length = RECORD.unpack_from(data, offset)
         yield opcode, offset + RECORD.size, length
         offset += RECORD.size + length
+
+
+def chunk_data_span(data: bytes) -> tuple[int, int]:
+    """(offset, length) of the first chunk's compressed records in an MCAP file."""
+    at = MAGIC_SIZE
+    while True:
+        opcode, length = RECORD.unpack_from(data, at)
+        body = at + RECORD.size
+        if opcode == 0x06:  # CHUNK: start, end, uncompressed size, crc, compression, records
+            (name_length,) = struct.unpack_from("<I", data, body + 28)
+            records = body + 32 + name_length
+            (size,) = struct.unpack_from("<Q", data, records)
+            return records + 8, size
+        at = body + length

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from conftest import cli_process
+from mcap_files import chunk_data_span
 
 import puma_contact
 from puma_contact.robot.resources import assets_dir, experiments_dir
@@ -343,29 +344,13 @@ def short_recording(tmp_path_factory) -> Path:
     return folder / "run.mcap"
 
 
-def _chunk_data_span(data: bytes) -> tuple[int, int]:
-    """(offset, length) of the first chunk's records (compressed) in an MCAP file."""
-    import struct
-
-    at = 8  # the magic
-    while True:
-        opcode, length = struct.unpack_from("<BQ", data, at)
-        body = at + 9
-        if opcode == 0x06:  # CHUNK: start, end, uncompressed size, crc, compression, records
-            (name_length,) = struct.unpack_from("<I", data, body + 28)
-            records = body + 32 + name_length
-            (size,) = struct.unpack_from("<Q", data, records)
-            return records + 8, size
-        at = body + length
-
-
 @pytest.mark.parametrize("where", [0.2, 0.4, 0.6, 0.8])
 def test_a_flipped_bit_in_a_chunk_is_one_line_and_exit_2(short_recording, tmp_path, where):
     """Item 7: 3 of 4 single-bit flips replayed as 'run completed', exit 0, changed values."""
     from puma_contact.recording.readback import RecordingError, read_recording
 
     data = bytearray(short_recording.read_bytes())
-    start, size = _chunk_data_span(bytes(data))
+    start, size = chunk_data_span(bytes(data))
     data[start + int(where * size)] ^= 0x10
     damaged = tmp_path / "damaged.mcap"
     damaged.write_bytes(bytes(data))

@@ -3,11 +3,11 @@ damage, whatever byte was hit; only where its recorder said a write failed may a
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import pytest
 from conftest import cli
+from mcap_files import chunk_data_span
 
 from puma_contact.recording.readback import RecordingError, read_recording
 
@@ -18,20 +18,6 @@ def recording(tmp_path_factory) -> Path:
     proc = cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
     assert proc.returncode == 0, proc.stderr
     return folder / "run.mcap"
-
-
-def chunk_data_span(data: bytes) -> tuple[int, int]:
-    """(offset, length) of the first chunk's compressed records."""
-    at = 8  # the magic
-    while True:
-        opcode, length = struct.unpack_from("<BQ", data, at)
-        body = at + 9
-        if opcode == 0x06:  # CHUNK: start, end, uncompressed size, crc, compression, records
-            (name_length,) = struct.unpack_from("<I", data, body + 28)
-            records = body + 32 + name_length
-            (size,) = struct.unpack_from("<Q", data, records)
-            return records + 8, size
-        at = body + length
 
 
 def test_every_flipped_bit_in_a_finished_recording_is_damage(recording, tmp_path):
