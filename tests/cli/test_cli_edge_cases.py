@@ -496,14 +496,7 @@ def test_a_failing_run_on_dask_keeps_its_own_error(plugin_site, tmp_path):
     out = tmp_path / "grid"
     args = ["compare", "--controllers", "raises_reset", "--scenarios", "1", "--duration", "0.2"]
     args += ["--backend", "dask", "--scheduler", "local:1", "--out", str(out)]
-    proc = subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args],
-        cwd=tmp_path,
-        env=plugin_site,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = cli_process(*args, cwd=tmp_path, env=plugin_site, timeout=300)
     assert proc.returncode == 3, (proc.stdout, proc.stderr)
     import csv
 

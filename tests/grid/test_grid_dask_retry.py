@@ -6,10 +6,9 @@ from __future__ import annotations
 
 import csv
 import os
-import subprocess
-import sys
 
 import pytest
+from conftest import cli_process
 
 from puma_contact.recording.readback import read_recording
 
@@ -50,14 +49,7 @@ def test_a_run_that_raises_on_dask_keeps_its_first_error_and_its_recording(tmp_p
     )
     args = ["compare", "--controllers", "raises_in_run", "--scenarios", "1", "--duration", "0.2"]
     args += ["--backend", "dask", "--scheduler", "local:1", "--out", str(out)]
-    proc = subprocess.run(
-        [sys.executable, "-m", "puma_contact", *args],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = cli_process(*args, cwd=tmp_path, env=env, timeout=300)
     assert proc.returncode == 3, (proc.stdout, proc.stderr)
     with (out / "results.csv").open() as f:
         (row,) = list(csv.DictReader(f))
