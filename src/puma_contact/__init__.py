@@ -1,6 +1,6 @@
 """puma_contact: ARHFPC on a MuJoCo PUMA 560 pressing a compliant Z-plane.
 
-The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `run_compare`,
+The Python API (docs/api.md): `run`, `resolved_settings`, `read_recording`, `stream_recording`, `run_compare`,
 `run_sweep`, `GridOptions`, `register_controller`; imported on first use, so that the
 command line starts fast.
 """
@@ -18,6 +18,8 @@ _API = (
     "resolved_settings",
     "read_recording",
     "Recording",
+    "stream_recording",
+    "StreamedRecording",
     "RunResult",
     "GridOptions",
     "run_compare",

@@ -19,7 +19,7 @@ from puma_contact.experiment.loop import Experiment, RunResult
 from puma_contact.experiment.runner import check_output, run_recorded
 from puma_contact.grid.compare import GridOptions, run_compare, run_sweep
 from puma_contact.plugins import register_controller
-from puma_contact.recording.readback import Recording, read_recording
+from puma_contact.recording.readback import Recording, StreamedRecording, read_recording, stream_recording
 from puma_contact.recording.targets import RerunTargets
 
 
@@ -69,10 +69,12 @@ __all__ = [
     "Recording",
     "RerunTargets",
     "RunResult",
+    "StreamedRecording",
     "read_recording",
     "register_controller",
     "resolved_settings",
     "run",
     "run_compare",
     "run_sweep",
+    "stream_recording",
 ]

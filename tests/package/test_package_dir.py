@@ -12,6 +12,7 @@ from puma_contact import api
 def test_dir_lists_the_api():
     names = dir(puma_contact)
     assert set(api.__all__) <= set(names)
+    assert set(puma_contact._API) == set(api.__all__) - {"__version__"}  # the lazy names are the API's
     assert "run" in names and "__version__" in names
     assert names == sorted(names)
 
