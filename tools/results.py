@@ -544,11 +544,13 @@ def copy_figures(folder: Path, prefix: str) -> list[str]:
     return names
 
 
-def document(results: dict, logs: dict, duration: float, started: str) -> str:
+def document(results: dict, logs: dict, duration: float, budget: tuple[int, float], started: str) -> str:
+    trials, trial_s = budget  # in the command too: the tuned columns depend on it
     parts = [
         "# Results",
         "",
-        f"Made by `python tools/results.py --duration {duration:g}` on {started} (2-core machine); every table",
+        f"Made by `python tools/results.py --duration {duration:g} --tune-trials {trials} --tune-duration {trial_s:g}`"
+        f" on {started} (2-core machine); every table",
         "below is a command's own output, and the claims table is computed from those outputs by the",
         "rules in its last column (tools/results.py). Regenerate it with the same command.",
         "",
@@ -697,7 +699,7 @@ def main() -> int:
         results[name]["budget"] = budget
     logs["variants"] = []
     results["variants"] = run_variants(args.work, args.duration, args.jobs, logs["variants"])
-    args.out.write_text(document(results, logs, args.duration, started))
+    args.out.write_text(document(results, logs, args.duration, budget, started))
     print(f"wrote {args.out}", file=sys.stderr)
     if args.out == DOCUMENT:  # the README's headline speaks of docs/results.md only
         write_headline(headline(claims(results)))
