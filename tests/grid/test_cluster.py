@@ -50,6 +50,11 @@ def cluster():
         c.close()
 
 
+# The long run outlasts the kill (it comes as soon as the run's recording grows), and --resume
+# runs it again in full: 120 s of simulated time take a few seconds.
+LONG = 120
+
+
 def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
     args = [
         sys.executable,
@@ -59,7 +64,7 @@ def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
         "--param",
         "duration",
         "--values",
-        "0.3,600",  # the long run outlasts the kill
+        f"0.3,{LONG}",
         "--controllers",
         "pd",
         "--backend",
@@ -76,19 +81,24 @@ def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
 def test_killed_worker_loses_one_run_and_resume_completes_it(tmp_path, cluster):
     c, client = cluster
     folder = tmp_path / "sweep"
+    pids = client.run(os.getpid)  # worker address -> pid, asked before the runs start
     proc = _sweep(folder, c.scheduler_address)
-    deadline = time.monotonic() + 60
+    long = folder / f"pd_duration_{LONG}.mcap"
+    deadline = time.monotonic() + 120
     victim = None
     while victim is None and time.monotonic() < deadline:
         busy = [w for w, keys in client.processing().items() if keys]
         done = (folder / "results.csv").exists()
         if done and len(busy) == 1:  # the short run is in, the long one is running
             victim = busy[0]
-        time.sleep(0.1)
+        time.sleep(0.02)
     assert victim is not None, "the long run never started"
-    time.sleep(0.5)
-    pid = client.run(os.getpid, workers=[victim])[victim]
-    os.kill(pid, signal.SIGKILL)
+    # Its recording has grown past its first blocks: it is simulating, with most of its ticks to go.
+    wait = time.monotonic() + 120
+    while not (long.exists() and long.stat().st_size > 1_500_000) and time.monotonic() < wait:
+        time.sleep(0.01)
+    assert long.exists(), sorted(p.name for p in folder.iterdir())
+    os.kill(pids[victim], signal.SIGKILL)
     _out, err = proc.communicate(timeout=120)
     assert proc.returncode == 3, err
     rows = _table(folder / "sweep_duration.csv")
