@@ -51,9 +51,9 @@ def results(folder: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def _running_grid(cwd: Path) -> tuple:
+def _running_grid(cwd: Path, duration: str = "600") -> tuple:
     out = cwd / "g"
-    proc = start(*GRID, "--out", str(out), cwd=cwd)
+    proc = start(*GRID, "--duration", duration, "--out", str(out), cwd=cwd)  # the last --duration counts
     for name in ("s1_pd.mcap", "s1_smc.mcap"):
         wait_recording(out / name)
     workers = psutil.Process(proc.pid).children(recursive=True)
@@ -87,7 +87,9 @@ def test_a_killed_client_takes_its_workers_along_and_the_folder_stays_locked_mea
 
 
 def test_a_crashed_worker_is_a_lost_run_not_a_traceback(tmp_path):
-    proc, out, workers = _running_grid(tmp_path)
+    # 120 s: the runs outlast the kill (it comes at their first blocks, 2-3 s of simulated time),
+    # and the compare still works out its ideal trackers over the whole duration before its table.
+    proc, out, workers = _running_grid(tmp_path, duration="120")
     workers[0].kill()
     done = finish(proc)
     assert "Traceback" not in done.stderr, done.stderr
