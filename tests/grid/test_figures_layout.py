@@ -1,6 +1,6 @@
 """The figures' layout (issue 26): nothing leaves the canvas and no legend hides the data.
 
-Every kind of figure is drawn from a short real compare, sweep and feasibility analysis. The
+Every kind of figure is drawn from a short compare's real runs, a real sweep and feasibility analysis. The
 figures are kept open at the moment they are saved (pyplot's close is held back), drawn, and
 each artist's window extent is compared with the canvas; each legend's box with the data
 points of its axes in display coordinates.
@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
+import puma_contact
 from puma_contact.grid import feasibility, figures
-from puma_contact.grid.compare import GridOptions, run_compare, run_sweep
+from puma_contact.grid.compare import GridOptions, run_sweep
 from puma_contact.settings import resolve
 
 COMMAND_COMPARE = (
@@ -62,11 +63,14 @@ def drawn(tmp_path_factory) -> dict[str, plt.Figure]:
     """{name: figure} of every kind: the compare's (scenarios 1 and 3), the sweep's, feasibility's."""
     folder = tmp_path_factory.mktemp("layout")
     plt.rcParams["figure.max_open_warning"] = 0  # they are all kept open until the tests end
-    # 1.5 s: above 2 * BINS samples, so the compare panels draw their min-max bands too.
-    rows, _, _ = run_compare(["arhfpc", "pd"], [1, 3], {"duration": 1.5}, folder, GridOptions(jobs=2), "test")
     out: dict[str, plt.Figure] = {}
     for scenario in (1, 3):
-        recs = {r["controller"]: folder / r["recording"] for r in rows if r["scenario"] == scenario}
+        # The compare's runs, as its workers record them (s<scenario>_<controller>.mcap), without
+        # its own figures and ideal trackers; 1.5 s: above 2 * BINS samples, so the compare
+        # panels draw their min-max bands too.
+        recs = {c: folder / f"s{scenario}_{c}.mcap" for c in ("arhfpc", "pd")}
+        for c, path in recs.items():
+            puma_contact.run(controller=c, scenario=scenario, duration=1.5, out=path, keep_rows=False)
         out |= _kept(figures.scenario_figures, recs, scenario, folder, COMMAND_COMPARE)
     sweep = tmp_path_factory.mktemp("sweep")
     options = GridOptions(jobs=1)  # the figures are drawn in this process
