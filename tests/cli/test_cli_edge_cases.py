@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import cli_process
+from conftest import cli, cli_process
 from mcap_files import chunk_data_span
 
 import puma_contact
@@ -292,13 +292,13 @@ def test_a_grid_whose_recordings_cannot_be_written_tables_no_metrics_and_exits_3
 def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
     """Item 6: `run --duration 0.5` said 'contact: held' and 'verdict: contact held', and
     grids tabled contact_lost=False."""
-    run = cli_process("run", "--duration", "0.5", "--out", str(tmp_path / "short.mcap"), cwd=tmp_path, timeout=300)
+    run = cli("run", "--duration", "0.5", "--out", str(tmp_path / "short.mcap"), cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert "contact: not assessed" in run.stdout, run.stdout
     assert "held" not in run.stdout
-    grid = cli_process(
+    grid = cli(
         "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "0.5", "--jobs", "1",
-        "--out", str(tmp_path / "grid"), cwd=tmp_path, timeout=300)  # fmt: skip
+        "--out", str(tmp_path / "grid"), cwd=tmp_path)  # fmt: skip
     assert grid.returncode == 0, grid.stderr
     diagnostics = next(
         line for line in (tmp_path / "grid" / "table.md").read_text().splitlines() if line.startswith("| pd | 1 |")
@@ -337,9 +337,7 @@ def test_rerun_serve_on_a_port_in_use_is_one_line_and_exit_2(tmp_path, wait):
 @pytest.fixture(scope="module")
 def short_recording(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("crc")
-    proc = cli_process(
-        "run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder, timeout=300
-    )
+    proc = cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
     assert proc.returncode == 0, proc.stderr
     return folder / "run.mcap"
 
@@ -561,9 +559,7 @@ def test_one_completed_run_of_several_has_no_spread():
 def test_out_in_a_missing_folder_says_it_creates_it(tmp_path):
     """Item 14: `--out /nonexistent/x.mcap` created the folders silently."""
     target = tmp_path / "new" / "deeper" / "x.mcap"
-    proc = cli_process(
-        "run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path, timeout=300
-    )
+    proc = cli("run", "--duration", "0.1", "--set", "d_scale=0", "--out", str(target), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert f"created the folder {target.parent} for --out" in proc.stdout
 

@@ -117,16 +117,16 @@ def test_best_toml_reproduces_the_best_trial_exactly(faulting_tune):
     assert other["pd"]["kp"] == float(best["pd.kp"])
 
 
-def _tune(folder: Path, record: str, *extra: str):
-    return start(
+def _tune_args(folder: Path, record: str, *extra: str) -> list[str]:
+    return [
         "tune", "--controller", "pd", "--trials", "6", "--config", "paper_sim", "--duration", "4", "--jobs", "1",
-        "--seed", "5", "--record", record, "--out", str(folder), *extra, cwd=folder.parent,
-    )  # fmt: skip
+        "--seed", "5", "--record", record, "--out", str(folder), *extra,
+    ]  # fmt: skip
 
 
 def test_resume_after_sigint_continues_the_study_without_repeating_a_trial(tmp_path):
     folder = tmp_path / "stopped"
-    proc = _tune(folder, "full")
+    proc = start(*_tune_args(folder, "full"), cwd=tmp_path)  # a process of its own: it gets the signal
     # With --record full a trial's recording appears when it starts: stop the third one.
     wait_for(lambda: (folder / "trials" / "trial_0002.mcap").exists() or proc.poll() is not None, 120, "trial 2")
     proc.send_signal(signal.SIGINT)
@@ -137,7 +137,7 @@ def test_resume_after_sigint_continues_the_study_without_repeating_a_trial(tmp_p
     assert [r["status"] for r in rows] == ["completed", "completed", "interrupted"]
     rec = read_recording(folder / "trials" / "trial_0002.mcap")
     assert rec.complete and rec.status["status"] == "interrupted"
-    resumed = finish(_tune(folder, "full", "--resume"))
+    resumed = cli(*_tune_args(folder, "full", "--resume"), cwd=tmp_path)
     assert resumed.returncode == 0, (resumed.stdout, resumed.stderr)
     assert "trial 0:" not in resumed.stdout and "trial 3:" in resumed.stdout
     after = [r for r in _trials(folder) if r["status"] != "interrupted"]
@@ -145,7 +145,7 @@ def test_resume_after_sigint_continues_the_study_without_repeating_a_trial(tmp_p
     assert after[:2] == rows[:2]  # the trials done before the stop are kept, not run again
     assert len({r["pd.kp"] for r in after}) == 6
     # The stopped round is asked again: the study is the one that never stopped.
-    whole = finish(_tune(tmp_path / "whole", "none"))
+    whole = cli(*_tune_args(tmp_path / "whole", "none"), cwd=tmp_path)
     assert whole.returncode == 0, whole.stderr
     drop = VOLATILE | {"trial"}
     assert [{k: v for k, v in r.items() if k not in drop} for r in after] == _trials(tmp_path / "whole", drop)

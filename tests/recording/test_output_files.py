@@ -396,7 +396,7 @@ def test_bad_paths_and_sizes_are_one_line(tmp_path, tmpfs, recording):
         ),
     }
     started = time.monotonic()
-    procs = dict(zip(cases, all_at_once([args for args, _ in cases.values()], tmp_path), strict=False))
+    procs = {name: cli(*args, cwd=tmp_path) for name, (args, _) in cases.items()}
     assert time.monotonic() - started < 60
     for name, (_, needles) in cases.items():
         proc = procs[name]
@@ -483,16 +483,16 @@ def test_replay_is_bounded_by_the_data_not_the_recorded_duration(recording, tmp_
 
 
 def test_bad_input_creates_no_folder(tmp_path):
-    procs = all_at_once(
-        [
+    procs = [
+        cli(*args, cwd=tmp_path)
+        for args in (
             ("run", "--duration", "1e12"),
             ("compare", "--duration", "-1", "--out", "c"),
             ("sweep", "--param", "wall.nope", "--values", "1", "--out", "s"),
             ("sweep", "--param", "d_scale", "--values", "0", "--duration", "1e12", "--out", "s2"),
             ("compare", "--duration", "0.1", "--out", ""),
-        ],
-        tmp_path,
-    )
+        )
+    ]
     for proc in procs:
         assert proc.returncode == EXIT_USAGE, (proc.args, proc.stderr)
         one_error_line(proc)
