@@ -43,6 +43,10 @@ _PROBE = "from puma_contact.probe_caller import probe; print(probe())"
 
 @pytest.fixture
 def installed(tmp_path) -> Path:
+    return _install(tmp_path)
+
+
+def _install(tmp_path: Path) -> Path:
     """A copy of the package laid out as a wheel installs it (data inside), plus the probe."""
     site = tmp_path / "site"
     package = site / "puma_contact"
@@ -102,12 +106,24 @@ def test_an_edit_outside_the_compiled_code_keeps_its_cache(installed, tmp_path):
     assert sorted(p.name for p in cache.iterdir()) == before
 
 
+@pytest.fixture(scope="module")
+def compiled_probe(tmp_path_factory) -> tuple[Path, Path]:
+    """One installed copy whose probe is compiled into a cache folder, shared by the damage
+    cases: each damages a copy of that folder (numba finds an entry by the source's path and
+    stamp, both the same here), so that each case compiles once, not twice."""
+    folder = tmp_path_factory.mktemp("probe")
+    site, cache = _install(folder), folder / "cache"
+    assert python(site, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
+    return site, cache
+
+
 @pytest.mark.parametrize("damage", ["truncated", "zeroed", "garbled", "empty"])
 @pytest.mark.parametrize("suffix", [".nbi", ".nbc"])
-def test_a_damaged_cache_entry_is_compiled_again_with_one_line(installed, tmp_path, damage, suffix):
+def test_a_damaged_cache_entry_is_compiled_again_with_one_line(compiled_probe, tmp_path, damage, suffix):
     """Item 3: a damaged .nbi or .nbc once raised UnpicklingError or EOFError in every run."""
+    installed, compiled = compiled_probe
     cache = tmp_path / "cache"
-    assert python(installed, _PROBE, NUMBA_CACHE_DIR=str(cache)).stdout.strip() == "1.0"
+    shutil.copytree(compiled, cache)
     files = sorted(cache.rglob(f"probe_caller.probe-*{suffix}"))
     assert files, sorted(cache.rglob("*"))
     for path in files:
