@@ -3,7 +3,6 @@ summary, grid exit codes, viewer failures reported up front, CLI polish."""
 
 from __future__ import annotations
 
-import os
 import re
 import signal
 import socket
@@ -12,13 +11,15 @@ import sys
 import time
 
 import pytest
-from conftest import cli, cli_process
+from conftest import cli
 
 from puma_contact import __version__
 
 
-def no_display_env() -> dict:
-    return {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+def no_display(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No display for this test's in-process commands (read when a viewer would be opened)."""
+    for name in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(name, raising=False)
 
 
 def free_port() -> int:
@@ -131,10 +132,9 @@ def test_strict_exits_3_on_a_fault_and_resume_says_what_it_skips(faulting_sweep)
 # ------------------------------------------------------------------ 2: viewer failures
 
 
-def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path):
-    proc = cli_process(
-        "run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path, env=no_display_env()
-    )
+def test_spawn_without_a_display_fails_at_once_and_writes_nothing(tmp_path, monkeypatch):
+    no_display(monkeypatch)
+    proc = cli("run", "--duration", "0.2", "--rerun-spawn", "--out", "s.mcap", cwd=tmp_path)
     assert proc.returncode == 2 and "starting:" not in proc.stdout  # refused before the run
     assert proc.stderr.splitlines() == [
         "puma-contact: error: --rerun-spawn: no display to open a viewer on ($DISPLAY and $WAYLAND_DISPLAY are "
@@ -159,13 +159,14 @@ def small_recording(tmp_path_factory):
     return folder
 
 
-def test_replay_without_a_display_and_to_a_dead_viewer_fail_at_once(small_recording):
-    folder, env = small_recording, no_display_env()
-    spawn = cli_process("replay", "r.mcap", "--spawn", cwd=folder, env=env)
+def test_replay_without_a_display_and_to_a_dead_viewer_fail_at_once(small_recording, monkeypatch):
+    folder = small_recording
+    no_display(monkeypatch)
+    spawn = cli("replay", "r.mcap", "--spawn", cwd=folder)
     assert spawn.returncode == 2 and spawn.stderr.startswith("puma-contact: error: replay --spawn: no display")
     saved = cli("replay", "r.mcap", "--save", "r.rrd", cwd=folder)
     assert saved.returncode == 0 and saved.stdout.splitlines()[-1] == "wrote r.rrd"
-    opened = cli_process("replay", "r.rrd", cwd=folder, env=env)
+    opened = cli("replay", "r.rrd", cwd=folder)
     assert opened.returncode == 2 and "opened in a viewer" not in opened.stdout
     assert opened.stderr.startswith("puma-contact: error: replay r.rrd: no display")
     url = f"rerun+http://127.0.0.1:{free_port()}/proxy"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import cli_process
+from conftest import cli, cli_process
 
 import puma_contact
 from puma_contact.recording.readback import read_recording
@@ -81,9 +81,7 @@ def test_the_example_runs_through_compare_as_a_plugin(tmp_path, plugin_env):
 
 
 def test_without_the_plugin_the_name_is_refused(tmp_path):
-    proc = cli_process(
-        "run", "--controller", "gravity_pd", "--duration", "0.2", "--out", "n.mcap", cwd=tmp_path, env=dict(os.environ)
-    )
+    proc = cli("run", "--controller", "gravity_pd", "--duration", "0.2", "--out", "n.mcap", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip() == (
         "puma-contact: error: setting controller='gravity_pd': allowed values are arhfpc, pd, smc, backstepping"
