@@ -10,8 +10,6 @@ own TCP Jacobian.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import dh_reference as ref
 import numpy as np
@@ -211,33 +209,10 @@ def test_a_cartesian_path_outside_the_wall_is_flagged():
 def test_d_scale_sweep_figures_draw_d_max(tmp_path):
     """The sweep's figures mark d_max of the sweep's own settings (here the table, d_max ~1)."""
     out = tmp_path / "sweep"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "puma_contact",
-            "sweep",
-            "--param",
-            "d_scale",
-            "--values",
-            "0,1",
-            "--controllers",
-            "pd",
-            "--duration",
-            "0.3",
-            "--config",
-            "table",
-            "--figure-format",
-            "svg",
-            "--jobs",
-            "1",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = cli(
+        "sweep", "--param", "d_scale", "--values", "0,1", "--controllers", "pd", "--duration", "0.3",
+        "--config", "table", "--figure-format", "svg", "--jobs", "1", "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
     assert done.returncode == 0, done.stderr
     from puma_contact.grid.feasibility import d_max_for
     from puma_contact.settings import resolve
