@@ -393,7 +393,10 @@ def _check_resolved(settings: dict[str, Any], overrides: dict[str, Any]) -> None
 def test_resolve_raises_settings_error_or_returns_valid_settings():
     outcomes = {"resolved": 0, "rejected": 0}
 
-    @hsettings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    # 100 examples: with the sign checks of settings.py removed, 10 of 10 seeds found it (5 of 10
+    # at 25, 8 of 10 at 50). The narrower bugs of commit 86651e5 (an unguarded overflow, look-alike
+    # choices) it found at no count up to 200: the explicit tests below keep those.
+    @hsettings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(OVERRIDES)
     def prop(overrides):
         try:
