@@ -51,8 +51,8 @@ def cluster():
 
 
 # The long run outlasts the kill (it comes as soon as the run's recording grows), and --resume
-# runs it again in full: 120 s of simulated time take a few seconds.
-LONG = 120
+# runs it again in full: 60 s of simulated time take 1-2 s on an idle machine.
+LONG = 60
 
 
 def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
@@ -91,7 +91,7 @@ def test_killed_worker_loses_one_run_and_resume_completes_it(tmp_path, cluster):
         done = (folder / "results.csv").exists()
         if done and len(busy) == 1:  # the short run is in, the long one is running
             victim = busy[0]
-        time.sleep(0.02)
+        time.sleep(0.1)
     assert victim is not None, "the long run never started"
     # Its recording has grown past its first blocks: it is simulating, with most of its ticks to go.
     wait = time.monotonic() + 120
