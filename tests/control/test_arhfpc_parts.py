@@ -454,7 +454,10 @@ def test_ads_branches_by_hand():
 
 OBS_W = np.array([0.5, 2.0, 5.0, 0.5, 2.0, 5.0])  # rad/s, d_i = sin(w_i t)
 OBS_L = np.array([1.0, 1.0, 1.0, 5.0, 5.0, 5.0])
-OBS_STEP = 1e-4
+# 5e-4 s: the largest error to the transfer functions is 0.0035 (MDO) and 0.0008 (standard), a
+# margin of 5.7 to the 0.02 below (at 1e-4: 0.0007, 0.0002, in 5 times the steps); either observer
+# made into the other fails its test (an error of at least 1 on every channel).
+OBS_STEP = 5e-4
 OBS_T = 18.0
 OBS_SETTLE = 9.0  # s: e^(-9) of the L = 1 transient is left
 
