@@ -76,13 +76,28 @@ def install_stop_handlers() -> None:
         signal.signal(sig, lambda signum, _frame: StopRequest.request(signal.Signals(signum).name))
 
 
-class ControllerKind(IntEnum):
-    """The built-in (compiled) controllers; each has one row in control/kinds.py."""
+class KindSpec(NamedTuple):
+    """One built-in (compiled) controller kind, declared once: `KIND_TABLE` has a row each.
 
-    arhfpc = 0
-    pd = 1
-    smc = 2
-    backstepping = 3
+    `module` is its law's module, a dotted path that only control/ imports (it is compiled
+    code; this table is read by the settings and the command line, which load no numba)."""
+
+    name: str  # the value of the `controller` setting
+    module: str
+    # Its law reads no nominal dynamics (M0, C0, G0): the model error (7) of scenario 3 cannot reach it.
+    model_free: bool = False
+
+
+KIND_TABLE: tuple[KindSpec, ...] = (
+    KindSpec("arhfpc", "puma_contact.control.arhfpc"),
+    KindSpec("pd", "puma_contact.control.pd", model_free=True),  # (61): -kp x1~ - kd x1~', no gravity compensation
+    KindSpec("smc", "puma_contact.control.smc"),
+    KindSpec("backstepping", "puma_contact.control.backstepping"),
+)
+
+# The built-in controllers, ids in table order. Built from the table, so mypy sees an IntEnum
+# without members (it types only literal member lists).
+ControllerKind = IntEnum("ControllerKind", [(k.name, i) for i, k in enumerate(KIND_TABLE)])  # type: ignore[misc]
 
 
 class Observer(IntEnum):

@@ -4,8 +4,8 @@ Per tick (EXPERIMENT.md section 7): x1~ (14), virtual control (16), command filt
 x2~ (19), RBF network (10)-(12), position law (24), ADS (26)-(27), observer (31), fuzzy PI
 force loop (42)-(45), hybrid sum (46). States advance once per tick after the saturated
 torque is known: the filter exactly, the ADS linearly implicitly, the rest by forward Euler.
-The tick itself is `arhfpc_position_law` and `arhfpc_advance`, called by
-control/compiled.py.
+The tick itself is `law`, `advance` and `write_internals`, which control/compiled.py calls
+for this kind.
 """
 
 from __future__ import annotations
@@ -16,17 +16,21 @@ import numpy as np
 from numba import njit
 
 from puma_contact.control.parts.filters import filter_decay, filter_rate, low_pass_filter
-from puma_contact.control.parts.linalg import matvec, solve3
+from puma_contact.control.parts.linalg import matvec, put, solve3
 from puma_contact.control.parts.observers import disturbance_observer, mdo_rate, observer_signal, standard_rate
 from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_features
 from puma_contact.control.parts.saturation import auxiliary_saturation_system
 from puma_contact.control.state import (
     FILTER_STARTED,
+    FORCE_CMD,
+    KI,
+    KP,
     MEASURED,
     OBSERVER_STARTED,
     ControllerParams,
     ControllerState,
     W,
+    internal_offsets,
     rbf_input_scale,
 )
 from puma_contact.interfaces import Observer
@@ -49,6 +53,7 @@ INTERNALS = (
     ("network", 3),
     ("basis_max", 1),
 )
+AT = internal_offsets(INTERNALS)
 
 
 def params(config: ControlSettings) -> dict[str, Any]:
@@ -116,7 +121,7 @@ def position_law(
 
 
 @njit(cache=True, inline="always")
-def arhfpc_position_law(
+def law(
     fns: MjFunctions,
     nom: NominalArrays,
     par: ControllerParams,
@@ -167,7 +172,7 @@ def arhfpc_position_law(
 
 
 @njit(cache=True, inline="always")
-def arhfpc_advance(
+def advance(
     fns: MjFunctions,
     nom: NominalArrays,
     par: ControllerParams,
@@ -205,3 +210,25 @@ def arhfpc_advance(
     for i in range(3):
         st.delta[i] += par.period * rate[i]
     low_pass_filter(st.v_state, st.alpha, par.decay, st.v_state)
+
+
+@njit(cache=True, inline="always")
+def write_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """INTERNALS into `out`, each group where INTERNALS puts it."""
+    put(out, AT.x1_err, st.x1_err)
+    put(out, AT.x2_err, st.x2_err)
+    put(out, AT.v, st.v)
+    put(out, AT.d_hat, st.d_hat)
+    put(out, AT.theta, st.theta)
+    for i in range(3):
+        total = 0.0
+        for w in st.weights[i]:
+            total += w * w
+        out[AT.w_norm + i] = np.sqrt(total)
+    out[AT.kp] = st.force[KP]
+    out[AT.ki] = st.force[KI]
+    out[AT.force_cmd] = st.force[FORCE_CMD]
+    for i in range(3):
+        out[AT.tau_a + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
+    put(out, AT.network, st.network)
+    out[AT.basis_max] = st.features.max()

@@ -7,6 +7,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from puma_contact.control.state import ControllerParams, ControllerState, W
+from puma_contact.robot.mjc import MjFunctions
+from puma_contact.robot.model import NominalArrays
+from puma_contact.robot.nominal import nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
 
 
@@ -46,6 +50,22 @@ def backstepping_law(
             + kb2[i] * qd_d[i]
         )
     return out
+
+
+@njit(cache=True, inline="always")
+def law(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+) -> None:
+    """The kind's position law, into st.tau_cmd: (63) with C0 at the measured q'."""
+    coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
+    backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
 
 
 def params(config: ControlSettings) -> dict[str, Any]:

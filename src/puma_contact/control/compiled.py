@@ -4,22 +4,23 @@ loop (loop.py) both call.
 `controller_compute` is the shared part of every hybrid controller (nominal model at the
 measured state, position error (14), x1~' from the measured position's rate, force loop
 (41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
-the states once the saturated torque is known.
+the states once the saturated torque is known; `controller_internals` writes the record's
+internals. Each calls the kind's function through a chain generated from
+`interfaces.KIND_TABLE` (`_chain`), so no kind is named here.
 """
 
 from __future__ import annotations
 
+import types
+from collections.abc import Callable
+from importlib import import_module
+from typing import Any
+
 import numpy as np
 from numba import njit
 
-from puma_contact.control import arhfpc, smc
-from puma_contact.control.arhfpc import arhfpc_advance, arhfpc_position_law
-from puma_contact.control.backstepping import backstepping_law
 from puma_contact.control.parts.force import fuzzy_gains, integrate_error, pi_force
-from puma_contact.control.parts.hybrid import force_torque, position_error
-from puma_contact.control.parts.linalg import put
-from puma_contact.control.pd import pd_law
-from puma_contact.control.smc import sliding_surface, smc_law
+from puma_contact.control.parts.hybrid import force_torque, position_error, shared_internals
 from puma_contact.control.state import (
     ERROR,
     FIRST,
@@ -30,21 +31,17 @@ from puma_contact.control.state import (
     KP,
     MEASURED,
     PREV_ERROR,
-    SHARED_INTERNALS,
     ControllerParams,
     ControllerState,
-    W,
-    internal_offsets,
 )
-from puma_contact.interfaces import ControllerKind
+from puma_contact.interfaces import KIND_TABLE
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
-from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd, nominal_update
+from puma_contact.robot.nominal import nominal_update
 
-# Where each internal group starts in a kind's internals row, from its declared groups.
-ARHFPC_AT = internal_offsets(arhfpc.INTERNALS)
-SHARED_AT = internal_offsets(SHARED_INTERNALS)
-SMC_AT = internal_offsets(smc.INTERNALS)
+# Each kind's module, in id order: its `law`, and, if it has them, `advance` and
+# `write_internals` (with `INTERNALS`).
+MODULES = tuple(import_module(row.module) for row in KIND_TABLE)
 
 
 @njit(cache=True, inline="always")
@@ -109,6 +106,76 @@ def hybrid_sum(st: ControllerState, out: np.ndarray) -> np.ndarray:
     return out
 
 
+# The names a link of a chain calls; each copy of a template binds them to one row's (`_chain`).
+KIND: int = -1
+THIS: Any = None
+REST: Any = None
+
+
+def _law_link(fns, nom, par, st, q, qd, qd_d, qdd_d):  # a template
+    if par.kind == KIND:
+        THIS(fns, nom, par, st, q, qd, qd_d, qdd_d)
+    else:
+        REST(fns, nom, par, st, q, qd, qd_d, qdd_d)
+
+
+def _advance_link(fns, nom, par, st, applied):  # a template
+    if par.kind == KIND:
+        THIS(fns, nom, par, st, applied)
+    else:
+        REST(fns, nom, par, st, applied)
+
+
+def _internals_link(par, st, out):  # a template
+    if par.kind == KIND:
+        THIS(par, st, out)
+    else:
+        REST(par, st, out)
+
+
+@njit(cache=True, inline="always")
+def _no_law(fns, nom, par, st, q, qd, qd_d, qdd_d):
+    """The end of a chain: no kind has this id, or none after the ones tested has the function."""
+
+
+@njit(cache=True, inline="always")
+def _no_advance(fns, nom, par, st, applied):
+    """The end of a chain (as `_no_law`)."""
+
+
+@njit(cache=True, inline="always")
+def _no_internals(par, st, out):
+    """The end of a chain (as `_no_law`)."""
+
+
+@njit(cache=True, inline="always")
+def _shared_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """The internals of a kind whose module declares none: SHARED_INTERNALS."""
+    shared_internals(st, out)
+
+
+def _chain(template: Callable[..., None], end: Any, function: str, default: Any = None) -> Any:
+    """One njit function that calls, for the kind of `par.kind`, that kind module's `function`
+    (or `default`): copies of `template`, one per row that has it, each testing its id and
+    else calling the next. numba inlines the whole chain into its caller, and caches each copy
+    under its own name (the cache's key holds every module's source)."""
+    rest = end
+    for kind, module in reversed(list(enumerate(MODULES))):
+        this = getattr(module, function, default)
+        if this is None:
+            continue
+        names = template.__globals__ | {"KIND": kind, "THIS": this, "REST": rest}
+        link = types.FunctionType(template.__code__, names, template.__name__)
+        link.__qualname__ = f"{template.__qualname__}_{KIND_TABLE[kind].name}"  # its cache file's name
+        rest = njit(cache=True, inline="always")(link)
+    return rest
+
+
+kind_law = _chain(_law_link, _no_law, "law")
+kind_advance = _chain(_advance_link, _no_advance, "advance")
+kind_internals = _chain(_internals_link, _no_internals, "write_internals", _shared_internals)
+
+
 @njit(cache=True, inline="always")
 def controller_compute(
     fns: MjFunctions,
@@ -127,20 +194,7 @@ def controller_compute(
 ) -> np.ndarray:
     """The commanded torque of this tick (before saturation), into `out`."""
     hybrid_begin(fns, nom, par, st, q, qd, force, q_d, qd_d, tcp_d, force_d)
-    if par.kind == ControllerKind.arhfpc:
-        arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
-    elif par.kind == ControllerKind.pd:
-        pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd, st.tau_cmd)
-    elif par.kind == ControllerKind.smc:
-        sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
-        x2_minus_s = st.work[W.x2_minus_s]
-        for i in range(3):
-            x2_minus_s[i] = qd[i] - st.s[i]
-        coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[W.coriolis])
-        smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
-    else:
-        coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
-        backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
+    kind_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
     return hybrid_sum(st, out)
 
 
@@ -153,8 +207,7 @@ def controller_advance(
     applied: np.ndarray,
 ) -> None:
     """Step the states over one control period, told the saturated torque."""
-    if par.kind == ControllerKind.arhfpc:
-        arhfpc_advance(fns, nom, par, st, applied)
+    kind_advance(fns, nom, par, st, applied)
     st.flags[FIRST] = 0.0
     saturated = False
     for i in range(applied.size):
@@ -165,30 +218,4 @@ def controller_advance(
 @njit(cache=True, inline="always")
 def controller_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
     """Write this tick's internals into `out`, each group where the kind's INTERNALS put it."""
-    if par.kind == ControllerKind.arhfpc:
-        a = ARHFPC_AT
-        put(out, a.x1_err, st.x1_err)
-        put(out, a.x2_err, st.x2_err)
-        put(out, a.v, st.v)
-        put(out, a.d_hat, st.d_hat)
-        put(out, a.theta, st.theta)
-        for i in range(3):
-            total = 0.0
-            for w in st.weights[i]:
-                total += w * w
-            out[a.w_norm + i] = np.sqrt(total)
-        out[a.kp] = st.force[KP]
-        out[a.ki] = st.force[KI]
-        out[a.force_cmd] = st.force[FORCE_CMD]
-        for i in range(3):
-            out[a.tau_a + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
-        put(out, a.network, st.network)
-        out[a.basis_max] = st.features.max()
-    else:
-        b = SHARED_AT
-        put(out, b.x1_err, st.x1_err)
-        put(out, b.x1_err_rate, st.x1_err_rate)
-        out[b.force_cmd] = st.force[FORCE_CMD]
-        out[b.force_integral] = st.force[INTEGRAL]
-        if par.kind == ControllerKind.smc:
-            put(out, SMC_AT.s, st.s)
+    kind_internals(par, st, out)

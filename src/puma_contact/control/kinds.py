@@ -1,11 +1,12 @@
-"""The built-in controller kinds, one row each: everything the package needs to run a kind.
+"""The built-in controller kinds, one row each, made from `interfaces.KIND_TABLE` and each
+kind's module: everything the package needs to run a kind.
 
-A row names its `interfaces.ControllerKind` (the name a run's `controller` setting gives and
-the id the compiled tick branches on), its internals (label, size) in record order and its
-params builder (its own fields of `ControllerParams`); the gains `tune` varies are declared
-in experiments/search_space.toml. Its `CompiledController` subclass is made from the row.
-`settings.CHOICES["controller"]` and `plugins.BUILT_IN` take the names from `ControllerKind`,
-`control.CONTROLLERS` the classes from here; a test checks that every kind has exactly one row, in id order.
+A row holds its `interfaces.ControllerKind` (the name a run's `controller` setting gives and
+the id the compiled tick branches on), its internals (label, size) in record order (its
+module's `INTERNALS`, else `SHARED_INTERNALS`) and its params builder (the module's
+`params`: its own fields of `ControllerParams`). Its `CompiledController` subclass is made
+from the row. `control.CONTROLLERS` takes the classes from here; a test checks that every
+kind has exactly one row, in id order.
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from puma_contact.control import arhfpc, backstepping, pd, smc
 from puma_contact.control.base import CompiledController
+from puma_contact.control.compiled import MODULES
 from puma_contact.control.state import SHARED_INTERNALS
-from puma_contact.interfaces import ControllerKind
+from puma_contact.interfaces import KIND_TABLE, ControllerKind
 from puma_contact.settings import ControlSettings
 
 
@@ -29,8 +30,7 @@ class Kind:
     doc: str
     internals: tuple[tuple[str, int], ...]
     params: Callable[[ControlSettings], dict[str, Any]]
-    # Its law reads no nominal dynamics (M0, C0, G0): the model error (7) of scenario 3 cannot reach it.
-    model_free: bool = False
+    model_free: bool  # interfaces.KindSpec.model_free
     cls: type[CompiledController] = field(init=False, repr=False, compare=False)
 
     @property
@@ -49,30 +49,13 @@ class Kind:
         object.__setattr__(self, "cls", type(f"{self.name.title()}Controller", (CompiledController,), attrs))
 
 
-KINDS: tuple[Kind, ...] = (
+KINDS: tuple[Kind, ...] = tuple(
     Kind(
-        ControllerKind.arhfpc,
-        "The paper's adaptive robust hybrid force/position controller (control/arhfpc.py).",
-        arhfpc.INTERNALS,
-        arhfpc.params,
-    ),
-    Kind(
-        ControllerKind.pd,
-        "The PD baseline (61) (control/pd.py).",
-        SHARED_INTERNALS,
-        pd.params,
-        model_free=True,  # (61): -kp x1~ - kd x1~', no gravity compensation
-    ),
-    Kind(
-        ControllerKind.smc,
-        "The sliding-mode baseline (62) (control/smc.py).",
-        smc.INTERNALS,
-        smc.params,
-    ),
-    Kind(
-        ControllerKind.backstepping,
-        "The backstepping baseline (63) (control/backstepping.py).",
-        SHARED_INTERNALS,
-        backstepping.params,
-    ),
+        ControllerKind(i),
+        f"{(module.__doc__ or '').splitlines()[0]} ({module.__name__.split('.', 1)[1].replace('.', '/')}.py)",
+        getattr(module, "INTERNALS", SHARED_INTERNALS),
+        module.params,
+        spec.model_free,
+    )
+    for i, (spec, module) in enumerate(zip(KIND_TABLE, MODULES, strict=True))
 )

@@ -7,6 +7,9 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from puma_contact.control.state import ControllerParams, ControllerState
+from puma_contact.robot.mjc import MjFunctions
+from puma_contact.robot.model import NominalArrays
 from puma_contact.settings import ControlSettings
 
 
@@ -20,6 +23,21 @@ def pd_law(
     for i in range(x1_err.size):
         out[i] = -kp * x1_err[i] - kd * x1_err_rate[i]
     return out
+
+
+@njit(cache=True, inline="always")
+def law(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+) -> None:
+    """The kind's position law, into st.tau_cmd: (61) from x1~ and x1~' already in `st`."""
+    pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd, st.tau_cmd)
 
 
 def params(config: ControlSettings) -> dict[str, Any]:

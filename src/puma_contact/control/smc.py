@@ -7,10 +7,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from puma_contact.control.state import SHARED_INTERNALS
+from puma_contact.control.parts.hybrid import shared_internals
+from puma_contact.control.parts.linalg import put
+from puma_contact.control.state import SHARED_INTERNALS, ControllerParams, ControllerState, W, internal_offsets
+from puma_contact.robot.mjc import MjFunctions
+from puma_contact.robot.model import NominalArrays
+from puma_contact.robot.nominal import nominal_coriolis
 from puma_contact.settings import ControlSettings
 
 INTERNALS = SHARED_INTERNALS + (("s", 3),)  # the sliding surface beyond the shared ones
+AT = internal_offsets(INTERNALS)
 
 
 @njit(cache=True)
@@ -49,6 +55,33 @@ def smc_law(
         inertial = inertia[i, 0] * a0 + inertia[i, 1] * a1 + inertia[i, 2] * a2
         out[i] = inertial + coriolis_x2_minus_s[i] + gravity[i] - ks2[i] * np.sign(s[i])
     return out
+
+
+@njit(cache=True, inline="always")
+def law(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+) -> None:
+    """The kind's position law, into st.tau_cmd: (62) with C0 at x2 - s."""
+    sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
+    x2_minus_s = st.work[W.x2_minus_s]
+    for i in range(3):
+        x2_minus_s[i] = qd[i] - st.s[i]
+    coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[W.coriolis])
+    smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
+
+
+@njit(cache=True, inline="always")
+def write_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """INTERNALS into `out`: the shared ones, then the sliding surface."""
+    shared_internals(st, out)
+    put(out, AT.s, st.s)
 
 
 def params(config: ControlSettings) -> dict[str, Any]:

@@ -10,7 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma_contact.control.parts.linalg import solve3
+from puma_contact.control.parts.linalg import put, solve3
+from puma_contact.control.state import FORCE_CMD, INTEGRAL, SHARED_INTERNALS, ControllerState, internal_offsets
+
+SHARED_AT = internal_offsets(SHARED_INTERNALS)  # where each shared internal group starts
 
 
 @njit(cache=True)
@@ -50,3 +53,12 @@ def force_torque(jac: np.ndarray, force_in: float, into: float, out: np.ndarray 
     for i in range(3):
         out[i] = into * force_in * jac[2, i]
     return out
+
+
+@njit(cache=True, inline="always")
+def shared_internals(st: ControllerState, out: np.ndarray) -> None:
+    """SHARED_INTERNALS into `out`: a kind without internals of its own records these."""
+    put(out, SHARED_AT.x1_err, st.x1_err)
+    put(out, SHARED_AT.x1_err_rate, st.x1_err_rate)
+    out[SHARED_AT.force_cmd] = st.force[FORCE_CMD]
+    out[SHARED_AT.force_integral] = st.force[INTEGRAL]
