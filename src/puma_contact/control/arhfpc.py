@@ -10,7 +10,7 @@ for this kind.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -27,7 +27,6 @@ from puma_contact.control.state import (
     KP,
     MEASURED,
     OBSERVER_STARTED,
-    ControllerParams,
     ControllerState,
     W,
     internal_offsets,
@@ -38,6 +37,9 @@ from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
+
+if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
+    from puma_contact.control.state import ControllerParams
 
 INTERNALS = (
     ("x1_err", 3),
@@ -54,6 +56,25 @@ INTERNALS = (
     ("basis_max", 1),
 )
 AT = internal_offsets(INTERNALS)
+
+
+class Params(NamedTuple):
+    """ARHFPC's own fields of `ControllerParams` (Table 1); its fuzzy force loop's are shared."""
+
+    k0: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    ka: np.ndarray
+    t0: float
+    decay: float  # exp(-T / T0) of the command filter (18)
+    omega: float
+    observer: int  # a interfaces.Observer
+    observer_gain: np.ndarray
+    centres: np.ndarray  # (l,) RBF centres on the diagonal
+    rbf_scale: np.ndarray  # (12,) multiplies Z = [q, q', v, v'] before the basis (1 when raw, D20)
+    rbf_width: float
+    adaptation_gain: float
+    leakage: float
 
 
 def params(config: ControlSettings) -> dict[str, Any]:

@@ -2,16 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from puma_contact.control.state import ControllerParams, ControllerState, W
+from puma_contact.control.state import ControllerState, W
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
+
+if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
+    from puma_contact.control.state import ControllerParams
+
+
+class Params(NamedTuple):
+    """Backstepping's own fields of `ControllerParams`."""
+
+    kb1: np.ndarray  # (63)
+    kb2: np.ndarray
 
 
 @njit(cache=True)

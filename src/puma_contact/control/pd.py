@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from puma_contact.control.state import ControllerParams, ControllerState
+from puma_contact.control.state import ControllerState
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.settings import ControlSettings
+
+if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
+    from puma_contact.control.state import ControllerParams
+
+
+class Params(NamedTuple):
+    """PD's own fields of `ControllerParams`."""
+
+    pd_kp: float  # (61)
+    pd_kd: float
 
 
 @njit(cache=True)

@@ -2,21 +2,31 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from puma_contact.control.parts.hybrid import shared_internals
 from puma_contact.control.parts.linalg import put
-from puma_contact.control.state import SHARED_INTERNALS, ControllerParams, ControllerState, W, internal_offsets
+from puma_contact.control.state import SHARED_INTERNALS, ControllerState, W, internal_offsets
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis
 from puma_contact.settings import ControlSettings
 
+if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
+    from puma_contact.control.state import ControllerParams
+
 INTERNALS = SHARED_INTERNALS + (("s", 3),)  # the sliding surface beyond the shared ones
 AT = internal_offsets(INTERNALS)
+
+
+class Params(NamedTuple):
+    """SMC's own fields of `ControllerParams`."""
+
+    ks1: np.ndarray  # (62)
+    ks2: np.ndarray
 
 
 @njit(cache=True)

@@ -6,12 +6,14 @@ built-in controller uses the same two tuples, with zeros where a kind has no suc
 
 from __future__ import annotations
 
+import functools
 from collections import namedtuple
-from typing import Any, NamedTuple, get_type_hints
+from importlib import import_module
+from typing import TYPE_CHECKING, Any, NamedTuple, get_type_hints
 
 import numpy as np
 
-from puma_contact.interfaces import AntiWindup, Hybrid
+from puma_contact.interfaces import KIND_TABLE, AntiWindup, Hybrid
 from puma_contact.robot.model import N_JOINTS
 from puma_contact.settings import ARHFPCSettings, ControlSettings
 
@@ -64,8 +66,9 @@ def internal_offsets(groups: tuple[tuple[str, int], ...]) -> Any:
     return named_ints(tuple(name for name, _ in groups), starts)
 
 
-class ControllerParams(NamedTuple):
-    """Every parameter of a compiled controller (unused ones are zeros for simpler kinds)."""
+class SharedParams(NamedTuple):
+    """The fields of `ControllerParams` every kind has: the hybrid structure and the force
+    loop (41)-(44); a kind's own follow, declared by its module's `Params`."""
 
     kind: int
     period: float  # control period T, s
@@ -81,26 +84,34 @@ class ControllerParams(NamedTuple):
     rate_scale: float  # and of its rate, N/s
     dkp_step: float
     dki_step: float
-    pd_kp: float  # (61)
-    pd_kd: float
-    ks1: np.ndarray  # (62)
-    ks2: np.ndarray
-    kb1: np.ndarray  # (63)
-    kb2: np.ndarray
-    k0: np.ndarray  # ARHFPC, Table 1
-    k1: np.ndarray
-    k2: np.ndarray
-    ka: np.ndarray
-    t0: float
-    decay: float  # exp(-T / T0) of the command filter (18)
-    omega: float
-    observer: int  # a interfaces.Observer
-    observer_gain: np.ndarray
-    centres: np.ndarray  # (l,) RBF centres on the diagonal
-    rbf_scale: np.ndarray  # (12,) multiplies Z = [q, q', v, v'] before the basis (1 when raw, D20)
-    rbf_width: float
-    adaptation_gain: float
-    leakage: float
+
+
+if TYPE_CHECKING:
+
+    class ControllerParams(SharedParams):
+        """The record as the type checker sees it: it is built from the table at run time
+        (`__getattr__`), so a kind's own fields are typed Any."""
+
+        def __getattr__(self, name: str) -> Any: ...
+
+
+def __getattr__(name: str) -> Any:
+    """`ControllerParams`, every parameter of a compiled controller in one named tuple (numba
+    compiles the tick once for it): the shared fields, then each kind's own, in table order,
+    zeros where a kind has no such field. It is built at its first use because the kinds'
+    modules, which declare their fields, import this one."""
+    if name == "ControllerParams":
+        return _params_type()[0]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@functools.cache
+def _params_type() -> tuple[Any, dict[str, Any]]:
+    """The record's type and its fields' types."""
+    fields = get_type_hints(SharedParams)
+    for row in KIND_TABLE:
+        fields |= get_type_hints(import_module(row.module).Params)
+    return namedtuple("ControllerParams", list(fields), module=__name__), fields
 
 
 class ControllerState(NamedTuple):
@@ -164,7 +175,8 @@ def rbf_input_scale(p: ARHFPCSettings) -> np.ndarray:
 def controller_params(config: ControlSettings, kind: int, own: dict[str, Any]) -> ControllerParams:
     """The compiled controller's parameters from its section of the settings (validated
     there): the shared part (period, hybrid mode, the fixed-gain PI force loop (41)), then
-    the kind's `own` fields (from its params builder, control/kinds.py); zeros elsewhere."""
+    the kind's `own` fields (from its module's params builder, which may also set shared
+    ones); zeros elsewhere."""
     f = config.force_pi
     shared = dict(
         kind=kind,
@@ -177,8 +189,9 @@ def controller_params(config: ControlSettings, kind: int, own: dict[str, Any]) -
         kp0=f.kp0,
         ki0=f.ki0,
     )
-    zeros = {name: _ZEROS.get(type_, np.zeros(0)) for name, type_ in get_type_hints(ControllerParams).items()}
-    return ControllerParams(**(zeros | shared | own))
+    record, fields = _params_type()
+    zeros = {name: _ZEROS.get(type_, np.zeros(0)) for name, type_ in fields.items()}
+    return record(**(zeros | shared | own))
 
 
 _ZEROS: dict[Any, Any] = {bool: False, int: 0, float: 0.0}  # by the field's type; an array gets np.zeros(0)
