@@ -16,11 +16,21 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from pathlib import Path
-from typing import Any, TypeVar, get_origin, get_type_hints
+from typing import TYPE_CHECKING, Any, TypeVar, get_origin, get_type_hints
 
-from puma_contact.interfaces import AntiWindup, ControllerKind, Hybrid, Nominal, Observer, Saturation, names
+from puma_contact.interfaces import (
+    KIND_TABLE,
+    TUNE_RANGE,
+    AntiWindup,
+    ControllerKind,
+    Hybrid,
+    Nominal,
+    Observer,
+    Saturation,
+    names,
+)
 from puma_contact.robot.resources import experiments_dir
 
 Settings = dict[str, Any]
@@ -40,6 +50,13 @@ CHOICES: dict[str, tuple] = {
 }
 # Where a resolved value came from, in the order the layers apply.
 SOURCES = ("default", "scenario", "preset", "config", "--set")
+
+
+def _kind_keys(sign: str) -> tuple[str, ...]:
+    """The kinds' gains whose values must have this sign (interfaces.KIND_TABLE)."""
+    return tuple(f"{k.name}.{g.key}" for k in KIND_TABLE for g in k.gains if g.sign == sign)
+
+
 # Values that must be > 0, or >= 0; a key ending in ".*" covers a whole table.
 POSITIVE = (
     "duration",
@@ -47,23 +64,10 @@ POSITIVE = (
     "control_period",
     "torque_limit",
     "wall.k_e",
-    "pd.kp",
-    "pd.kd",
     "recording.block_ticks",
     "metrics.settle_band",
     "k_e_nominal",
-    "arhfpc.k1",
-    "arhfpc.k2",
-    "arhfpc.t0",
-    "arhfpc.observer_gain",
-    "arhfpc.rbf_nodes",
-    "arhfpc.rbf_width",
-    "arhfpc.fuzzy_error_scale",
-    "arhfpc.fuzzy_rate_scale",
-    "arhfpc.omega",
-    "arhfpc.rbf_input_range",
-    "smc.*",
-    "backstepping.*",
+    *_kind_keys("> 0"),
 )
 NON_NEGATIVE = (
     "d_scale",
@@ -79,15 +83,15 @@ NON_NEGATIVE = (
     "metrics.settle_hold",
     "metrics.contact_grace",
     "faults.*",
-    "arhfpc.k0",
-    "arhfpc.ka",
-    "arhfpc.adaptation_gain",
-    "arhfpc.leakage",
-    "arhfpc.kp0",
-    "arhfpc.ki0",
-    "arhfpc.dkp_step",
-    "arhfpc.dki_step",
+    *_kind_keys(">= 0"),
 )
+# The kinds' gains with a default (the rest come from the preset), as TOML values.
+KIND_DEFAULTS: Settings = {
+    k.name: {g.key: list(g.default) if isinstance(g.default, tuple) else g.default for g in k.gains}
+    for k in KIND_TABLE
+    if all(g.default is not None for g in k.gains)
+}
+FROM_PRESET = tuple(f"{k.name}.{g.key}" for k in KIND_TABLE for g in k.gains if g.default is None)
 REFERENCE_PRESET = "paper"
 SEARCH_SPACE = "search_space.toml"  # experiments/: the gains `tune` varies (not a run setting)
 MAX_DT = 0.001  # s: EXPERIMENT.md section 4
@@ -361,7 +365,7 @@ def resolve_sources(
 ) -> tuple[Settings, dict[str, str]]:
     """`resolve`, plus the source of every value (flat key -> one of SOURCES)."""
     folder = folder or experiments_dir()
-    defaults = _load_toml(folder / "defaults.toml")
+    defaults = _load_toml(folder / "defaults.toml") | copy.deepcopy(KIND_DEFAULTS)
     defaults.update(_load_toml(folder / "presets" / f"{REFERENCE_PRESET}.toml"))
     schema = flatten(defaults)
     sources = dict.fromkeys(schema, "default")
@@ -382,7 +386,7 @@ def resolve_sources(
     settings = merge(defaults, scenario_values, schema)
     preset = _choose("preset", overrides, config_values.get("preset", settings["preset"]), presets(folder))
     preset_values = flatten(_load_toml(folder / "presets" / f"{preset}.toml"))
-    missing = sorted(set(k for k in schema if k.startswith("arhfpc.")) - set(preset_values))
+    missing = sorted(set(FROM_PRESET) - set(preset_values))
     if missing:
         raise SettingsError(f"preset {preset!r} does not set {', '.join(missing)}")
     settings = merge(settings, preset_values, schema)
@@ -455,13 +459,20 @@ def _gain_key(controller: str, name: str) -> str:
 
 
 def search_space(settings: Settings, overrides: dict[str, Any], folder: Path | None = None) -> list[GainRange]:
-    """The gains `tune` varies for the settings' controller: its table of
+    """The gains `tune` varies for the settings' controller: those its kind declares
+    (interfaces.KIND_TABLE, each by TUNE_RANGE), then its table of
     experiments/search_space.toml, then the `tune.CONTROLLER.GAIN=[low, high]` overrides."""
     controller = settings["controller"]
-    table = _load_toml((folder or experiments_dir()) / SEARCH_SPACE).get(controller)
-    if table is None:
+    declared = {
+        key: list(TUNE_RANGE)
+        for k in KIND_TABLE
+        if k.name == controller
+        for key in [g.key for g in k.gains if g.tune] + list(k.tune_also)
+    }
+    table = declared | flatten(_load_toml((folder or experiments_dir()) / SEARCH_SPACE).get(controller, {}))
+    if not table:
         raise SettingsError(f"controller {controller!r}: {SEARCH_SPACE} has no search space for it")
-    schema = {f"tune.{controller}.{k}": v for k, v in flatten(table).items()}
+    schema = {f"tune.{controller}.{k}": v for k, v in table.items()}
     ranges = dict(schema)
     for key, value in overrides.items():
         if key not in schema:
@@ -577,63 +588,22 @@ class ForcePISettings:
     integral_limit: float  # N s, for clamp
 
 
-@dataclass(frozen=True)
-class ARHFPCSettings:
-    """[arhfpc]: the paper's Table 1 (presets/NAME.toml)."""
+def _section_class(kind: Any) -> type:
+    """A kind's typed section, a frozen dataclass with a field per gain (interfaces.KIND_TABLE)."""
+    doc = f"[{kind.name}]: {kind.note}."
+    fields = [(g.key, g.hint) for g in kind.gains]
+    cls = make_dataclass(f"{kind.name.title()}Settings", fields, frozen=True, namespace={"__doc__": doc})
+    cls.__module__ = __name__
+    return cls
 
-    k0: tuple[float, ...]  # ADS decay (26)
-    k1: tuple[float, ...]  # virtual control gain (16)
-    k2: tuple[float, ...]  # velocity error gain (24)
-    ka: tuple[float, ...]  # ADS output gain (27)
-    t0: float  # s: filter time constant (18)
-    omega: float  # ADS threshold (26)
-    observer: str  # mdo | standard
-    observer_gain: tuple[float, ...]  # L (31)
-    rbf_nodes: int
-    rbf_width: float
-    rbf_range: tuple[float, ...]  # low, high of the centres' diagonal
-    rbf_inputs: str  # raw | normalised (D20)
-    rbf_input_range: tuple[float, ...]
-    adaptation_gain: float  # P (25)
-    leakage: float  # sigma (25)
-    kp0: float  # (43)
-    ki0: float
-    fuzzy_error_scale: float  # N
-    fuzzy_rate_scale: float  # N/s
-    dkp_step: float
-    dki_step: float
+
+SECTIONS: dict[str, type] = {k.name: _section_class(k) for k in KIND_TABLE}  # by kind name
 
 
 @dataclass(frozen=True)
-class PDSettings:
-    """[pd]: (61)."""
-
-    kp: float
-    kd: float
-
-
-@dataclass(frozen=True)
-class SMCSettings:
-    """[smc]: (62)."""
-
-    ks1: tuple[float, ...]
-    ks2: tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class BacksteppingSettings:
-    """[backstepping]: (63)."""
-
-    kb1: tuple[float, ...]
-    kb2: tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class ControlSettings:
-    """What a built-in controller reads: its period, the hybrid mode, the task's kind and
-    direction, its nominal model's uncertainty (7) and the gain tables: [force_pi] and one
-    per controller kind, each field named as its kind (a test checks them against
-    `interfaces.ControllerKind`; `control_settings` builds them from the names)."""
+class SharedControlSettings:
+    """What every built-in controller reads: its period, the hybrid mode, the task's kind and
+    direction, its nominal model's uncertainty (7) and the PI force loop [force_pi]."""
 
     control_period: float  # s
     hybrid: str  # projected | literal
@@ -645,10 +615,27 @@ class ControlSettings:
     motor_inertia: bool
     nominal: str  # rne | closed_form
     force_pi: ForcePISettings
-    arhfpc: ARHFPCSettings
-    pd: PDSettings
-    smc: SMCSettings
-    backstepping: BacksteppingSettings
+
+
+if TYPE_CHECKING:
+
+    class ControlSettings(SharedControlSettings):
+        """As the type checker sees it: the kinds' sections are fields made from the table at
+        run time, so each is typed Any."""
+
+        def __getattr__(self, name: str) -> Any: ...
+
+else:
+    ControlSettings = make_dataclass(
+        "ControlSettings",
+        list(SECTIONS.items()),
+        bases=(SharedControlSettings,),
+        frozen=True,
+        namespace={
+            "__doc__": "SharedControlSettings and one typed section per controller kind, by its name.",
+            "__module__": __name__,
+        },
+    )
 
 
 GAIN_TABLES = ("force_pi", *names(ControllerKind))  # the tables ControlSettings types, by name

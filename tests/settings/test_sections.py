@@ -10,7 +10,7 @@ import pytest
 
 from puma_contact.experiment.loop import Experiment
 from puma_contact.interfaces import ControllerKind, names
-from puma_contact.settings import GAIN_TABLES, ControlSettings, PDSettings, control_settings, resolve, section
+from puma_contact.settings import GAIN_TABLES, SECTIONS, ControlSettings, control_settings, resolve, section
 
 SECTIONS = get_type_hints(ControlSettings)
 
@@ -34,8 +34,8 @@ def test_each_section_has_a_field_per_key_of_its_table(table):
 def test_a_section_is_frozen_and_refuses_a_table_of_other_keys():
     with pytest.raises(dataclasses.FrozenInstanceError):
         control_settings(resolve()).pd.kp = 1.0  # type: ignore[misc]
-    with pytest.raises(ValueError, match="PDSettings"):
-        section(PDSettings, {"kp": 1.0})
+    with pytest.raises(ValueError, match="PdSettings"):
+        section(SECTIONS["pd"], {"kp": 1.0})
 
 
 def test_an_experiment_hands_each_part_the_sections_it_built():

@@ -15,7 +15,7 @@ import numpy as np
 
 from puma_contact.interfaces import KIND_TABLE, AntiWindup, Hybrid
 from puma_contact.robot.model import N_JOINTS
-from puma_contact.settings import ARHFPCSettings, ControlSettings
+from puma_contact.settings import ControlSettings
 
 # Rows of ControllerState.work: the tick's intermediate 3-vectors, one row each (no meaning
 # between ticks). The ARHFPC position law, then its advance, then the baselines' laws.
@@ -163,7 +163,7 @@ def reset_state(st: ControllerState, par: ControllerParams) -> None:
     st.force[KP], st.force[KI] = par.kp0, par.ki0
 
 
-def rbf_input_scale(p: ARHFPCSettings) -> np.ndarray:
+def rbf_input_scale(p: Any) -> np.ndarray:  # p: the [arhfpc] section, settings.SECTIONS["arhfpc"]
     """Per input of Z = [q, q', v, v'] (3 each): 1 for raw inputs; for normalised ones, the
     stated range maps to the outermost centre, max |rbf_range| (D20)."""
     if p.rbf_inputs == "raw":
