@@ -418,7 +418,8 @@ def to_toml(settings: Settings, sources: dict[str, str] | None = None) -> str:
     """The settings as TOML, each value commented with its source when sources are given.
 
     `config` is written as a comment: an experiment file cannot name another one, and so the
-    text can be saved and passed back with --config."""
+    text can be saved and passed back with --config. With sources, a kind's table has its
+    note (interfaces.KIND_TABLE) as a comment line above it."""
     flat = flatten(settings)
 
     def line(key: str, leaf: str) -> str:
@@ -431,7 +432,8 @@ def to_toml(settings: Settings, sources: dict[str, str] | None = None) -> str:
         if "." in key:
             table, leaf = key.rsplit(".", 1)
             tables.setdefault(table, []).append(line(key, leaf))
-    parts = ["\n".join(top)] + [f"[{t}]\n" + "\n".join(lines) for t, lines in tables.items()]
+    notes = {k.name: f"# [{k.name}]: {k.note}\n" for k in KIND_TABLE} if sources else {}
+    parts = ["\n".join(top)] + [f"{notes.get(t, '')}[{t}]\n" + "\n".join(lines) for t, lines in tables.items()]
     return "\n\n".join(parts) + "\n"
 
 

@@ -1,24 +1,90 @@
-"""The table of controller kinds (control/kinds.py) and the choices (interfaces.py): one
-declaration each, and every list that names them is derived from it."""
+"""The table of controller kinds (interfaces.KIND_TABLE, each row naming its module;
+control/kinds.py) and the choices (interfaces.py): one declaration each, and every list
+that names them, every field, section, default, sign and search range of a kind, and the
+compiled dispatch are derived from it."""
 
 from __future__ import annotations
+
+import dataclasses
+from typing import get_type_hints
 
 import numpy as np
 import pytest
 
 from puma_contact import plugins
-from puma_contact.control import CONTROLLERS, make_controller
+from puma_contact.control import CONTROLLERS, compiled, make_controller, state
 from puma_contact.control.kinds import KINDS
 from puma_contact.control.parts.saturation import saturate
-from puma_contact.control.state import FORCE_CMD, INTEGRAL, KI, KP
-from puma_contact.interfaces import ControllerKind, Measurement, names
+from puma_contact.control.state import FORCE_CMD, INTEGRAL, KI, KP, ControllerParams, SharedParams
+from puma_contact.interfaces import KIND_TABLE, TUNE_RANGE, ControllerKind, Measurement, names
 from puma_contact.recording.signals import Layout
-from puma_contact.settings import CHOICES, resolve
+from puma_contact.settings import (
+    CHOICES,
+    NON_NEGATIVE,
+    POSITIVE,
+    SECTIONS,
+    ControlSettings,
+    resolve,
+    resolve_sources,
+    search_space,
+)
 from puma_contact.tasks.tasks import Reference
 
 
 def test_every_kind_has_one_row_in_id_order():
     assert [row.kind for row in KINDS] == list(ControllerKind)
+    assert [(kind.name, int(kind)) for kind in ControllerKind] == [(row.name, i) for i, row in enumerate(KIND_TABLE)]
+    assert [m.__name__ for m in compiled.MODULES] == [row.module for row in KIND_TABLE]
+
+
+def chain(function) -> list[tuple[int, object]]:
+    """(kind id, function) of each link of a generated dispatch chain, in the order it tests them."""
+    links = []
+    while function.py_func.__globals__ is not vars(compiled):  # a link's globals are its own
+        names_ = function.py_func.__globals__
+        links.append((names_["KIND"], names_["THIS"]))
+        function = names_["REST"]
+    return links
+
+
+def test_the_dispatch_calls_each_kinds_functions_in_table_order():
+    modules = compiled.MODULES
+    assert chain(compiled.kind_law) == [(i, m.law) for i, m in enumerate(modules)]
+    assert chain(compiled.kind_advance) == [(i, m.advance) for i, m in enumerate(modules) if hasattr(m, "advance")]
+    internals = [(i, getattr(m, "write_internals", compiled._shared_internals)) for i, m in enumerate(modules)]
+    assert chain(compiled.kind_internals) == internals
+    assert all(hasattr(m, "write_internals") == hasattr(m, "INTERNALS") for m in modules)
+
+
+def test_controller_params_are_the_shared_fields_then_each_kinds_own_in_table_order():
+    own = [field for module in compiled.MODULES for field in module.Params._fields]
+    assert ControllerParams._fields == SharedParams._fields + tuple(own)
+    assert ControllerParams.__module__ == "puma_contact.control.state"
+
+
+def test_a_field_two_kinds_declare_is_refused(monkeypatch):
+    pd = KIND_TABLE[1]
+    monkeypatch.setattr(state, "KIND_TABLE", (pd, pd._replace(name="pd_again")))
+    with pytest.raises(TypeError, match="puma_contact.control.pd.Params: the fields pd_kd, pd_kp are another"):
+        state._params_type.__wrapped__()
+
+
+@pytest.mark.parametrize("row", KIND_TABLE, ids=lambda row: row.name)
+def test_a_kinds_section_defaults_signs_and_search_range_are_its_row(row):
+    settings, sources = resolve_sources(overrides={"controller": row.name})
+    section = SECTIONS[row.name]
+    assert get_type_hints(ControlSettings)[row.name] is section
+    assert [(f.name, f.type) for f in dataclasses.fields(section)] == [(g.key, g.hint) for g in row.gains]
+    for gain in row.gains:
+        key = f"{row.name}.{gain.key}"
+        assert (key in POSITIVE, key in NON_NEGATIVE) == (gain.sign == "> 0", gain.sign == ">= 0"), key
+        if gain.default is None:
+            assert sources[key] == "preset", key
+        else:
+            default = list(gain.default) if isinstance(gain.default, tuple) else gain.default
+            assert (settings[row.name][gain.key], sources[key]) == (default, "default"), key
+    tuned = [f"{row.name}.{g.key}" for g in row.gains if g.tune] + list(row.tune_also)
+    assert [(r.key, r.low, r.high) for r in search_space(settings, {})] == [(key, *TUNE_RANGE) for key in tuned]
 
 
 def test_the_controller_lists_are_the_table():

@@ -110,7 +110,10 @@ def _params_type() -> tuple[Any, dict[str, Any]]:
     """The record's type and its fields' types."""
     fields = get_type_hints(SharedParams)
     for row in KIND_TABLE:
-        fields |= get_type_hints(import_module(row.module).Params)
+        own = get_type_hints(import_module(row.module).Params)
+        if taken := sorted(set(own) & set(fields)):  # one record for all kinds: each field once
+            raise TypeError(f"{row.module}.Params: the fields {', '.join(taken)} are another kind's or shared")
+        fields |= own
     return namedtuple("ControllerParams", list(fields), module=__name__), fields
 
 
