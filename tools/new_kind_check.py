@@ -48,8 +48,8 @@ def new_kind(package: Path) -> list[str]:
     row = PD_ROW.replace('"pd"', '"pd_copy"').replace("control.pd", "control.pd_copy")
     interfaces.write_text(text.replace(PD_ROW, PD_ROW + row))
     return [
-        "added control/pd_copy.py: control/pd.py with pd_kp, pd_kd, config.pd. -> pd_copy_kp, pd_copy_kd, config.pd_copy.",
-        "added one row to interfaces.KIND_TABLE: pd's, with the name pd_copy and the module puma_contact.control.pd_copy",
+        "added control/pd_copy.py: control/pd.py with pd_kp, pd_kd, config.pd. renamed pd_copy_kp, ...",
+        "added one row to interfaces.KIND_TABLE: pd's, named pd_copy, with the module puma_contact.control.pd_copy",
     ]
 
 
@@ -93,9 +93,7 @@ def main(argv: list[str]) -> int:
             np.array_equal(copy_arrays[k], pd_arrays[k]) for k in pd_arrays
         )
         ticks = len(pd_arrays["t"])
-        print(
-            f"run --set controller=pd_copy --duration {duration:g}: {copy_summary[1] if len(copy_summary) > 1 else ''}"
-        )
+        print(f"run --set controller=pd_copy --duration {duration:g}: " + "; ".join(copy_summary[:2]))
         print(f"summary of pd_copy == summary of pd: {same_summary} ({len(pd_summary)} lines)")
         print(f"recorded arrays np.array_equal: {same_arrays} ({len(pd_arrays)} arrays, {ticks} ticks)")
         if not same_summary:
