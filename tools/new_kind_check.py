@@ -93,7 +93,7 @@ def main(argv: list[str]) -> int:
             np.array_equal(copy_arrays[k], pd_arrays[k]) for k in pd_arrays
         )
         ticks = len(pd_arrays["t"])
-        print(f"run --set controller=pd_copy --duration {duration:g}: " + "; ".join(copy_summary[:2]))
+        print("\n".join(line.replace("KIND", "pd_copy") for line in copy_summary[:2]))  # its run: and status: lines
         print(f"summary of pd_copy == summary of pd: {same_summary} ({len(pd_summary)} lines)")
         print(f"recorded arrays np.array_equal: {same_arrays} ({len(pd_arrays)} arrays, {ticks} ticks)")
         if not same_summary:

@@ -6,6 +6,7 @@ compiled dispatch are derived from it."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import get_type_hints
 
 import numpy as np
@@ -37,23 +38,26 @@ def test_every_kind_has_one_row_in_id_order():
     assert [m.__name__ for m in compiled.MODULES] == [row.module for row in KIND_TABLE]
 
 
-def chain(function) -> list[tuple[int, object]]:
-    """(kind id, function) of each link of a generated dispatch chain, in the order it tests them."""
-    links = []
-    while function.py_func.__globals__ is not vars(compiled):  # a link's globals are its own
-        names_ = function.py_func.__globals__
-        links.append((names_["KIND"], names_["THIS"]))
-        function = names_["REST"]
-    return links
+def dispatched(function) -> list[tuple[int | None, object]]:
+    """(kind id, function) that a generated dispatch calls, in the order it tests the ids,
+    then (None, the function it calls for any other id)."""
+    names_ = function.py_func.__globals__
+    source = compiled.SOURCES[next(k for k in compiled.SOURCES if function.py_func.__name__ == f"kind_{k}")]
+    ids = [int(line.split("==")[1].split(":")[0]) for line in source.splitlines() if "==" in line]
+    assert [f"THIS_{kind}" for kind in ids] == [k for k in names_ if k.startswith("THIS_")]
+    return [(kind, names_[f"THIS_{kind}"]) for kind in ids] + [(None, names_["END"])]
 
 
 def test_the_dispatch_calls_each_kinds_functions_in_table_order():
-    modules = compiled.MODULES
-    assert chain(compiled.kind_law) == [(i, m.law) for i, m in enumerate(modules)]
-    assert chain(compiled.kind_advance) == [(i, m.advance) for i, m in enumerate(modules) if hasattr(m, "advance")]
-    internals = [(i, getattr(m, "write_internals", compiled._shared_internals)) for i, m in enumerate(modules)]
-    assert chain(compiled.kind_internals) == internals
-    assert all(hasattr(m, "write_internals") == hasattr(m, "INTERNALS") for m in modules)
+    modules = list(enumerate(compiled.MODULES))
+    assert dispatched(compiled.kind_law) == [(i, m.law) for i, m in modules] + [(None, compiled._no_law)]
+    advance = [(i, m.advance) for i, m in modules if hasattr(m, "advance")]
+    assert dispatched(compiled.kind_advance) == [*advance, (None, compiled._no_advance)]
+    internals = [(i, m.write_internals) for i, m in modules if hasattr(m, "write_internals")]
+    assert dispatched(compiled.kind_internals) == [*internals, (None, compiled._shared_internals)]
+    assert [i for i, _ in internals] == [0, 2]  # ARHFPC's and SMC's; PD and backstepping record the shared ones
+    assert all(hasattr(m, "write_internals") == hasattr(m, "INTERNALS") for _, m in modules)
+    assert "ControllerKind" not in Path(compiled.__file__).read_text()  # no kind is named in the tick
 
 
 def test_controller_params_are_the_shared_fields_then_each_kinds_own_in_table_order():
@@ -65,7 +69,7 @@ def test_controller_params_are_the_shared_fields_then_each_kinds_own_in_table_or
 def test_a_field_two_kinds_declare_is_refused(monkeypatch):
     pd = KIND_TABLE[1]
     monkeypatch.setattr(state, "KIND_TABLE", (pd, pd._replace(name="pd_again")))
-    with pytest.raises(TypeError, match="puma_contact.control.pd.Params: the fields pd_kd, pd_kp are another"):
+    with pytest.raises(TypeError, match=r"puma_contact\.control\.pd\.Params: the fields pd_kd, pd_kp are another"):
         state._params_type.__wrapped__()
 
 

@@ -34,15 +34,14 @@ QUOTES = quotes((ROOT / "docs" / "architecture.md").read_text())
 
 
 def test_the_worked_example_quotes_every_place_a_kind_is_declared():
+    """A kind is its module and its row (issue 23): the example quotes the whole module."""
     assert {path for path, _ in QUOTES} >= {
         "src/puma_contact/interfaces.py",
         "src/puma_contact/control/pd.py",
-        "src/puma_contact/control/kinds.py",
         "src/puma_contact/control/compiled.py",
-        "src/puma_contact/control/state.py",
-        "experiments/defaults.toml",
-        "experiments/search_space.toml",
     }
+    module = [body for path, body in QUOTES if path == "src/puma_contact/control/pd.py"]
+    assert module == [(ROOT / "src/puma_contact/control/pd.py").read_text()]
 
 
 @pytest.mark.parametrize(("path", "body"), QUOTES, ids=[p for p, _ in QUOTES])

@@ -5,14 +5,12 @@ loop (loop.py) both call.
 measured state, position error (14), x1~' from the measured position's rate, force loop
 (41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
 the states once the saturated torque is known; `controller_internals` writes the record's
-internals. Each calls the kind's function through a chain generated from
-`interfaces.KIND_TABLE` (`_chain`), so no kind is named here.
+internals. Each calls the kind's function through a dispatch generated from
+`interfaces.KIND_TABLE` (`_dispatch`), so no kind is named here.
 """
 
 from __future__ import annotations
 
-import types
-from collections.abc import Callable
 from importlib import import_module
 from typing import Any
 
@@ -106,74 +104,48 @@ def hybrid_sum(st: ControllerState, out: np.ndarray) -> np.ndarray:
     return out
 
 
-# The names a link of a chain calls; each copy of a template binds them to one row's (`_chain`).
-KIND: int = -1
-THIS: Any = None
-REST: Any = None
-
-
-def _law_link(fns, nom, par, st, q, qd, qd_d, qdd_d):  # a template
-    if par.kind == KIND:
-        THIS(fns, nom, par, st, q, qd, qd_d, qdd_d)
-    else:
-        REST(fns, nom, par, st, q, qd, qd_d, qdd_d)
-
-
-def _advance_link(fns, nom, par, st, applied):  # a template
-    if par.kind == KIND:
-        THIS(fns, nom, par, st, applied)
-    else:
-        REST(fns, nom, par, st, applied)
-
-
-def _internals_link(par, st, out):  # a template
-    if par.kind == KIND:
-        THIS(par, st, out)
-    else:
-        REST(par, st, out)
-
-
 @njit(cache=True, inline="always")
 def _no_law(fns, nom, par, st, q, qd, qd_d, qdd_d):
-    """The end of a chain: no kind has this id, or none after the ones tested has the function."""
+    """The end of the law's dispatch: no kind has this id."""
 
 
 @njit(cache=True, inline="always")
 def _no_advance(fns, nom, par, st, applied):
-    """The end of a chain (as `_no_law`)."""
-
-
-@njit(cache=True, inline="always")
-def _no_internals(par, st, out):
-    """The end of a chain (as `_no_law`)."""
+    """The end of the advance's dispatch: a kind with no states of its own to step."""
 
 
 @njit(cache=True, inline="always")
 def _shared_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
-    """The internals of a kind whose module declares none: SHARED_INTERNALS."""
+    """The end of the internals' dispatch: a kind whose module declares none records SHARED_INTERNALS."""
     shared_internals(st, out)
 
 
-def _chain(template: Callable[..., None], end: Any, function: str, default: Any = None) -> Any:
-    """One njit function that calls, for the kind of `par.kind`, that kind module's `function`
-    (or `default`): copies of `template`, one per row that has it, each testing its id and
-    else calling the next. numba inlines the whole chain into its caller, and caches each copy
-    under its own name (the cache's key holds every module's source)."""
-    rest = end
-    for kind, module in reversed(list(enumerate(MODULES))):
-        this = getattr(module, function, default)
-        if this is None:
-            continue
-        names = template.__globals__ | {"KIND": kind, "THIS": this, "REST": rest}
-        link = types.FunctionType(template.__code__, names, template.__name__)
-        link.__qualname__ = f"{template.__qualname__}_{KIND_TABLE[kind].name}"  # its cache file's name
-        rest = njit(cache=True, inline="always")(link)
-    return rest
+def _dispatch(function: str, params: str, end: Any) -> Any:
+    """The njit function `kind_FUNCTION(params)`: for `par.kind`, its kind module's `function`,
+    or `end` for a kind without one. Its source (SOURCES) is generated from the table, an
+    if/elif on the ids as a hand-written dispatch would be, and compiled as this file's, so
+    numba caches it here (the cache's key holds every module's source) and inlines it and the
+    kinds' functions into the caller. (A chain of one small function per row, each testing one
+    id, compiled the loop measurably slower: each link is one more inlining.)"""
+    rows = [(kind, getattr(module, function)) for kind, module in enumerate(MODULES) if hasattr(module, function)]
+    name = f"kind_{function}"
+    lines = [f"def {name}({params}):"]
+    for n, (kind, _) in enumerate(rows):
+        lines += [
+            f"    {'elif' if n else 'if'} par.kind == {kind}:  # {KIND_TABLE[kind].name}",
+            f"        THIS_{kind}({params})",
+        ]
+    lines += ["    else:", f"        END({params})"]
+    SOURCES[function] = "\n".join(lines) + "\n"
+    names = {"__name__": __name__, "END": end} | {f"THIS_{kind}": this for kind, this in rows}
+    exec(compile(SOURCES[function], __file__, "exec"), names)  # our own text, from the table
+    return njit(cache=True, inline="always")(names[name])
 
 
-kind_law = _chain(_law_link, _no_law, "law")
-kind_advance = _chain(_advance_link, _no_advance, "advance")
-kind_internals = _chain(_internals_link, _no_internals, "write_internals", _shared_internals)
+SOURCES: dict[str, str] = {}  # the generated dispatch functions' source, by function
+kind_law = _dispatch("law", "fns, nom, par, st, q, qd, qd_d, qdd_d", _no_law)
+kind_advance = _dispatch("advance", "fns, nom, par, st, applied", _no_advance)
+kind_internals = _dispatch("write_internals", "par, st, out", _shared_internals)
 
 
 @njit(cache=True, inline="always")
