@@ -1,14 +1,15 @@
 """What crosses the layers: the measurement a controller sees, the fault that ends a run, the
 stop request of a signal, the contract of a sink (a recorder or viewer of blocks of record
-rows) with the status it is closed with, and the settings' named choices that the compiled
-code reads as numbers.
+rows) with the status it is closed with, the table of the built-in controller kinds
+(`KIND_TABLE`), and the settings' named choices that the compiled code reads as numbers.
 
 They live below the plant, the controllers and the recorders, so that a controller needs no
 import of the plant to read its sensors, and a recorder or viewer none of the loop to stop.
 Each choice's names and codes are declared once: `settings.CHOICES` takes the names
 (`names`), the compiled code compares the codes (numba reads an `IntEnum` member as an
-integer constant), and control/kinds.py gives each `ControllerKind` its class, internals,
-parameters and gains.
+integer constant). A controller kind is its row of `KIND_TABLE` and the module it names:
+`ControllerKind` is made from the table, settings.py makes the kinds' sections, defaults,
+signs and search ranges from their gains, and control/ the rest from their modules.
 """
 
 from __future__ import annotations

@@ -3,8 +3,9 @@
 Resolution order: defaults.toml, then scenarioN.toml, then the ARHFPC preset
 (presets/NAME.toml, chosen by the `preset` setting), then the experiment file of
 `--config NAME|PATH` (the `config` setting), then `--set key=value` overrides
-(dotted keys for nested tables). defaults.toml plus presets/paper.toml is the schema: a key
-they do not have is unknown, and a value must have the type of its default (an integer is
+(dotted keys for nested tables). defaults.toml, the controller kinds' gains declared with a
+default (interfaces.KIND_TABLE) and presets/paper.toml are the schema: a key they do not
+have is unknown, and a value must have the type of its default (an integer is
 accepted where a float is expected). Every preset defines the same keys as the paper's.
 """
 

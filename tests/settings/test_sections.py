@@ -10,7 +10,7 @@ import pytest
 
 from puma_contact.experiment.loop import Experiment
 from puma_contact.interfaces import ControllerKind, names
-from puma_contact.settings import GAIN_TABLES, SECTIONS, ControlSettings, control_settings, resolve, section
+from puma_contact.settings import GAIN_TABLES, ControlSettings, control_settings, resolve, section
 
 SECTIONS = get_type_hints(ControlSettings)
 
