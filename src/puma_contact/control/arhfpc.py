@@ -4,29 +4,32 @@ Per tick (EXPERIMENT.md section 7): x1~ (14), virtual control (16), command filt
 x2~ (19), RBF network (10)-(12), position law (24), ADS (26)-(27), observer (31), fuzzy PI
 force loop (42)-(45), hybrid sum (46). States advance once per tick after the saturated
 torque is known: the filter exactly, the ADS linearly implicitly, the rest by forward Euler.
-The tick itself is `arhfpc_position_law` and `arhfpc_advance`, called by
-control/compiled.py.
+The tick itself is `law`, `advance` and `write_internals`, which control/compiled.py calls
+for this kind.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from puma_contact.control.parts.filters import filter_decay, filter_rate, low_pass_filter
-from puma_contact.control.parts.linalg import matvec, solve3
+from puma_contact.control.parts.linalg import matvec, put, solve3
 from puma_contact.control.parts.observers import disturbance_observer, mdo_rate, observer_signal, standard_rate
 from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_features
 from puma_contact.control.parts.saturation import auxiliary_saturation_system
 from puma_contact.control.state import (
     FILTER_STARTED,
+    FORCE_CMD,
+    KI,
+    KP,
     MEASURED,
     OBSERVER_STARTED,
-    ControllerParams,
     ControllerState,
     W,
+    internal_offsets,
     rbf_input_scale,
 )
 from puma_contact.interfaces import Observer
@@ -34,6 +37,9 @@ from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
+
+if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
+    from puma_contact.control.state import ControllerParams
 
 INTERNALS = (
     ("x1_err", 3),
@@ -49,6 +55,26 @@ INTERNALS = (
     ("network", 3),
     ("basis_max", 1),
 )
+AT = internal_offsets(INTERNALS)
+
+
+class Params(NamedTuple):
+    """ARHFPC's own fields of `ControllerParams` (Table 1); its fuzzy force loop's are shared."""
+
+    k0: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    ka: np.ndarray
+    t0: float
+    decay: float  # exp(-T / T0) of the command filter (18)
+    omega: float
+    observer: int  # a interfaces.Observer
+    observer_gain: np.ndarray
+    centres: np.ndarray  # (l,) RBF centres on the diagonal
+    rbf_scale: np.ndarray  # (12,) multiplies Z = [q, q', v, v'] before the basis (1 when raw, D20)
+    rbf_width: float
+    adaptation_gain: float
+    leakage: float
 
 
 def params(config: ControlSettings) -> dict[str, Any]:
@@ -116,7 +142,7 @@ def position_law(
 
 
 @njit(cache=True, inline="always")
-def arhfpc_position_law(
+def law(
     fns: MjFunctions,
     nom: NominalArrays,
     par: ControllerParams,
@@ -167,7 +193,7 @@ def arhfpc_position_law(
 
 
 @njit(cache=True, inline="always")
-def arhfpc_advance(
+def advance(
     fns: MjFunctions,
     nom: NominalArrays,
     par: ControllerParams,
@@ -205,3 +231,25 @@ def arhfpc_advance(
     for i in range(3):
         st.delta[i] += par.period * rate[i]
     low_pass_filter(st.v_state, st.alpha, par.decay, st.v_state)
+
+
+@njit(cache=True, inline="always")
+def write_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """INTERNALS into `out`, each group where INTERNALS puts it."""
+    put(out, AT.x1_err, st.x1_err)
+    put(out, AT.x2_err, st.x2_err)
+    put(out, AT.v, st.v)
+    put(out, AT.d_hat, st.d_hat)
+    put(out, AT.theta, st.theta)
+    for i in range(3):
+        total = 0.0
+        for w in st.weights[i]:
+            total += w * w
+        out[AT.w_norm + i] = np.sqrt(total)
+    out[AT.kp] = st.force[KP]
+    out[AT.ki] = st.force[KI]
+    out[AT.force_cmd] = st.force[FORCE_CMD]
+    for i in range(3):
+        out[AT.tau_a + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
+    put(out, AT.network, st.network)
+    out[AT.basis_max] = st.features.max()

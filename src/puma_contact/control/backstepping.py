@@ -2,12 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
+from puma_contact.control.state import ControllerState, W
+from puma_contact.robot.mjc import MjFunctions
+from puma_contact.robot.model import NominalArrays
+from puma_contact.robot.nominal import nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
+
+if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
+    from puma_contact.control.state import ControllerParams
+
+
+class Params(NamedTuple):
+    """Backstepping's own fields of `ControllerParams`."""
+
+    kb1: np.ndarray  # (63)
+    kb2: np.ndarray
 
 
 @njit(cache=True)
@@ -46,6 +60,22 @@ def backstepping_law(
             + kb2[i] * qd_d[i]
         )
     return out
+
+
+@njit(cache=True, inline="always")
+def law(
+    fns: MjFunctions,
+    nom: NominalArrays,
+    par: ControllerParams,
+    st: ControllerState,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qd_d: np.ndarray,
+    qdd_d: np.ndarray,
+) -> None:
+    """The kind's position law, into st.tau_cmd: (63) with C0 at the measured q'."""
+    coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
+    backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
 
 
 def params(config: ControlSettings) -> dict[str, Any]:

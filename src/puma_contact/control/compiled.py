@@ -4,22 +4,21 @@ loop (loop.py) both call.
 `controller_compute` is the shared part of every hybrid controller (nominal model at the
 measured state, position error (14), x1~' from the measured position's rate, force loop
 (41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
-the states once the saturated torque is known.
+the states once the saturated torque is known; `controller_internals` writes the record's
+internals. Each calls the kind's function through a dispatch generated from
+`interfaces.KIND_TABLE` (`_dispatch`), so no kind is named here.
 """
 
 from __future__ import annotations
 
+from importlib import import_module
+from typing import Any
+
 import numpy as np
 from numba import njit
 
-from puma_contact.control import arhfpc, smc
-from puma_contact.control.arhfpc import arhfpc_advance, arhfpc_position_law
-from puma_contact.control.backstepping import backstepping_law
 from puma_contact.control.parts.force import fuzzy_gains, integrate_error, pi_force
-from puma_contact.control.parts.hybrid import force_torque, position_error
-from puma_contact.control.parts.linalg import put
-from puma_contact.control.pd import pd_law
-from puma_contact.control.smc import sliding_surface, smc_law
+from puma_contact.control.parts.hybrid import force_torque, position_error, shared_internals
 from puma_contact.control.state import (
     ERROR,
     FIRST,
@@ -30,21 +29,17 @@ from puma_contact.control.state import (
     KP,
     MEASURED,
     PREV_ERROR,
-    SHARED_INTERNALS,
     ControllerParams,
     ControllerState,
-    W,
-    internal_offsets,
 )
-from puma_contact.interfaces import ControllerKind
+from puma_contact.interfaces import KIND_TABLE
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
-from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd, nominal_update
+from puma_contact.robot.nominal import nominal_update
 
-# Where each internal group starts in a kind's internals row, from its declared groups.
-ARHFPC_AT = internal_offsets(arhfpc.INTERNALS)
-SHARED_AT = internal_offsets(SHARED_INTERNALS)
-SMC_AT = internal_offsets(smc.INTERNALS)
+# Each kind's module, in id order: its `law`, and, if it has them, `advance` and
+# `write_internals` (with `INTERNALS`).
+MODULES = tuple(import_module(row.module) for row in KIND_TABLE)
 
 
 @njit(cache=True, inline="always")
@@ -110,6 +105,50 @@ def hybrid_sum(st: ControllerState, out: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
+def _no_law(fns, nom, par, st, q, qd, qd_d, qdd_d):
+    """The end of the law's dispatch: no kind has this id."""
+
+
+@njit(cache=True, inline="always")
+def _no_advance(fns, nom, par, st, applied):
+    """The end of the advance's dispatch: a kind with no states of its own to step."""
+
+
+@njit(cache=True, inline="always")
+def _shared_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
+    """The end of the internals' dispatch: a kind whose module declares none records SHARED_INTERNALS."""
+    shared_internals(st, out)
+
+
+def _dispatch(function: str, params: str, end: Any) -> Any:
+    """The njit function `kind_FUNCTION(params)`: for `par.kind`, its kind module's `function`,
+    or `end` for a kind without one. Its source (SOURCES) is generated from the table, an
+    if/elif on the ids as a hand-written dispatch would be, and compiled as this file's, so
+    numba caches it here (the cache's key holds every module's source) and inlines it and the
+    kinds' functions into the caller. (A chain of one small function per row, each testing one
+    id, compiled the loop measurably slower: each link is one more inlining.)"""
+    rows = [(kind, getattr(module, function)) for kind, module in enumerate(MODULES) if hasattr(module, function)]
+    name = f"kind_{function}"
+    lines = [f"def {name}({params}):"]
+    for n, (kind, _) in enumerate(rows):
+        lines += [
+            f"    {'elif' if n else 'if'} par.kind == {kind}:  # {KIND_TABLE[kind].name}",
+            f"        THIS_{kind}({params})",
+        ]
+    lines += ["    else:", f"        END({params})"]
+    SOURCES[function] = "\n".join(lines) + "\n"
+    names = {"__name__": __name__, "END": end} | {f"THIS_{kind}": this for kind, this in rows}
+    exec(compile(SOURCES[function], __file__, "exec"), names)  # our own text, from the table
+    return njit(cache=True, inline="always")(names[name])
+
+
+SOURCES: dict[str, str] = {}  # the generated dispatch functions' source, by function
+kind_law = _dispatch("law", "fns, nom, par, st, q, qd, qd_d, qdd_d", _no_law)
+kind_advance = _dispatch("advance", "fns, nom, par, st, applied", _no_advance)
+kind_internals = _dispatch("write_internals", "par, st, out", _shared_internals)
+
+
+@njit(cache=True, inline="always")
 def controller_compute(
     fns: MjFunctions,
     nom: NominalArrays,
@@ -127,20 +166,7 @@ def controller_compute(
 ) -> np.ndarray:
     """The commanded torque of this tick (before saturation), into `out`."""
     hybrid_begin(fns, nom, par, st, q, qd, force, q_d, qd_d, tcp_d, force_d)
-    if par.kind == ControllerKind.arhfpc:
-        arhfpc_position_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
-    elif par.kind == ControllerKind.pd:
-        pd_law(st.x1_err, st.x1_err_rate, par.pd_kp, par.pd_kd, st.tau_cmd)
-    elif par.kind == ControllerKind.smc:
-        sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
-        x2_minus_s = st.work[W.x2_minus_s]
-        for i in range(3):
-            x2_minus_s[i] = qd[i] - st.s[i]
-        coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[W.coriolis])
-        smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
-    else:
-        coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
-        backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
+    kind_law(fns, nom, par, st, q, qd, qd_d, qdd_d)
     return hybrid_sum(st, out)
 
 
@@ -153,8 +179,7 @@ def controller_advance(
     applied: np.ndarray,
 ) -> None:
     """Step the states over one control period, told the saturated torque."""
-    if par.kind == ControllerKind.arhfpc:
-        arhfpc_advance(fns, nom, par, st, applied)
+    kind_advance(fns, nom, par, st, applied)
     st.flags[FIRST] = 0.0
     saturated = False
     for i in range(applied.size):
@@ -165,30 +190,4 @@ def controller_advance(
 @njit(cache=True, inline="always")
 def controller_internals(par: ControllerParams, st: ControllerState, out: np.ndarray) -> None:
     """Write this tick's internals into `out`, each group where the kind's INTERNALS put it."""
-    if par.kind == ControllerKind.arhfpc:
-        a = ARHFPC_AT
-        put(out, a.x1_err, st.x1_err)
-        put(out, a.x2_err, st.x2_err)
-        put(out, a.v, st.v)
-        put(out, a.d_hat, st.d_hat)
-        put(out, a.theta, st.theta)
-        for i in range(3):
-            total = 0.0
-            for w in st.weights[i]:
-                total += w * w
-            out[a.w_norm + i] = np.sqrt(total)
-        out[a.kp] = st.force[KP]
-        out[a.ki] = st.force[KI]
-        out[a.force_cmd] = st.force[FORCE_CMD]
-        for i in range(3):
-            out[a.tau_a + i] = par.ka[i] * st.theta[i]  # tau_a of (27), for the next tick
-        put(out, a.network, st.network)
-        out[a.basis_max] = st.features.max()
-    else:
-        b = SHARED_AT
-        put(out, b.x1_err, st.x1_err)
-        put(out, b.x1_err_rate, st.x1_err_rate)
-        out[b.force_cmd] = st.force[FORCE_CMD]
-        out[b.force_integral] = st.force[INTEGRAL]
-        if par.kind == ControllerKind.smc:
-            put(out, SMC_AT.s, st.s)
+    kind_internals(par, st, out)
