@@ -25,15 +25,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-PD_ROW = """    KindSpec(
-        "pd",
-        "puma_contact.control.pd",
-        "(61)",
-        (Gain("kp", 200.0, tune=True), Gain("kd", 150.0, tune=True)),
-        model_free=True,  # (61): -kp x1~ - kd x1~', no gravity compensation
-        tune_also=FIXED_PI,
-    ),
-"""
+PD_ROW_START = '    KindSpec(\n        "pd",\n'  # pd's row in interfaces.KIND_TABLE, copied from there
+ROW_END = "\n    ),\n"
 
 
 def new_kind(package: Path) -> list[str]:
@@ -43,10 +36,12 @@ def new_kind(package: Path) -> list[str]:
     (package / "control" / "pd_copy.py").write_text(module)
     interfaces = package / "interfaces.py"
     text = interfaces.read_text()
-    if PD_ROW not in text:
-        raise SystemExit("interfaces.py no longer holds pd's row as this script knows it: update PD_ROW")
-    row = PD_ROW.replace('"pd"', '"pd_copy"').replace("control.pd", "control.pd_copy")
-    interfaces.write_text(text.replace(PD_ROW, PD_ROW + row))
+    if PD_ROW_START not in text:
+        raise SystemExit("interfaces.py no longer starts pd's row as this script knows it: update PD_ROW_START")
+    start = text.index(PD_ROW_START)
+    end = text.index(ROW_END, start) + len(ROW_END)
+    row = text[start:end].replace('"pd"', '"pd_copy"').replace("control.pd", "control.pd_copy")
+    interfaces.write_text(text[:end] + row + text[end:])
     return [
         "added control/pd_copy.py: control/pd.py with pd_kp, pd_kd, config.pd. renamed pd_copy_kp, ...",
         "added one row to interfaces.KIND_TABLE: pd's, named pd_copy, with the module puma_contact.control.pd_copy",
