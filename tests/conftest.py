@@ -140,6 +140,16 @@ def _gl_problem() -> str | None:
     return None
 
 
+@pytest.fixture(scope="module")
+def short_recording(tmp_path_factory) -> Path:
+    """A finished 0.3 s recording (no mismatched disturbance), made once per module, for the
+    tests that damage or cut copies of it."""
+    folder = tmp_path_factory.mktemp("short")
+    proc = cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder / "run.mcap"
+
+
 @pytest.fixture
 def needs_gl() -> None:
     """For tests that draw frames. A machine without a headless GL driver (a fresh one may have

@@ -350,14 +350,6 @@ def test_rerun_serve_on_a_port_in_use_is_one_line_and_exit_2(tmp_path, wait):
 # ============================================================ 7. flipped bits in a chunk
 
 
-@pytest.fixture(scope="module")
-def short_recording(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("crc")
-    proc = cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
-    assert proc.returncode == 0, proc.stderr
-    return folder / "run.mcap"
-
-
 @pytest.mark.parametrize("where", [0.2, 0.4, 0.6, 0.8])
 def test_a_flipped_bit_in_a_chunk_is_one_line_and_exit_2(short_recording, tmp_path, where):
     """Item 7: 3 of 4 single-bit flips replayed as 'run completed', exit 0, changed values."""

@@ -3,27 +3,15 @@ damage, whatever byte was hit; only where its recorder said a write failed may a
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import pytest
-from conftest import cli
 from mcap_files import chunk_data_span
 
 from puma_contact.recording.readback import RecordingError, read_recording
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("flips")
-    proc = cli("run", "--duration", "0.3", "--set", "d_scale=0", "--out", str(folder / "run.mcap"), cwd=folder)
-    assert proc.returncode == 0, proc.stderr
-    return folder / "run.mcap"
-
-
-def test_every_flipped_bit_in_a_finished_recording_is_damage(recording, tmp_path):
+def test_every_flipped_bit_in_a_finished_recording_is_damage(short_recording, tmp_path):
     """Before, a flip that left the chunk undecompressable read as a file cut there (no status,
     'recovered ... from a truncated recording', exit 0): 31 of these 117 flips."""
-    data = recording.read_bytes()
+    data = short_recording.read_bytes()
     start, size = chunk_data_span(data)
     damaged, missed = tmp_path / "damaged.mcap", []
     for k in range(0, size, 7):
@@ -39,8 +27,8 @@ def test_every_flipped_bit_in_a_finished_recording_is_damage(recording, tmp_path
     assert missed == [], f"{len(missed)} of {len(range(0, size, 7))} flips read as no damage"
 
 
-def test_a_recording_cut_short_still_reads_up_to_the_cut(recording, tmp_path):
-    data = recording.read_bytes()
+def test_a_recording_cut_short_still_reads_up_to_the_cut(short_recording, tmp_path):
+    data = short_recording.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) - 100])  # the summary and footer gone: a killed run
     rec = read_recording(cut)
