@@ -45,6 +45,25 @@ def communicate_or_dump(proc: subprocess.Popen, timeout: float) -> tuple[str, st
         raise AssertionError(f"still running after {timeout} s; its threads:\n{str(err)[-6000:]}") from None
 
 
+def dumping_run(*args: str, cwd: Path) -> subprocess.Popen:
+    """`puma-contact ARGS` as a process of its own, with text pipes and DUMPING_ENV."""
+    return subprocess.Popen(
+        cli_args(*args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=DUMPING_ENV
+    )
+
+
+def join_as_viewer(port: int, save: Path, client_port: int) -> subprocess.Popen:
+    """The real `rerun` binary joining the stream served on `port` as a client, saving what it
+    gets to `save`; it stops when the stream disconnects."""
+    return subprocess.Popen(
+        [RERUN_EXE, f"rerun+http://{LOCALHOST}:{port}/proxy", "--save", str(save)]
+        + ["--bind", LOCALHOST, "--port", str(client_port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+
+
 cli = cli_process  # Rerun's SDK keeps process-wide state (its recordings and threads): a process per command
 
 

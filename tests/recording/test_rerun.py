@@ -18,14 +18,15 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from rerun_helpers import (
-    DUMPING_ENV,
     RERUN_EXE,
     HeadlessServer,
     Rrd,
     cli,
     cli_args,
     communicate_or_dump,
+    dumping_run,
     free_port,
+    join_as_viewer,
     wait_for_port,
     wait_until_stable,
 )
@@ -289,33 +290,14 @@ def test_rerun_serve_delivers_the_run_to_a_client(work):
     """`--rerun-serve P`: the real rerun binary joins as a client (`rerun URL --save`) while the
     run is going and gets the whole stream, history included."""
     port, client_port = free_port(), free_port()
-    run = subprocess.Popen(
-        # 4 physics steps per tick so that the client has time to join
-        cli_args("run", "--duration", "2", "--dt", "0.00025", "--out", "S.mcap", "--rerun-serve", str(port)),
-        cwd=work,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=DUMPING_ENV,
+    # 4 physics steps per tick so that the client has time to join
+    run = dumping_run(
+        "run", "--duration", "2", "--dt", "0.00025", "--out", "S.mcap", "--rerun-serve", str(port), cwd=work
     )
     client = None
     try:
         wait_for_port(port, run, timeout=120)  # the start (imports) took 20 s with both cores busy
-        client = subprocess.Popen(
-            [
-                RERUN_EXE,
-                f"rerun+http://127.0.0.1:{port}/proxy",
-                "--save",
-                str(work / "S.rrd"),
-                "--bind",
-                "127.0.0.1",
-                "--port",
-                str(client_port),
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
+        client = join_as_viewer(port, work / "S.rrd", client_port)
         out, err = communicate_or_dump(run, timeout=240)  # a bound for a stall, not the run's time (0.5 s)
         assert run.returncode == 0, err[-2000:]
         assert "status: completed" in out

@@ -5,11 +5,9 @@ The bound is `--rerun-serve-memory` (256 MiB by default). Here it is set small, 
 
 from __future__ import annotations
 
-import subprocess
-
 import numpy as np
 import pytest
-from rerun_helpers import DUMPING_ENV, RERUN_EXE, Rrd, cli_args, communicate_or_dump, free_port, wait_for_port
+from rerun_helpers import Rrd, communicate_or_dump, dumping_run, free_port, join_as_viewer, wait_for_port
 
 EXIT_USAGE = 2
 MS = 1_000_000  # ns
@@ -25,14 +23,7 @@ def test_a_late_viewer_gets_only_what_the_memory_bound_keeps(work):
     # 20 s at 4 physics steps a tick: the stream outgrows 2 MiB (about 0.5 MB per simulated
     # second) well before the viewer joins, at 60 %, and the run has seconds left for it to.
     args = ["run", "--duration", "20", "--dt", "0.00025", "--set", "d_scale=0", "--out", "M.mcap"]
-    run = subprocess.Popen(
-        cli_args(*args, "--rerun-serve", str(port), "--rerun-serve-memory", "2"),
-        cwd=work,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=DUMPING_ENV,
-    )
+    run = dumping_run(*args, "--rerun-serve", str(port), "--rerun-serve-memory", "2", cwd=work)
     client = None
     try:
         wait_for_port(port, run, timeout=120)
@@ -40,13 +31,7 @@ def test_a_late_viewer_gets_only_what_the_memory_bound_keeps(work):
             if line.startswith("progress: 60 %"):
                 break
         late = work / "late.rrd"
-        client = subprocess.Popen(
-            [RERUN_EXE, f"rerun+http://127.0.0.1:{port}/proxy", "--save", str(late)]
-            + ["--bind", "127.0.0.1", "--port", str(client_port)],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
+        client = join_as_viewer(port, late, client_port)
         out, err = communicate_or_dump(run, timeout=240)
         assert run.returncode == 0 and "status: completed" in out, err[-2000:]
         client.communicate(timeout=60)  # it stops when the stream disconnects
