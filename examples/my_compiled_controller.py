@@ -76,7 +76,7 @@ class GravityPDCompiled(CompiledPlugin):
 
     @staticmethod
     def make_state(params: ControllerParams) -> GravityState:
-        return GravityState(new_state(0), np.zeros(3))
+        return GravityState(new_state(params), np.zeros(3))
 
     @staticmethod
     def reset_state(st: GravityState, par: ControllerParams) -> None:

@@ -13,10 +13,19 @@ import numpy as np
 import pytest
 
 from puma_contact import plugins
-from puma_contact.control import CONTROLLERS, compiled, make_controller, state
+from puma_contact.control import CONTROLLERS, arhfpc, compiled, make_controller, smc, state
 from puma_contact.control.kinds import KINDS
 from puma_contact.control.parts.saturation import saturate
-from puma_contact.control.state import FORCE_CMD, INTEGRAL, KI, KP, ControllerParams, SharedParams
+from puma_contact.control.state import (
+    FORCE_CMD,
+    INTEGRAL,
+    KI,
+    KP,
+    ControllerParams,
+    ControllerState,
+    SharedParams,
+    SharedState,
+)
 from puma_contact.interfaces import KIND_TABLE, TUNE_RANGE, ControllerKind, Measurement, names
 from puma_contact.recording.signals import Layout
 from puma_contact.settings import (
@@ -66,11 +75,32 @@ def test_controller_params_are_the_shared_fields_then_each_kinds_own_in_table_or
     assert ControllerParams.__module__ == "puma_contact.control.state"
 
 
-def test_a_field_two_kinds_declare_is_refused(monkeypatch):
-    pd = KIND_TABLE[1]
-    monkeypatch.setattr(state, "KIND_TABLE", (pd, pd._replace(name="pd_again")))
-    with pytest.raises(TypeError, match=r"puma_contact\.control\.pd\.Params: the fields pd_kd, pd_kp are another"):
-        state._params_type.__wrapped__()
+def test_controller_state_is_the_shared_fields_then_each_kinds_own_in_table_order():
+    own = [field for module in compiled.MODULES if hasattr(module, "State") for field in module.State._fields]
+    assert ControllerState._fields == SharedState._fields + tuple(own)
+    assert "s" in own and "weights" in own  # SMC's and ARHFPC's states are their own, not shared
+    assert not {"s", "weights", "alpha"} & set(SharedState._fields)
+
+
+@pytest.mark.parametrize(("name", "nodes"), [("arhfpc", 5), ("pd", 0)])
+def test_a_states_shape_is_its_annotation(name, nodes):
+    """ARHFPC's network state is (joints, RBF nodes); a baseline has no nodes, so it is empty."""
+    ctrl = make_controller(resolve(overrides={"controller": name, "arhfpc.rbf_nodes": 5}))
+    assert isinstance(ctrl.state, ControllerState)
+    assert ctrl.state.weights.shape == ctrl.state.weight_rate.shape == (3, nodes)
+    assert ctrl.state.features.shape == (nodes,)
+    assert ctrl.state.z.shape == (12,) and ctrl.state.x1_err.shape == (3,)
+    assert ctrl.state.arhfpc_work.shape == (len(arhfpc.W), 3) and ctrl.state.smc_work.shape == (len(smc.W), 3)
+    assert ctrl.state.flags.shape == (2,) and ctrl.state.force.shape == (7,)
+
+
+@pytest.mark.parametrize("record", ["Params", "State"])
+def test_a_field_two_kinds_declare_is_refused(monkeypatch, record):
+    smc = KIND_TABLE[2]
+    monkeypatch.setattr(state, "KIND_TABLE", (smc, smc._replace(name="smc_again")))
+    taken = {"Params": "ks1, ks2", "State": "s, smc_work"}[record]
+    with pytest.raises(TypeError, match=rf"puma_contact\.control\.smc\.{record}: the fields {taken} are another"):
+        state._record.__wrapped__(f"Controller{record}")
 
 
 @pytest.mark.parametrize("row", KIND_TABLE, ids=lambda row: row.name)

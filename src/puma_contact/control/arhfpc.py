@@ -10,7 +10,7 @@ for this kind.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Annotated, Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -20,26 +20,15 @@ from puma_contact.control.parts.linalg import matvec, put, solve3
 from puma_contact.control.parts.observers import disturbance_observer, mdo_rate, observer_signal, standard_rate
 from puma_contact.control.parts.rbf import adaptive_law, diagonal_centres, rbf_features
 from puma_contact.control.parts.saturation import auxiliary_saturation_system
-from puma_contact.control.state import (
-    FILTER_STARTED,
-    FORCE_CMD,
-    KI,
-    KP,
-    MEASURED,
-    OBSERVER_STARTED,
-    ControllerState,
-    W,
-    internal_offsets,
-    rbf_input_scale,
-)
+from puma_contact.control.state import FORCE_CMD, KI, KP, MEASURED, Joints, internal_offsets, rbf_input_scale, slots
 from puma_contact.interfaces import Observer
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis, nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
 
-if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
-    from puma_contact.control.state import ControllerParams
+if TYPE_CHECKING:  # built from the kinds' `Params` and `State`, this one's included
+    from puma_contact.control.state import ControllerParams, ControllerState
 
 INTERNALS = (
     ("x1_err", 3),
@@ -56,6 +45,11 @@ INTERNALS = (
     ("basis_max", 1),
 )
 AT = internal_offsets(INTERNALS)
+
+# Rows of State.arhfpc_work: the tick's intermediate 3-vectors, one row each (no meaning
+# between ticks): the position law's, then its advance's.
+W = slots(("signal", "v_dot", "coriolis_v", "inertia_v_dot", "tau_s", "delta_tau", "gamma", "psi_tau", "rate"))
+FILTER_STARTED, OBSERVER_STARTED = range(2)  # slots of State.started (1.0 = true)
 
 
 class Params(NamedTuple):
@@ -75,6 +69,28 @@ class Params(NamedTuple):
     rbf_width: float
     adaptation_gain: float
     leakage: float
+
+
+class State(NamedTuple):
+    """ARHFPC's own fields of `ControllerState`, each of its shape (`state.Joints`: one entry
+    per joint; "centres": one per RBF node)."""
+
+    started: Annotated[np.ndarray, 2]  # FILTER_STARTED, OBSERVER_STARTED
+    alpha: Joints  # virtual control (16)
+    v: Joints  # filter output of this tick (18)
+    v_state: Joints  # filter state, advanced
+    x2_err: Joints  # (19)
+    theta: Joints  # ADS (26)
+    delta: Joints  # observer state (31)
+    d_hat: Joints  # observer estimate (31)
+    qd: Joints  # q' of this tick
+    qdd_d: Joints  # x_d'' of this tick
+    weights: Annotated[np.ndarray, 3, "centres"]  # RBF weights (25)
+    features: Annotated[np.ndarray, "centres"]  # S(Z) of this tick
+    network: Joints  # W^T S(Z) of this tick
+    z: Annotated[np.ndarray, 12]  # the network's input Z = [q, q', v, v'] of this tick
+    weight_rate: Annotated[np.ndarray, 3, "centres"]  # W' of (25)
+    arhfpc_work: Annotated[np.ndarray, len(W), 3]  # the tick's intermediate vectors, rows W
 
 
 def params(config: ControlSettings) -> dict[str, Any]:
@@ -154,17 +170,17 @@ def law(
 ) -> None:
     """tau_c = tau_s + Ka theta (24), (27) of this tick into st.tau_cmd, from x1~ and x1~'
     already in `st`."""
-    w = st.work
+    w = st.arhfpc_work
     signal = observer_signal(par.observer, par.observer_gain, q, st.x1_err_rate, w[W.signal])
-    if st.flags[OBSERVER_STARTED] == 0.0:
+    if st.started[OBSERVER_STARTED] == 0.0:
         for i in range(3):
             st.delta[i] = -signal[i]
-        st.flags[OBSERVER_STARTED] = 1.0
+        st.started[OBSERVER_STARTED] = 1.0
     disturbance_observer(st.delta, signal, st.d_hat)
     virtual_control(st.x1_err, qd_d, st.d_hat, par.k1, st.alpha)
-    if st.flags[FILTER_STARTED] == 0.0:
+    if st.started[FILTER_STARTED] == 0.0:
         st.v_state[:] = st.alpha
-        st.flags[FILTER_STARTED] = 1.0
+        st.started[FILTER_STARTED] = 1.0
     st.v[:] = st.v_state
     v_dot = filter_rate(st.v, st.alpha, par.t0, w[W.v_dot])
     for i in range(3):
@@ -201,7 +217,7 @@ def advance(
     applied: np.ndarray,
 ) -> None:
     """Step the ADS (26), the weights (25), the observer (31) and the filter (18)."""
-    w = st.work
+    w = st.arhfpc_work
     # The hybrid torque is outside tau_c, so the saturation excess of (26) is measured
     # against the whole commanded torque: dtau = sat(tau) - tau.
     delta_tau = w[W.delta_tau]

@@ -7,14 +7,14 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from puma_contact.control.state import ControllerState, W
+from puma_contact.control.state import Joints
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis_qd
 from puma_contact.settings import ControlSettings
 
-if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
-    from puma_contact.control.state import ControllerParams
+if TYPE_CHECKING:  # built from the kinds' `Params` and `State`, this one's included
+    from puma_contact.control.state import ControllerParams, ControllerState
 
 
 class Params(NamedTuple):
@@ -22,6 +22,12 @@ class Params(NamedTuple):
 
     kb1: np.ndarray  # (63)
     kb2: np.ndarray
+
+
+class State(NamedTuple):
+    """Backstepping's own fields of `ControllerState`: a scratch vector, no state between ticks."""
+
+    coriolis_x2: Joints  # C0(q, q') q' of this tick
 
 
 @njit(cache=True)
@@ -74,7 +80,7 @@ def law(
     qdd_d: np.ndarray,
 ) -> None:
     """The kind's position law, into st.tau_cmd: (63) with C0 at the measured q'."""
-    coriolis = nominal_coriolis_qd(fns, nom, st.work[W.coriolis])
+    coriolis = nominal_coriolis_qd(fns, nom, st.coriolis_x2)
     backstepping_law(nom.M, coriolis, nom.G, st.x1_err, qd, qd_d, qdd_d, par.kb1, par.kb2, st.tau_cmd)
 
 

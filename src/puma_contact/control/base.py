@@ -129,7 +129,7 @@ class CompiledController(HybridController):
         self.nominal = nominal_model(config)
         self.period = config.control_period
         self.params = controller_params(config, self.kind, type(self).own_params(config))
-        self.state = new_state(len(self.params.centres))
+        self.state = new_state(self.params)
         self.reset()
 
     def reset(self) -> None:

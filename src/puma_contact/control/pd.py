@@ -7,13 +7,12 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from puma_contact.control.state import ControllerState
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.settings import ControlSettings
 
-if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
-    from puma_contact.control.state import ControllerParams
+if TYPE_CHECKING:  # built from the kinds' `Params` and `State`, this one's included
+    from puma_contact.control.state import ControllerParams, ControllerState
 
 
 class Params(NamedTuple):

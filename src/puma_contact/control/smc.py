@@ -2,24 +2,25 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Annotated, Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from puma_contact.control.parts.hybrid import shared_internals
 from puma_contact.control.parts.linalg import put
-from puma_contact.control.state import SHARED_INTERNALS, ControllerState, W, internal_offsets
+from puma_contact.control.state import SHARED_INTERNALS, Joints, internal_offsets, slots
 from puma_contact.robot.mjc import MjFunctions
 from puma_contact.robot.model import NominalArrays
 from puma_contact.robot.nominal import nominal_coriolis
 from puma_contact.settings import ControlSettings
 
-if TYPE_CHECKING:  # built from the kinds' `Params`, this one's included
-    from puma_contact.control.state import ControllerParams
+if TYPE_CHECKING:  # built from the kinds' `Params` and `State`, this one's included
+    from puma_contact.control.state import ControllerParams, ControllerState
 
 INTERNALS = SHARED_INTERNALS + (("s", 3),)  # the sliding surface beyond the shared ones
 AT = internal_offsets(INTERNALS)
+W = slots(("x2_minus_s", "coriolis"))  # rows of State.smc_work: the law's intermediate 3-vectors
 
 
 class Params(NamedTuple):
@@ -27,6 +28,13 @@ class Params(NamedTuple):
 
     ks1: np.ndarray  # (62)
     ks2: np.ndarray
+
+
+class State(NamedTuple):
+    """SMC's own fields of `ControllerState`."""
+
+    s: Joints  # the sliding surface (62) of this tick
+    smc_work: Annotated[np.ndarray, len(W), 3]  # the tick's intermediate vectors, rows W
 
 
 @njit(cache=True)
@@ -80,10 +88,10 @@ def law(
 ) -> None:
     """The kind's position law, into st.tau_cmd: (62) with C0 at x2 - s."""
     sliding_surface(st.x1_err, st.x1_err_rate, par.ks1, st.s)
-    x2_minus_s = st.work[W.x2_minus_s]
+    x2_minus_s = st.smc_work[W.x2_minus_s]
     for i in range(3):
         x2_minus_s[i] = qd[i] - st.s[i]
-    coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.work[W.coriolis])
+    coriolis = nominal_coriolis(fns, nom, x2_minus_s, st.smc_work[W.coriolis])
     smc_law(nom.M, coriolis, nom.G, qdd_d, st.x1_err_rate, st.s, par.ks1, par.ks2, st.tau_cmd)
 
 

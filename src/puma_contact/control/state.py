@@ -1,7 +1,8 @@
 """The compiled controllers' data: parameters and states as named tuples of arrays.
 
 numba compiles the tick functions (control/compiled.py) once for these types; every
-built-in controller uses the same two tuples, with zeros where a kind has no such part.
+built-in controller uses the same two tuples, the shared fields followed by each kind's own
+(its module's `Params` and `State`), with empty arrays or zeros where a kind has no such part.
 """
 
 from __future__ import annotations
@@ -9,29 +10,13 @@ from __future__ import annotations
 import functools
 from collections import namedtuple
 from importlib import import_module
-from typing import TYPE_CHECKING, Any, NamedTuple, get_type_hints
+from typing import TYPE_CHECKING, Annotated, Any, NamedTuple, get_args, get_type_hints
 
 import numpy as np
 
 from puma_contact.interfaces import KIND_TABLE, AntiWindup, Hybrid
 from puma_contact.robot.model import N_JOINTS
 from puma_contact.settings import ControlSettings
-
-# Rows of ControllerState.work: the tick's intermediate 3-vectors, one row each (no meaning
-# between ticks). The ARHFPC position law, then its advance, then the baselines' laws.
-WORK = (
-    "signal",
-    "v_dot",
-    "coriolis_v",
-    "inertia_v_dot",
-    "tau_s",
-    "delta_tau",
-    "gamma",
-    "psi_tau",
-    "rate",
-    "x2_minus_s",
-    "coriolis",
-)
 
 
 def named_ints(names: tuple[str, ...], values: list[int] | range) -> Any:
@@ -40,12 +25,19 @@ def named_ints(names: tuple[str, ...], values: list[int] | range) -> Any:
     return named(*values)
 
 
-W = named_ints(WORK, range(len(WORK)))  # W.signal -> the row of `signal`
+def slots(names: tuple[str, ...]) -> Any:
+    """Slots of a state vector by name, `.name` -> its index: a kind's scratch rows, say."""
+    return named_ints(names, range(len(names)))
+
 
 # Slots of ControllerState.flags (1.0 = true).
-FIRST, FILTER_STARTED, OBSERVER_STARTED, HAS_PREV_ERROR = range(4)
+FIRST, HAS_PREV_ERROR = range(2)
 # Slots of ControllerState.force.
 INTEGRAL, ERROR, FORCE_CMD, KP, KI, PREV_ERROR, MEASURED = range(7)
+
+# A state field's type: an array of the shape its annotation's metadata gives, one entry per
+# axis, an int or the name of a `ControllerParams` field whose length it is.
+Joints = Annotated[np.ndarray, N_JOINTS]  # one entry per actuated joint
 
 # (label, size) of the internals every hybrid controller records, in order; a kind's own
 # follow them, or (ARHFPC) replace them.
@@ -86,6 +78,19 @@ class SharedParams(NamedTuple):
     dki_step: float
 
 
+class SharedState(NamedTuple):
+    """The fields of `ControllerState` every kind has: the hybrid structure and the force
+    loop; a kind's own follow, declared by its module's `State`. Arrays, changed in place."""
+
+    q_prev: Joints  # q of the previous tick (for x1~')
+    x1_err: Joints  # (14), projected
+    x1_err_rate: Joints  # x1~' from the measured position's rate
+    force_torque: Joints  # tau_lambda = J^T S2 F (45)
+    tau_cmd: Joints  # the position law's torque (tau_c of (27) for ARHFPC)
+    flags: Annotated[np.ndarray, 2]  # FIRST, HAS_PREV_ERROR
+    force: Annotated[np.ndarray, 7]  # INTEGRAL, ERROR, FORCE_CMD, KP, KI, PREV_ERROR, MEASURED
+
+
 if TYPE_CHECKING:
 
     class ControllerParams(SharedParams):
@@ -94,68 +99,51 @@ if TYPE_CHECKING:
 
         def __getattr__(self, name: str) -> Any: ...
 
+    class ControllerState(SharedState):
+        """As `ControllerParams`: built from the table at run time."""
+
+        def __getattr__(self, name: str) -> Any: ...
+
 
 def __getattr__(name: str) -> Any:
-    """`ControllerParams`, every parameter of a compiled controller in one named tuple (numba
-    compiles the tick once for it): the shared fields, then each kind's own, in table order,
-    zeros where a kind has no such field. It is built at its first use because the kinds'
-    modules, which declare their fields, import this one."""
-    if name == "ControllerParams":
-        return _params_type()[0]
+    """`ControllerParams` and `ControllerState`, every parameter and every state of a compiled
+    controller in one named tuple each (numba compiles the tick once for them): the shared
+    fields, then each kind's own, in table order. They are built at their first use because
+    the kinds' modules, which declare their fields, import this one."""
+    if name in _RECORDS:
+        return _record(name)[0]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+_RECORDS = {"ControllerParams": (SharedParams, "Params"), "ControllerState": (SharedState, "State")}
+
+
 @functools.cache
-def _params_type() -> tuple[Any, dict[str, Any]]:
-    """The record's type and its fields' types."""
-    fields = get_type_hints(SharedParams)
+def _record(name: str) -> tuple[Any, dict[str, Any]]:
+    """The record's type and its fields' types (a state's with their shapes): a kind's module
+    without a `State` has no states of its own."""
+    shared, own_name = _RECORDS[name]
+    fields = get_type_hints(shared, include_extras=True)
     for row in KIND_TABLE:
-        own = get_type_hints(import_module(row.module).Params)
+        module = import_module(row.module)
+        own = get_type_hints(getattr(module, own_name), include_extras=True) if hasattr(module, own_name) else {}
         if taken := sorted(set(own) & set(fields)):  # one record for all kinds: each field once
-            raise TypeError(f"{row.module}.Params: the fields {', '.join(taken)} are another kind's or shared")
+            raise TypeError(f"{row.module}.{own_name}: the fields {', '.join(taken)} are another kind's or shared")
         fields |= own
-    return namedtuple("ControllerParams", list(fields), module=__name__), fields
+    return namedtuple(name, list(fields), module=__name__), fields
 
 
-class ControllerState(NamedTuple):
-    """Every state of a compiled controller; all arrays, changed in place, reset to zeros."""
-
-    q_prev: np.ndarray  # q of the previous tick (for x1~')
-    x1_err: np.ndarray  # (14), projected
-    x1_err_rate: np.ndarray  # x1~' from the measured position's rate
-    force_torque: np.ndarray  # tau_lambda = J^T S2 F (45)
-    tau_cmd: np.ndarray  # the position law's torque (tau_c of (27) for ARHFPC)
-    flags: np.ndarray  # FIRST, FILTER_STARTED, OBSERVER_STARTED, HAS_PREV_ERROR
-    force: np.ndarray  # INTEGRAL, ERROR, FORCE_CMD, KP, KI, PREV_ERROR, MEASURED
-    s: np.ndarray  # SMC sliding surface (62)
-    alpha: np.ndarray  # ARHFPC virtual control (16)
-    v: np.ndarray  # filter output of this tick (18)
-    v_state: np.ndarray  # filter state, advanced
-    x2_err: np.ndarray  # (19)
-    theta: np.ndarray  # ADS (26)
-    delta: np.ndarray  # observer state (31)
-    d_hat: np.ndarray  # observer estimate (31)
-    qd: np.ndarray  # q' of this tick
-    qdd_d: np.ndarray  # x_d'' of this tick
-    weights: np.ndarray  # (3, l) RBF weights (25)
-    features: np.ndarray  # (l,) S(Z) of this tick
-    network: np.ndarray  # W^T S(Z) of this tick
-    z: np.ndarray  # (12,) the network's input Z of this tick
-    weight_rate: np.ndarray  # (3, l) W' of (25)
-    work: np.ndarray  # (len(WORK), 3) the tick's intermediate vectors (no meaning between ticks)
+def new_state(par: ControllerParams) -> ControllerState:
+    """Zeroed state for the controller of `par`, each array of the shape its field declares
+    (an ARHFPC state sized by the RBF centres is empty for the baselines, which have none)."""
+    record, fields = _record("ControllerState")
+    return record(**{name: np.zeros(_shape(type_, par)) for name, type_ in fields.items()})
 
 
-def new_state(nodes: int) -> ControllerState:
-    """Zeroed state for a controller with `nodes` RBF nodes (0 for the baselines)."""
-    fields = {name: np.zeros(N_JOINTS) for name in ControllerState._fields}
-    fields["flags"] = np.zeros(4)
-    fields["force"] = np.zeros(7)
-    fields["weights"] = np.zeros((N_JOINTS, nodes))
-    fields["features"] = np.zeros(nodes)
-    fields["z"] = np.zeros(4 * N_JOINTS)
-    fields["weight_rate"] = np.zeros((N_JOINTS, nodes))
-    fields["work"] = np.zeros((len(WORK), N_JOINTS))
-    return ControllerState(**fields)
+def _shape(type_: Any, par: ControllerParams) -> tuple[int, ...]:
+    """A state field's shape from its annotation: `Annotated[np.ndarray, 3, "centres"]` is
+    (3, len(par.centres))."""
+    return tuple(n if isinstance(n, int) else len(getattr(par, n)) for n in get_args(type_)[1:])
 
 
 def reset_state(st: ControllerState, par: ControllerParams) -> None:
@@ -192,7 +180,7 @@ def controller_params(config: ControlSettings, kind: int, own: dict[str, Any]) -
         kp0=f.kp0,
         ki0=f.ki0,
     )
-    record, fields = _params_type()
+    record, fields = _record("ControllerParams")
     zeros = {name: _ZEROS.get(type_, np.zeros(0)) for name, type_ in fields.items()}
     return record(**(zeros | shared | own))
 

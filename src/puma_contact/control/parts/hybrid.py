@@ -7,11 +7,16 @@ whole joint error and fights the wall.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numba import njit
 
 from puma_contact.control.parts.linalg import put, solve3
-from puma_contact.control.state import FORCE_CMD, INTEGRAL, SHARED_INTERNALS, ControllerState, internal_offsets
+from puma_contact.control.state import FORCE_CMD, INTEGRAL, SHARED_INTERNALS, internal_offsets
+
+if TYPE_CHECKING:  # built from the kinds' `State` (control/state.py)
+    from puma_contact.control.state import ControllerState
 
 SHARED_AT = internal_offsets(SHARED_INTERNALS)  # where each shared internal group starts
 
