@@ -24,16 +24,29 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def compile_once() -> None:
-    """The compiled loop, then the Python path (a Python controller's ticks, experiment/loop.py
-    `TickByTick`) with a built-in controller called from Python, at one and at two physics
-    steps per tick: on a cold cache each of the last two compiled for about a minute in the
-    first test that needed it, in both workers at once (the env, the plugins, the reference
-    checks)."""
-    from puma_contact.experiment.env import ContactEnv
+    """The compiled loop, and beside it, in a process of its own, the Python path (a Python
+    controller's ticks, experiment/loop.py `TickByTick`) with a built-in controller called
+    from Python, at one and at two physics steps per tick: on a cold cache each of the last
+    two compiled for about a minute in the first test that needed it, in both workers at
+    once (the env, the plugins, the reference checks). The two compiles share no function
+    that takes long, so the second core takes one of them."""
     from puma_contact.experiment.loop import Experiment
     from puma_contact.settings import resolve
 
-    Experiment(resolve(overrides={"duration": 0.001})).simulate()
+    python_path = subprocess.Popen(
+        [sys.executable, "-c", "import conftest; conftest.compile_python_path()"], cwd=Path(__file__).parent
+    )
+    try:
+        Experiment(resolve(overrides={"duration": 0.001})).simulate()
+    finally:
+        if python_path.wait() != 0:
+            raise RuntimeError(f"the Python path's compile exited with {python_path.returncode}")
+
+
+def compile_python_path() -> None:
+    """The Python path's compiled functions, at one and at two physics steps per tick."""
+    from puma_contact.experiment.env import ContactEnv
+
     for extra in ({}, {"dt": 0.0005, "scenario": 3}):
         env = ContactEnv(controller="pd", overrides={"duration": 0.002, **extra})
         env.reset()

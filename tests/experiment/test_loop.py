@@ -540,3 +540,13 @@ def test_the_one_row_writer_puts_each_group_where_the_layout_says():
         np.testing.assert_array_equal(np.atleast_1d(got[name][0]), given[name], err_msg=name)
     assert np.isnan(row[layout["x1_err"].start :]).all()
     assert columns(layout).internals == layout["x1_err"].start
+
+
+def test_one_compiled_loop_serves_every_number_of_physics_steps_per_tick():
+    """The references reach the loop as contiguous arrays at any dt: a strided tick clock (a
+    view of every second physics step) was another numba type, and the first run at 2 or 4
+    steps per tick compiled the whole loop again (about a minute)."""
+    for dt in (0.001, 0.0005, 0.00025):
+        exp = Experiment(resolve(overrides={"duration": 0.01, "dt": dt}))
+        assert exp.simulate().status == "completed"
+    assert len(exp._run_ticks.signatures) == 1, exp._run_ticks.signatures

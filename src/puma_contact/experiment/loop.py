@@ -137,12 +137,14 @@ def chunk_sizes(ticks: int, block_ticks: int, most: int = CHUNK_TICKS) -> Iterat
 
 
 def tick_times(t0: float, dt: float, substeps: int, n: int) -> np.ndarray:
-    """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way."""
+    """The plant clock at the next n ticks: MuJoCo adds dt per step, so accumulate the same way.
+    A contiguous copy: a strided view would be another type to numba, and at several physics
+    steps per tick the loop would compile a second time (about a minute) for it."""
     if n == 0:
         return np.zeros(0)
     steps = np.full(n * substeps, dt)
     steps[0] = t0
-    return np.add.accumulate(steps)[::substeps]
+    return np.ascontiguousarray(np.add.accumulate(steps)[::substeps])
 
 
 class Pacer:
