@@ -313,7 +313,7 @@ def test_a_run_within_the_grace_time_does_not_claim_contact_held(tmp_path):
     assert "contact: not assessed" in run.stdout, run.stdout
     assert "held" not in run.stdout
     grid = cli(
-        "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "0.5", "--jobs", "1",
+        "compare", "--no-figures", "--controllers", "pd", "--scenarios", "1", "--duration", "0.5", "--jobs", "1",
         "--out", str(tmp_path / "grid"), cwd=tmp_path)  # fmt: skip
     assert grid.returncode == 0, grid.stderr
     diagnostics = next(

@@ -522,6 +522,7 @@ def test_compare_records_a_faulting_cell_and_finishes_the_others(tmp_path):
     # At d_scale 0.5 backstepping loses contact from the end of the grace time on; pd holds it for 1.5 s.
     proc = cli(
         "compare",
+        "--no-figures",
         "--duration",
         "1.5",
         "--set",
@@ -835,7 +836,7 @@ def test_same_settings_give_bit_identical_recordings(tmp_path):
 
 
 def test_compare_jobs_1_and_2_give_the_same_table(tmp_path):
-    args = ["compare", "--duration", "0.3", "--controllers", "pd,smc", "--scenarios", "1,2"]
+    args = ["compare", "--no-figures", "--duration", "0.3", "--controllers", "pd,smc", "--scenarios", "1,2"]
     procs = each(
         {jobs: jobs for jobs in ("1", "2")}, lambda jobs: cli(*args, "--jobs", jobs, "--out", f"j{jobs}", cwd=tmp_path)
     )

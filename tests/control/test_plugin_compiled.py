@@ -98,7 +98,7 @@ def test_the_compiled_plugin_runs_through_run_and_compare(tmp_path):
     nominal.update(a["q"][100], a["qd"][100])
     assert np.allclose(a["gravity"][100], nominal.G, rtol=1e-9, atol=1e-9)  # the plugin's term, recorded
     compare = cli_process(
-        "compare", "--controllers", "gravity_pd_compiled,pd", "--scenarios", "1", "--duration", "0.3",
+        "compare", "--no-figures", "--controllers", "gravity_pd_compiled,pd", "--scenarios", "1", "--duration", "0.3",
         "--jobs", "2", "--out", "c", cwd=tmp_path, env=env, timeout=COMPILE_TIMEOUT,
     )  # fmt: skip
     assert compare.returncode == 0, compare.stderr

@@ -27,8 +27,8 @@ def _table(path: Path) -> list[dict[str, str]]:
 
 def test_dask_local_cluster_gives_the_local_table(tmp_path):
     grid = ("d_scale", [0.0, 0.5], ["pd", "arhfpc"], {"duration": 0.3})
-    run_sweep(*grid, tmp_path / "local", GridOptions(jobs=1))
-    run_sweep(*grid, tmp_path / "dask", GridOptions(backend="dask", scheduler="local:2"))
+    run_sweep(*grid, tmp_path / "local", GridOptions(jobs=1, figures=False))
+    run_sweep(*grid, tmp_path / "dask", GridOptions(backend="dask", scheduler="local:2", figures=False))
     local, dask = _table(tmp_path / "local" / "sweep_d_scale.csv"), _table(tmp_path / "dask" / "sweep_d_scale.csv")
     assert len(local) == 4
     assert local == dask
@@ -61,6 +61,7 @@ def _sweep(folder: Path, scheduler: str, *extra: str) -> subprocess.Popen:
         "-m",
         "puma_contact",
         "sweep",
+        "--no-figures",
         "--param",
         "duration",
         "--values",

@@ -77,6 +77,25 @@ def test_sweep_writes_csv_and_figures(tmp_path):
     assert rows[0]["i_rse"] != rows[2]["i_rse"]
 
 
+def test_no_figures_writes_the_tables_and_recordings_only(tmp_path):
+    """--no-figures (GridOptions.figures): what the other grid tests that do not look at the
+    figures use, so it must leave the rest of a grid's output as it is."""
+    proc = cli(
+        "compare", "--no-figures", "--controllers", "pd", "--scenarios", "1", "--duration", "0.2", "--jobs", "1",
+        "--out", "c", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "0 figures and 1 recordings" in proc.stdout
+    assert "--no-figures" not in (tmp_path / "c" / "table.md").read_text()  # how it ran, not what it computed
+    written = sorted(p.name for p in (tmp_path / "c").iterdir() if not p.name.startswith("."))  # not the grid's lock
+    assert written == ["results.csv", "s1_pd.mcap", "table.csv", "table.md"]
+    assert "| pd |" in (tmp_path / "c" / "table.md").read_text()
+    sweep = tmp_path / "s"
+    rows, figures = run_sweep("d_scale", [0.0, 0.5], ["pd"], {"duration": 0.2}, sweep, GridOptions(figures=False))
+    assert figures == [] and [r["status"] for r in rows] == ["completed", "completed"]
+    assert sorted(p.suffix for p in sweep.iterdir() if not p.name.startswith(".")) == [".csv"] * 2 + [".mcap"] * 2
+
+
 def test_compare_cli_rejects_unknown_controller(tmp_path):
     proc = cli("compare", "--controllers", "pd,foo", "--out", str(tmp_path / "c"))
     assert proc.returncode == 2
@@ -95,6 +114,7 @@ def test_compare_can_save_an_rrd_per_run(tmp_path):
             "-m",
             "puma_contact",
             "compare",
+            "--no-figures",
             "--controllers",
             "pd,smc",
             "--scenarios",

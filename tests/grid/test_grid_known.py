@@ -28,7 +28,7 @@ DIAGNOSTIC_COLUMNS = {
 
 
 def compare(folder: Path, *args: str) -> subprocess.CompletedProcess:
-    proc = cli("compare", "--out", str(folder), *args)
+    proc = cli("compare", "--no-figures", "--out", str(folder), *args)
     assert proc.returncode == 0, proc.stderr
     return proc
 

@@ -150,7 +150,7 @@ def test_junit_report_is_never_overwritten_and_checked_before_the_runs(tmp_path)
 # ==================================================================== 2. --resume and --force
 
 
-GRID = ("compare", "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "1", "--out", "g")
+GRID = ("compare", "--no-figures", "--controllers", "pd,smc", "--scenarios", "1", "--jobs", "1", "--out", "g")
 
 
 @pytest.fixture(scope="module")

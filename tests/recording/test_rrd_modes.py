@@ -36,7 +36,7 @@ def test_run_and_replay_rrd_files_have_the_mcap_mode(tmp_path, umask):
 
 def test_compare_rrd_files_have_the_mcap_mode(tmp_path, umask):
     r = cli(
-        "compare", "--controllers", "pd", "--scenarios", "1", "--duration", "0.2", "--jobs", "1",
+        "compare", "--no-figures", "--controllers", "pd", "--scenarios", "1", "--duration", "0.2", "--jobs", "1",
         "--rerun-save", "--out", str(tmp_path / "g"),
     )  # fmt: skip
     assert r.returncode == 0, r.stderr

@@ -415,6 +415,7 @@ def _grid_options(args: argparse.Namespace):
         rrd=args.rerun_save,
         force=args.force,
         figure_format=args.figure_format,
+        figures=not args.no_figures,
     )
 
 
@@ -497,6 +498,7 @@ HOW_OPTIONS = {
     "--backend": 1,
     "--scheduler": 1,
     "--figure-format": 1,
+    "--no-figures": 0,
     "--resume": 0,
     "--force": 0,
     "--strict": 0,

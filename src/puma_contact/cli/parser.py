@@ -100,6 +100,7 @@ def _add_grid_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--strict", action="store_true", help="exit 3 when a run ended in a fault")
     p.add_argument("--figure-format", default="png", metavar="|".join(FORMATS), help="file format of the figures")
+    p.add_argument("--no-figures", action="store_true", help="write the tables and recordings only: a quicker grid")
 
 
 def _add_tune_options(p: argparse.ArgumentParser) -> None:

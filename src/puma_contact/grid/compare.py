@@ -64,6 +64,7 @@ class GridOptions:
     repeat: int = 1
     rrd: bool = False
     figure_format: str = "png"
+    figures: bool = True  # False: the tables and recordings only (drawing is most of a short grid's time)
     force: bool = False  # replace the recordings already in the folder
 
 
@@ -246,7 +247,7 @@ def run_compare(
         for r in rows:
             if r["scenario"] == scenario and r["status"] not in NO_RESULT:
                 recs.setdefault(r["controller"], folder / r["recording"])
-        if recs:  # every run of the scenario lost: no figure
+        if recs and options.figures:  # every run of the scenario lost: no figure
             work.append((recs, scenario, folder, command, options.figure_format))
     # A scenario's figures per worker process (drawing is most of a short compare's time),
     # the ideal trackers in the same pool after them: with 3 scenarios on 2 workers they fill
@@ -315,7 +316,7 @@ def run_sweep(
     d_max = d_max_for(base) if param == "d_scale" else None
     figures = (
         sweep_figures(rows, param, SWEEP_METRICS, folder, base, command, options.figure_format, d_max=d_max)
-        if numeric
+        if numeric and options.figures
         else []
     )
     check_stop()
