@@ -28,7 +28,7 @@ DIAGNOSTIC_COLUMNS = {
 
 
 def compare(folder: Path, *args: str) -> subprocess.CompletedProcess:
-    proc = cli("compare", "--no-figures", "--out", str(folder), *args)
+    proc = cli("compare", "--out", str(folder), *args)
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -64,7 +64,17 @@ def mean_spread(values: list[float]) -> str:
 
 def test_resume_reruns_a_deleted_and_a_cut_recording_only(tmp_path):
     folder = tmp_path / "grid"
-    args = ("--controllers", "pd,smc,backstepping", "--scenarios", "1", "--duration", "0.2", "--jobs", "1")
+    args = (
+        "--controllers",
+        "pd,smc,backstepping",
+        "--scenarios",
+        "1",
+        "--duration",
+        "0.2",
+        "--jobs",
+        "1",
+        "--no-figures",
+    )
     compare(folder, *args)
     first = results(folder)
     assert [r["controller"] for r in first] == ["pd", "smc", "backstepping"]

@@ -13,6 +13,7 @@ import puma_contact
 from puma_contact.settings import SettingsError
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+DOCS = EXAMPLES.parent / "docs"
 
 
 def test_run_returns_the_result_and_writes_only_when_asked(tmp_path):
@@ -40,6 +41,16 @@ def test_grid_from_python(tmp_path):
         "d_scale", [0.0], ["pd"], {"duration": 0.3}, tmp_path, puma_contact.GridOptions(jobs=1)
     )
     assert rows[0]["status"] == "completed" and figures
+
+
+def test_the_docs_give_grid_options_as_the_class_declares_them():
+    """docs/api.md's GridOptions row: every field with its default, in order."""
+    import dataclasses
+
+    fields = ", ".join(
+        f"{f.name}={f.default!r}".replace("'", '"') for f in dataclasses.fields(puma_contact.GridOptions)
+    )
+    assert f"| `GridOptions({fields})` |" in (DOCS / "api.md").read_text()
 
 
 def test_docs_example_plots_two_settings(tmp_path):
