@@ -33,6 +33,11 @@ status=$?
 if [ -s pytest.log ]; then
   grep -E "^(FAILED|ERROR) " pytest.log || true  # pytest's short summary of what failed
   tail -n 1 pytest.log
+  if [ "$status" -ne 0 ]; then  # the work folder goes at the exit: keep what says why
+    kept="$(mktemp /tmp/fresh-check-pytest.XXXXXX.log)"
+    cp pytest.log "$kept"
+    echo "fresh-check: pytest's whole output is kept in $kept"
+  fi
 else
   tail -n 20 install.log
 fi
