@@ -6,6 +6,7 @@ compiled dispatch are derived from it."""
 from __future__ import annotations
 
 import dataclasses
+from importlib import import_module
 from pathlib import Path
 from typing import get_type_hints
 
@@ -101,6 +102,16 @@ def test_a_field_two_kinds_declare_is_refused(monkeypatch, record):
     taken = {"Params": "ks1, ks2", "State": "s, smc_work"}[record]
     with pytest.raises(TypeError, match=rf"puma_contact\.control\.smc\.{record}: the fields {taken} are another"):
         state._record.__wrapped__(f"Controller{record}")
+
+
+def test_a_kind_without_params_is_refused_and_one_without_a_state_has_none(monkeypatch):
+    """Every kind declares `Params`; `State` only a kind with states of its own (PD has none)."""
+    pd = KIND_TABLE[1]
+    assert not hasattr(import_module(pd.module), "State")
+    monkeypatch.setattr(state, "KIND_TABLE", (pd, pd._replace(name="bare", module="puma_contact.control.parts.hybrid")))
+    with pytest.raises(AttributeError, match="Params"):
+        state._record.__wrapped__("ControllerParams")
+    assert state._record.__wrapped__("ControllerState")[0]._fields == SharedState._fields
 
 
 @pytest.mark.parametrize("row", KIND_TABLE, ids=lambda row: row.name)

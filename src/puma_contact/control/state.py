@@ -115,18 +115,20 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-_RECORDS = {"ControllerParams": (SharedParams, "Params"), "ControllerState": (SharedState, "State")}
+# record -> (its shared fields, the kinds' own class, whether a kind may lack one): every kind
+# has parameters, only a kind with states of its own declares a `State`.
+_RECORDS = {"ControllerParams": (SharedParams, "Params", False), "ControllerState": (SharedState, "State", True)}
 
 
 @functools.cache
 def _record(name: str) -> tuple[Any, dict[str, Any]]:
-    """The record's type and its fields' types (a state's with their shapes): a kind's module
-    without a `State` has no states of its own."""
-    shared, own_name = _RECORDS[name]
+    """The record's type and its fields' types (a state's with their shapes)."""
+    shared, own_name, optional = _RECORDS[name]
     fields = get_type_hints(shared, include_extras=True)
     for row in KIND_TABLE:
         module = import_module(row.module)
-        own = get_type_hints(getattr(module, own_name), include_extras=True) if hasattr(module, own_name) else {}
+        declared = getattr(module, own_name, None) if optional else getattr(module, own_name)
+        own = {} if declared is None else get_type_hints(declared, include_extras=True)
         if taken := sorted(set(own) & set(fields)):  # one record for all kinds: each field once
             raise TypeError(f"{row.module}.{own_name}: the fields {', '.join(taken)} are another kind's or shared")
         fields |= own
