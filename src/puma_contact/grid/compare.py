@@ -247,7 +247,7 @@ def run_compare(
         for r in rows:
             if r["scenario"] == scenario and r["status"] not in NO_RESULT:
                 recs.setdefault(r["controller"], folder / r["recording"])
-        if recs and options.figures:  # every run of the scenario lost: no figure
+        if recs and options.figures:  # no figure of a scenario whose every run was lost
             work.append((recs, scenario, folder, command, options.figure_format))
     # A scenario's figures per worker process (drawing is most of a short compare's time),
     # the ideal trackers in the same pool after them: with 3 scenarios on 2 workers they fill
