@@ -1,6 +1,8 @@
-"""A compiled plugin's own functions are cached by the plugin's sources, not by where its
-files are (control/plugin_compiled.py): a copy of the plugin elsewhere, as a new install or
-test_plugin_compiled.py's site folder is, loads them instead of compiling them again."""
+"""A compiled plugin's loop is cached by the plugin's sources, not by where its files are
+(control/plugin_compiled.py, experiment/plugin_loop.py): a copy of the plugin elsewhere, as
+a new install or test_plugin_compiled.py's site folder is, loads it instead of compiling it
+again. Building the plugin types its three functions and compiles none of them: the loop
+inlines them."""
 
 from __future__ import annotations
 
@@ -11,11 +13,13 @@ from pathlib import Path
 import pytest
 
 from puma_contact.control.plugin_compiled import FUNCTIONS
+from puma_contact.experiment.loop import Experiment
+from puma_contact.plugins import register_controller
 from puma_contact.settings import control_settings, resolve
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "my_compiled_controller.py"
-# The first copy may compile the functions: with test_plugin_compiled.py's tests, which
-# share their cache, in one pytest-xdist worker.
+# The first copy may compile the loop: with test_plugin_compiled.py's tests, which share
+# its cache, in one pytest-xdist worker.
 pytestmark = pytest.mark.xdist_group("compiled-plugin")
 
 
@@ -32,13 +36,23 @@ def copy_of_the_example(folder: Path, monkeypatch: pytest.MonkeyPatch) -> type:
     return module.GravityPDCompiled
 
 
-def test_a_copy_of_a_compiled_plugin_loads_its_functions_from_the_cache(tmp_path, monkeypatch):
-    config = control_settings(resolve(scenario=1))
-    copy_of_the_example(tmp_path / "first", monkeypatch)(config)  # compiles the functions, or loads them
-    second = copy_of_the_example(tmp_path / "second", monkeypatch)
-    second(config)
-    for name in FUNCTIONS:
-        stats = getattr(second, name).stats
-        assert not stats.cache_misses, (name, stats)
-        assert sum(stats.cache_hits.values()) == 1, (name, stats)
+def test_a_copy_of_a_compiled_plugin_loads_its_loop_from_the_cache(tmp_path, monkeypatch):
+    loops = []
+    for folder in ("first", "second"):
+        cls = copy_of_the_example(tmp_path / folder, monkeypatch)
+        name = register_controller(cls, f"gravity_pd_{folder}")
+        exp = Experiment(resolve(scenario=1, overrides={"controller": name, "duration": 0.002}))
+        assert exp.simulate().status == "completed"  # the first compiles the loop, or loads it
+        loops.append(exp._run_ticks)
+    assert loops[0] is not loops[1]  # one loop per plugin class, as two installs have
+    stats = loops[1].stats
+    assert not stats.cache_misses, stats
+    assert sum(stats.cache_hits.values()) == 1, stats
     assert not list((tmp_path / "second").rglob("*.nb[ic]"))  # nor cached beside the copy
+
+
+def test_building_a_compiled_plugin_types_its_functions_and_compiles_none(tmp_path, monkeypatch):
+    cls = copy_of_the_example(tmp_path / "copy", monkeypatch)
+    cls(control_settings(resolve(scenario=1)))
+    for name in FUNCTIONS:
+        assert not getattr(cls, name).overloads, name  # the loop inlines them: no code of their own

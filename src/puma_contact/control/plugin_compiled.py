@@ -14,12 +14,15 @@ A compiled plugin subclasses `CompiledPlugin` and declares, like a built-in kind
       advance_fn(fns, nom, par, st, applied) -> None
       internals_fn(par, st, out) -> None
   (`compute`, `advance` and `internals` are the controller's methods, which call them.)
-The compiled loop is specialised for the plugin (experiment/plugin_loop.py). Each function
-is compiled for the loop's argument types when the controller is built, so a function that
-does not compile, or takes other arguments, is one line (a SettingsError) before the run.
-The functions are cached beside that loop, keyed by the plugin's sources (`plugin_key`), not
-by where its files are: a plugin installed again or elsewhere loads them instead of
-compiling them again.
+The compiled loop is specialised for the plugin (experiment/plugin_loop.py), and it inlines
+the three functions: they are not compiled on their own for it. When the controller is
+built, each is only typed for the loop's argument types (numba's front end and type
+inference, no code generation: a second or two, where compiling them took about 20 s), so a
+function that does not type, or takes other arguments, is one line (a SettingsError) before
+the run. The loop is cached keyed by the plugin's sources (`plugin_key`), not by where its
+files are: a plugin installed again or elsewhere loads it instead of compiling it again.
+The three functions, when called from Python (`compute`, `advance`, `internals`), are
+compiled then, and cached under the same key.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from typing import Any
 
 import numpy as np
 from numba import typeof
+from numba.core import compiler, compiler_machinery, typed_passes
 from numba.core.dispatcher import Dispatcher
 
 from puma_contact._runtime.compile_cache import PLUGIN_KEY
@@ -49,6 +53,45 @@ def _first_line(exc: BaseException) -> str:
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     useful = [line for line in lines if not line.startswith(("Failed in", "During:", "File ", "^"))]
     return f"{type(exc).__name__}: {(useful or lines or [''])[0]}"
+
+
+@compiler_machinery.register_pass(mutates_CFG=False, analysis_only=True)
+class _Typed(compiler_machinery.FunctionPass):
+    """The last pass of `_TypesOnly`: the function is typed, and nothing is generated."""
+
+    _name = "puma_contact_typed"
+
+    def __init__(self) -> None:  # numba's passes declare it abstract
+        super().__init__()
+
+    def run_pass(self, state: Any) -> bool:
+        state.cr = state.return_type  # what compile_extra returns: the pipeline ends here
+        return False
+
+
+class _TypesOnly(compiler.CompilerBase):
+    """numba's nopython pipeline up to its type inference: the untyped passes (with the
+    inlining of `inline="always"` callees, as in the loop) and the typing, no lowering."""
+
+    def define_pipelines(self) -> list:
+        pm = compiler.DefaultPassBuilder.define_untyped_pipeline(self.state)
+        pm.add_pass(typed_passes.NopythonTypeInference, "nopython frontend")
+        pm.add_pass(_Typed, "stop once typed")
+        pm.finalize()
+        return [pm]
+
+
+def type_check(fn: Dispatcher, args: tuple) -> None:
+    """Type `fn` for the types of `args` as its own compile would, without compiling it: a
+    typing error (a missing attribute, a wrong number of arguments) raises as it would there."""
+    target = fn.targetdescr  # type: ignore[attr-defined]  # set by numba's CPU dispatcher
+    flags = compiler.Flags()
+    target.options.parse_as_flags(flags, fn.targetoptions)
+    compiler.compile_extra(
+        target.typing_context, target.target_context, fn.py_func,
+        args=tuple(typeof(a) for a in args), return_type=None, flags=flags, locals=fn.locals,
+        pipeline_class=_TypesOnly,
+    )  # fmt: skip
 
 
 def plugin_sources(cls: type[CompiledPlugin]) -> list[Path]:
@@ -94,10 +137,10 @@ class CompiledPlugin(CompiledController):
         self.params = type(self).make_params(config)
         self.state = type(self).make_state(self.params)
         self.reset()
-        self._compile()
+        self._check()
 
-    def _compile(self) -> None:
-        """Compile the three functions for the loop's argument types: a wrong one is one line."""
+    def _check(self) -> None:
+        """Type the three functions for the loop's argument types: a wrong one is one line."""
         nom, vector = self.nominal, np.zeros(N_JOINTS)
         args = {
             "compute_fn": (nom.fns, nom.arrays, self.params, self.state, vector, vector, 0.0)
@@ -119,8 +162,8 @@ class CompiledPlugin(CompiledController):
                 setattr(fn.py_func, PLUGIN_KEY, key)  # read by the cache's locator, so set first
                 fn.enable_caching()
             try:
-                fn.compile(tuple(typeof(a) for a in args[name]))
-            except Exception as exc:  # numba's typing and lowering errors
+                type_check(fn, args[name])
+            except Exception as exc:  # numba's typing errors
                 raise SettingsError(f"{name} does not compile for the loop's arguments ({_first_line(exc)})") from None
 
     def reset(self) -> None:
