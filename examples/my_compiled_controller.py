@@ -7,8 +7,10 @@ The same law and the same recorded internals as my_controller.GravityPD, written
 functions over named tuples (control/plugin_compiled.py says what a compiled plugin
 declares). It reuses the built-in PD's parameters (`--set pd.kp=...`) and the shared parts
 of control/compiled.py: `hybrid_begin` (nominal model, x1~ (14), x1~', the PI force loop
-(41)), `hybrid_sum` (46), and the force loop's step and internals. Use it like the Python
-one: `pip install ./examples`, then
+(41)), `hybrid_sum` (46), and the shared states' step and internals (`shared_advance`,
+`shared_internals`). Those, not `controller_advance` and `controller_internals`, which
+dispatch to every built-in kind: the loop would compile every kind's step too. Use it like
+the Python one: `pip install ./examples`, then
     puma-contact run --controller gravity_pd_compiled --set d_scale=0
 or from Python: `python examples/my_compiled_controller.py`.
 """
@@ -21,7 +23,8 @@ import numpy as np
 from numba import njit
 
 from puma_contact.control import pd
-from puma_contact.control.compiled import controller_advance, controller_internals, hybrid_begin, hybrid_sum
+from puma_contact.control.compiled import hybrid_begin, hybrid_sum, shared_advance
+from puma_contact.control.parts.hybrid import shared_internals
 from puma_contact.control.parts.linalg import put
 from puma_contact.control.plugin_compiled import CompiledPlugin
 from puma_contact.control.state import (
@@ -56,12 +59,12 @@ def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d, o
 
 @njit(cache=True, inline="always")  # inlined into the loop, as the built-ins are
 def advance(fns, nom, par, st, applied):  # type: ignore[no-untyped-def]
-    controller_advance(fns, nom, par, st.base, applied)  # the force loop's integral, as PD's
+    shared_advance(par, st.base, applied)  # the force loop's integral, as PD's
 
 
 @njit(cache=True, inline="always")  # inlined into the loop, as the built-ins are
 def internals(par, st, out):  # type: ignore[no-untyped-def]
-    controller_internals(par, st.base, out)  # SHARED_INTERNALS, as PD's
+    shared_internals(st.base, out)  # SHARED_INTERNALS, as PD's
     put(out, AT.gravity, st.gravity)
 
 

@@ -4,8 +4,8 @@ loop (loop.py) both call.
 `controller_compute` is the shared part of every hybrid controller (nominal model at the
 measured state, position error (14), x1~' from the measured position's rate, force loop
 (41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
-the states once the saturated torque is known; `controller_internals` writes the record's
-internals. Each calls the kind's function through a dispatch generated from
+the states once the saturated torque is known (the kind's own, then `shared_advance`);
+`controller_internals` writes the record's internals. Each calls the kind's function through a dispatch generated from
 `interfaces.KIND_TABLE` (`_dispatch`), so no kind is named here.
 """
 
@@ -64,6 +64,17 @@ def force_advance(par: ControllerParams, st: ControllerState, saturated: bool) -
     st.force[INTEGRAL] = integrate_error(
         st.force[INTEGRAL], st.force[ERROR], par.period, par.anti_windup, par.integral_limit, hold
     )
+
+
+@njit(cache=True, inline="always")
+def shared_advance(par: ControllerParams, st: ControllerState, applied: np.ndarray) -> None:
+    """Step the shared states, after the kind's own: past the first tick, and the force loop
+    (its integral held while the applied torque is not the commanded one, saturated)."""
+    st.flags[FIRST] = 0.0
+    saturated = False
+    for i in range(applied.size):
+        saturated = saturated or applied[i] != st.tau_cmd[i] + st.force_torque[i]
+    force_advance(par, st, saturated)
 
 
 @njit(cache=True, inline="always")
@@ -180,11 +191,7 @@ def controller_advance(
 ) -> None:
     """Step the states over one control period, told the saturated torque."""
     kind_advance(fns, nom, par, st, applied)
-    st.flags[FIRST] = 0.0
-    saturated = False
-    for i in range(applied.size):
-        saturated = saturated or applied[i] != st.tau_cmd[i] + st.force_torque[i]
-    force_advance(par, st, saturated)
+    shared_advance(par, st, applied)
 
 
 @njit(cache=True, inline="always")
