@@ -30,8 +30,9 @@ COMPILED = EXAMPLES / "my_compiled_controller.py"
 GRAVITY = "st.gravity[i] = nom.G[i]"  # the line of the example an edit changes
 COMPILE_TIMEOUT = 900.0  # a first compile of the specialised loop, with both cores busy
 # One pytest-xdist worker runs them all, one after another: the first compiles the plugin's
-# loop, the later ones find it in this process or in the disk cache (only the edited and
-# the broken plugins compile again), where two workers would each compile it at once.
+# loop, the later ones find it in this process or in the disk cache (only the edited plugin
+# compiles again; the broken ones stop at typing), where two workers would each compile it
+# at once.
 pytestmark = pytest.mark.xdist_group("compiled-plugin")
 
 
