@@ -18,10 +18,11 @@ The compiled loop is specialised for the plugin (experiment/plugin_loop.py), and
 the three functions: they are not compiled on their own for it. When the controller is
 built, each is only typed for the loop's argument types (numba's front end and type
 inference, no code generation, which is most of a compile's time), so a function that does
-not type, or takes other arguments, is one line (a SettingsError) before the run. The loop is cached keyed by the plugin's sources (`plugin_key`), not by where its
-files are: a plugin installed again or elsewhere loads it instead of compiling it again.
-The three functions, when called from Python (`compute`, `advance`, `internals`), are
-compiled then, and cached under the same key.
+not type, or takes other arguments, is one line (a SettingsError) before the run. The loop
+is cached keyed by the plugin's sources (`plugin_key`), not by where its files are: a
+plugin installed again or elsewhere loads it instead of compiling it again. The three
+functions, when called from Python (`compute`, `advance`, `internals`), are compiled then,
+and cached under the same key.
 """
 
 from __future__ import annotations
