@@ -438,12 +438,12 @@ DAMAGES = {
 
 @pytest.fixture(scope="module")
 def damaged(recording, tmp_path_factory):
-    """Each damaged copy replayed with --save, all at once."""
+    """Each damaged copy replayed with --save (in this process: what is checked is the exit
+    code, the line and the files, not the process)."""
     folder = tmp_path_factory.mktemp("damaged")
     for name, how in DAMAGES.items():
         rewrite(recording, folder / f"{name}.mcap", **how)
-    procs = all_at_once([("replay", f"{name}.mcap", "--save", f"{name}.rrd") for name in DAMAGES], folder)
-    return folder, dict(zip(DAMAGES, procs, strict=False))
+    return folder, {name: cli("replay", f"{name}.mcap", "--save", f"{name}.rrd", cwd=folder) for name in DAMAGES}
 
 
 @pytest.mark.parametrize("name", list(DAMAGES))

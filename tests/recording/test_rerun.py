@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 import pytest
+from conftest import cli as cli_here
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from rerun_helpers import (
@@ -543,15 +544,9 @@ def bad_results(live, tmp_path_factory):
         ch = w.register_channel(topic="/chatter", message_encoding="json", schema_id=sid)
         w.add_message(ch, 0, b'{"a": 1}', 0)
         w.finish()
-    procs = {
-        k: subprocess.Popen(cli_args(*v), cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for k, v in BAD.items()
-    }
-    out = {}
-    for k, p in procs.items():
-        o, e = p.communicate(timeout=60)
-        out[k] = subprocess.CompletedProcess(p.args, p.returncode, o, e)
-    return d, out
+    # In this process (not `cli`'s own one each): each is refused before Rerun's SDK starts,
+    # and what is checked is the exit code, the line and the files, not the process.
+    return d, {k: cli_here(*v, cwd=d) for k, v in BAD.items()}
 
 
 @pytest.mark.parametrize(
