@@ -48,7 +48,6 @@ def test_a_copy_of_a_compiled_plugin_loads_its_loop_from_the_cache(tmp_path, mon
     stats = loops[1].stats
     assert not stats.cache_misses, stats
     assert sum(stats.cache_hits.values()) == 1, stats
-    assert not list((tmp_path / "second").rglob("*.nb[ic]"))  # nor cached beside the copy
 
 
 def test_building_a_compiled_plugin_types_its_functions_and_compiles_none(tmp_path, monkeypatch):

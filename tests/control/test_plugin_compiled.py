@@ -106,23 +106,27 @@ def test_the_compiled_plugin_runs_through_run_and_compare(tmp_path):
     assert "| gravity_pd_compiled |" in (tmp_path / "c" / "table.md").read_text()
 
 
-BROKEN = {
+BROKEN = {  # each: the edits of the example's source, (old, new)
     # compute takes one argument too few
-    "signature": ("def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d, out):",
-                  "def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d):"),
+    "signature": [("def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d, out):",
+                   "def compute(fns, nom, par, st, q, qd, force, q_d, qd_d, qdd_d, tcp_d, force_d):")],
     # a field its params do not have: a typing error
-    "typing": ("-par.pd_kp * b.x1_err[i]", "-par.no_such_gain * b.x1_err[i]"),
+    "typing": [("-par.pd_kp * b.x1_err[i]", "-par.no_such_gain * b.x1_err[i]")],
     # a plain Python function where an njit one belongs
-    "python": ("compute, advance, internals\n", "compute, advance, internals.py_func\n"),
+    "python": [("compute, advance, internals\n", "compute, advance, internals.py_func\n")],
+    # a global list: it types, and numba refuses it only in a pass after the typing
+    "global_list": [("INTERNALS = SHARED_INTERNALS", "GAINS = [1.0, 1.0, 1.0]\nINTERNALS = SHARED_INTERNALS"),
+                    ("st.gravity[i] = nom.G[i]\n", "st.gravity[i] = nom.G[i] * GAINS[i]\n")],
 }  # fmt: skip
 
 
 @pytest.mark.parametrize("case", sorted(BROKEN))
 def test_a_compiled_function_that_does_not_compile_is_one_line_and_exit_2(tmp_path, case):
-    old, new = BROKEN[case]
     source = COMPILED.read_text()
-    assert old in source
-    (tmp_path / f"broken_{case}.py").write_text(source.replace(old, new))
+    for old, new in BROKEN[case]:
+        assert source.count(old) == 1, old
+        source = source.replace(old, new)
+    (tmp_path / f"broken_{case}.py").write_text(source)
     module = load(tmp_path / f"broken_{case}.py", f"broken_{case}")
     name = register_controller(module.GravityPDCompiled, f"broken_{case}")
     proc = cli("run", "--controller", name, "--duration", "0.1", "--out", "b.mcap", cwd=tmp_path)

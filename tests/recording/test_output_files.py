@@ -2,7 +2,8 @@
 only what it checked, a real full disk (a small tmpfs), one line instead of a traceback,
 damaged recordings, bad input that leaves nothing behind, sweeps the grid would mislabel.
 
-Every test drives the real CLI in real processes."""
+Every test drives the real CLI: in a process of its own, or, where only the exit code, the
+line and the files are checked, in the test's process (`conftest.cli`)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from conftest import cli
+from conftest import cli, cli_process
 from mcap_files import rewrite
 from processes import EXIT_FAULT, EXIT_USAGE, all_at_once, finish, one_error_line, rejected, start, wait_for
 
@@ -438,12 +439,18 @@ DAMAGES = {
 
 @pytest.fixture(scope="module")
 def damaged(recording, tmp_path_factory):
-    """Each damaged copy replayed with --save (in this process: what is checked is the exit
-    code, the line and the files, not the process)."""
+    """Each damaged copy replayed with --save. In this process, as what is checked is the exit
+    code, the line and the files, except the malformed MJCF: that one is found after Rerun's
+    SDK has started a recording, whose state is process-wide (tests/rerun_helpers.py)."""
     folder = tmp_path_factory.mktemp("damaged")
     for name, how in DAMAGES.items():
         rewrite(recording, folder / f"{name}.mcap", **how)
-    return folder, {name: cli("replay", f"{name}.mcap", "--save", f"{name}.rrd", cwd=folder) for name in DAMAGES}
+    return folder, {
+        name: (cli_process if name == "mjcf-malformed" else cli)(
+            "replay", f"{name}.mcap", "--save", f"{name}.rrd", cwd=folder
+        )
+        for name in DAMAGES
+    }
 
 
 @pytest.mark.parametrize("name", list(DAMAGES))

@@ -1,4 +1,5 @@
-"""Rerun and MCAP features, end to end with real files and processes: the CLI in a subprocess,
+"""Rerun and MCAP features, end to end with real files and processes: the CLI in a subprocess
+(bad input refused before Rerun starts: in the test's process),
 .rrd files read back with rerun's RrdReader, the real `rerun` binary as a headless gRPC server
 (or as a client of `--rerun-serve`), `rerun mcap convert`, killed and truncated recordings."""
 

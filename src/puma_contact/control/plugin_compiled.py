@@ -15,10 +15,11 @@ A compiled plugin subclasses `CompiledPlugin` and declares, like a built-in kind
       internals_fn(par, st, out) -> None
   (`compute`, `advance` and `internals` are the controller's methods, which call them.)
 The compiled loop is specialised for the plugin (experiment/plugin_loop.py), and it inlines
-the three functions: they are not compiled on their own for it. When the controller is
-built, each is only typed for the loop's argument types (numba's front end and type
-inference, no code generation, which is most of a compile's time), so a function that does
-not type, or takes other arguments, is one line (a SettingsError) before the run. The loop
+the three functions (declared `inline="always"`, as the built-ins' are): they are not
+compiled on their own for it. When the controller is built, each is only typed and checked
+for the loop's argument types (numba's pipeline up to, not including, code generation,
+which is most of a compile's time), so a function that does not type, or takes other
+arguments, is one line (a SettingsError) before the run. The loop
 is cached keyed by the plugin's sources (`plugin_key`), not by where its files are: a
 plugin installed again or elsewhere loads it instead of compiling it again. The three
 functions, when called from Python (`compute`, `advance`, `internals`), are compiled then,
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 from numba import typeof
 from numba.core import compiler, compiler_machinery, typed_passes
+from numba.core.compiler_lock import global_compiler_lock
 from numba.core.dispatcher import Dispatcher
 
 from puma_contact._runtime.compile_cache import PLUGIN_KEY
@@ -57,7 +59,7 @@ def _first_line(exc: BaseException) -> str:
 
 @compiler_machinery.register_pass(mutates_CFG=False, analysis_only=True)
 class _Typed(compiler_machinery.FunctionPass):
-    """The last pass of `_TypesOnly`: the function is typed, and nothing is generated."""
+    """The last pass of `_TypesOnly`: the function is typed and checked, and nothing is generated."""
 
     _name = "puma_contact_typed"
 
@@ -70,28 +72,42 @@ class _Typed(compiler_machinery.FunctionPass):
 
 
 class _TypesOnly(compiler.CompilerBase):
-    """numba's nopython pipeline up to its type inference: the untyped passes (with the
-    inlining of `inline="always"` callees, as in the loop) and the typing, no lowering."""
+    """numba's nopython pipeline without its code generation: the untyped passes (with the
+    inlining of `inline="always"` callees, as in the loop), the typed passes (typing,
+    rewrites) and the check for unsupported features (such as a global list); no lowering."""
 
     def define_pipelines(self) -> list:
-        pm = compiler.DefaultPassBuilder.define_untyped_pipeline(self.state)
-        pm.add_pass(typed_passes.NopythonTypeInference, "nopython frontend")
-        pm.add_pass(_Typed, "stop once typed")
+        builder = compiler.DefaultPassBuilder
+        pm = builder.define_untyped_pipeline(self.state)
+        pm.passes.extend(builder.define_typed_pipeline(self.state).passes)
+        pm.add_pass(
+            typed_passes.NoPythonSupportedFeatureValidation, "ensure features that are in use are in a valid form"
+        )
+        pm.add_pass(_Typed, "stop before lowering")
         pm.finalize()
         return [pm]
 
 
+_TYPED: set[tuple[Dispatcher, tuple]] = set()  # (function, argument types) checked in this process
+
+
 def type_check(fn: Dispatcher, args: tuple) -> None:
-    """Type `fn` for the types of `args` as its own compile would, without compiling it: a
-    typing error (a missing attribute, a wrong number of arguments) raises as it would there."""
+    """Type `fn` for the types of `args` as its own compile would, without generating code:
+    an error it would meet before lowering (a missing attribute, a wrong number of
+    arguments, an unsupported feature) raises as it would there. Once per process for each
+    function and argument types: every run, episode or trial builds its controller."""
+    types = tuple(typeof(a) for a in args)
+    if (fn, types) in _TYPED:
+        return
     target = fn.targetdescr  # type: ignore[attr-defined]  # set by numba's CPU dispatcher
     flags = compiler.Flags()
     target.options.parse_as_flags(flags, fn.targetoptions)
-    compiler.compile_extra(
-        target.typing_context, target.target_context, fn.py_func,
-        args=tuple(typeof(a) for a in args), return_type=None, flags=flags, locals=fn.locals,
-        pipeline_class=_TypesOnly,
-    )  # fmt: skip
+    with global_compiler_lock:  # as the dispatcher's own compile holds it
+        compiler.compile_extra(
+            target.typing_context, target.target_context, fn.py_func,
+            args=types, return_type=None, flags=flags, locals=fn.locals, pipeline_class=_TypesOnly,
+        )  # fmt: skip
+    _TYPED.add((fn, types))
 
 
 def plugin_sources(cls: type[CompiledPlugin]) -> list[Path]:
@@ -163,7 +179,7 @@ class CompiledPlugin(CompiledController):
                 fn.enable_caching()
             try:
                 type_check(fn, args[name])
-            except Exception as exc:  # numba's typing errors
+            except Exception as exc:  # numba's typing and IR errors
                 raise SettingsError(f"{name} does not compile for the loop's arguments ({_first_line(exc)})") from None
 
     def reset(self) -> None:
