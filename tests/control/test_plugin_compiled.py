@@ -116,7 +116,7 @@ BROKEN = {  # each: the edits of the example's source, (old, new)
     "python": [("compute, advance, internals\n", "compute, advance, internals.py_func\n")],
     # a global list: it types, and numba refuses it only in a pass after the typing
     "global_list": [("INTERNALS = SHARED_INTERNALS", "GAINS = [1.0, 1.0, 1.0]\nINTERNALS = SHARED_INTERNALS"),
-                    ("st.gravity[i] = nom.G[i]\n", "st.gravity[i] = nom.G[i] * GAINS[i]\n")],
+                    (GRAVITY + "\n", GRAVITY + " * GAINS[i]\n")],
 }  # fmt: skip
 
 

@@ -5,8 +5,9 @@ loop (loop.py) both call.
 measured state, position error (14), x1~' from the measured position's rate, force loop
 (41)-(45), hybrid sum (46)) around the kind's own position law; `controller_advance` steps
 the states once the saturated torque is known (the kind's own, then `shared_advance`);
-`controller_internals` writes the record's internals. Each calls the kind's function through a dispatch generated from
-`interfaces.KIND_TABLE` (`_dispatch`), so no kind is named here.
+`controller_internals` writes the record's internals. Each calls the kind's function
+through a dispatch generated from `interfaces.KIND_TABLE` (`_dispatch`), so no kind is
+named here.
 """
 
 from __future__ import annotations

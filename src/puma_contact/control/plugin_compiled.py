@@ -19,11 +19,11 @@ the three functions (declared `inline="always"`, as the built-ins' are): they ar
 compiled on their own for it. When the controller is built, each is only typed and checked
 for the loop's argument types (numba's pipeline up to, not including, code generation,
 which is most of a compile's time), so a function that does not type, or takes other
-arguments, is one line (a SettingsError) before the run. The loop
-is cached keyed by the plugin's sources (`plugin_key`), not by where its files are: a
-plugin installed again or elsewhere loads it instead of compiling it again. The three
-functions, when called from Python (`compute`, `advance`, `internals`), are compiled then,
-and cached under the same key.
+arguments, is one line (a SettingsError) before the run. The loop is cached keyed by the
+plugin's sources (`plugin_key`), not by where its files are: a plugin installed again or
+elsewhere loads it instead of compiling it again. The three functions, when called from
+Python (`compute`, `advance`, `internals`), are compiled then, and cached under the same
+key.
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ class CompiledPlugin(CompiledController):
         self._check()
 
     def _check(self) -> None:
-        """Type the three functions for the loop's argument types: a wrong one is one line."""
+        """Type and check the three functions for the loop's argument types: a wrong one is one line."""
         nom, vector = self.nominal, np.zeros(N_JOINTS)
         args = {
             "compute_fn": (nom.fns, nom.arrays, self.params, self.state, vector, vector, 0.0)
